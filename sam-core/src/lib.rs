@@ -1,0 +1,53 @@
+//! Core traits and types of `sam`, the sample-efficient imitation learning crates.
+//!
+//! This crate holds what every other `sam` crate agrees on:
+//!
+//! - [`Env`], with Gymnasium's semantics: [`Env::reset`] takes an optional seed,
+//!   [`Env::step`] returns a [`Step`] with `terminated` and `truncated` kept apart, and
+//!   [`TimeLimit`] is the only source of truncation. Spaces are [`BoxSpace`]s, and an [`EnvSpec`]
+//!   names the task. [`check_env`] checks that an implementation honours the contract.
+//! - The learner-facing traits, generic over burn's [`Backend`](burn::tensor::backend::Backend):
+//!   [`Policy`] (deterministic actor or the mean of a stochastic policy), [`StochasticPolicy`]
+//!   with its [`DiagGaussian`] (log-probabilities, entropy, KL), [`Critic`] (`Q(s, a)`),
+//!   [`ValueFunction`] (`V(s)`) and [`RewardModel`] (a learned `r(s, a)`, such as a
+//!   discriminator).
+//! - Error enums: [`EnvError`], [`CoreError`], [`CheckError`].
+//! - [`testing::PointEnv`], a tiny deterministic environment for tests.
+//!
+//! # Example
+//! ```
+//! use sam_core::{Env, TimeLimit, testing::PointEnv};
+//!
+//! let mut env = TimeLimit::new(PointEnv::new(), 50);
+//! let mut obs = env.reset(Some(7))?;
+//! let mut ret = 0.0;
+//! loop {
+//!     // A proportional controller pushes the point mass back to the origin.
+//!     let action = [(-2.0 * obs[0] - 3.0 * obs[1]).clamp(-1.0, 1.0)];
+//!     let step = env.step(&action)?;
+//!     ret += step.reward;
+//!     obs = step.obs;
+//!     if step.terminated || step.truncated {
+//!         assert!(step.truncated && !step.terminated);
+//!         break;
+//!     }
+//! }
+//! assert!(ret > -5.0);
+//! # Ok::<(), sam_core::EnvError>(())
+//! ```
+#![warn(missing_docs)]
+
+mod checker;
+mod env;
+mod error;
+mod policy;
+mod space;
+pub mod testing;
+
+pub use checker::{CheckReport, check_env};
+pub use env::{Env, Step, TimeLimit, validate_action};
+pub use error::{CheckError, CoreError, EnvError};
+pub use policy::{
+    Critic, DiagGaussian, Policy, RewardModel, StochasticPolicy, ValueFunction, act_flat,
+};
+pub use space::{BoxSpace, EnvSpec};

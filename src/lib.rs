@@ -1,0 +1,26 @@
+//! `sam`: sample-efficient adversarial imitation learning on MuJoCo, in Rust.
+//!
+//! This facade re-exports the crates of the family:
+//!
+//! | module | crate | what it holds |
+//! | --- | --- | --- |
+//! | [`core`] | `sam-core` | `Env`, spaces, `TimeLimit`, `Policy`/`Critic`/`RewardModel` traits, `check_env` |
+//! | [`envs`] | `sam-envs` | MuJoCo tasks with Gymnasium v5 semantics, `make(id)` |
+//! | [`data`] | `sam-data` | demonstrations, replay and rollout buffers |
+//! | [`algos`] | `sam-algos` | SAM and GAIL learners |
+//!
+//! # Example
+//! ```
+//! use sam::core::Env;
+//! let mut env = sam::envs::make("InvertedPendulum-v5")?;
+//! env.reset(Some(1))?;
+//! let step = env.step(&[0.0])?;
+//! assert_eq!(step.reward, 1.0);
+//! # Ok::<(), sam::envs::EnvsError>(())
+//! ```
+#![warn(missing_docs)]
+
+pub use sam_algos as algos;
+pub use sam_core as core;
+pub use sam_data as data;
+pub use sam_envs as envs;
