@@ -210,8 +210,19 @@ fn download_wheel(work: &Path) -> Result<PathBuf, String> {
     eprintln!("sam: fetching libmujoco.so.3.17.0 from the PyPI wheel mujoco==3.17.0 (once)");
     let output = Command::new(python())
         .args(["-m", "pip", "download", "--no-deps", "--only-binary=:all:"])
-        .args(["--platform", "manylinux_2_28_x86_64", "--python-version", "3.11"])
-        .args(["--implementation", "cp", "--abi", "cp311", "--disable-pip-version-check"])
+        .args([
+            "--platform",
+            "manylinux_2_28_x86_64",
+            "--python-version",
+            "3.11",
+        ])
+        .args([
+            "--implementation",
+            "cp",
+            "--abi",
+            "cp311",
+            "--disable-pip-version-check",
+        ])
         .arg("--dest")
         .arg(work)
         .arg("mujoco==3.17.0")
@@ -239,5 +250,10 @@ fn download_wheel(work: &Path) -> Result<PathBuf, String> {
         .filter_map(Result::ok)
         .map(|e| e.path())
         .find(|p| p.extension().is_some_and(|x| x == "whl"))
-        .ok_or_else(|| format!("pip reported success but left no wheel in {}", work.display()))
+        .ok_or_else(|| {
+            format!(
+                "pip reported success but left no wheel in {}",
+                work.display()
+            )
+        })
 }

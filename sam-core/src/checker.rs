@@ -94,7 +94,10 @@ pub fn check_env<E: Env + ?Sized>(env: &mut E, steps: usize) -> Result<CheckRepo
             let step = env.step(&action)?;
             check_obs("step", &step.obs)?;
             if !step.reward.is_finite() {
-                return Err(violation("step", format!("reward {} is not finite", step.reward)));
+                return Err(violation(
+                    "step",
+                    format!("reward {} is not finite", step.reward),
+                ));
             }
             rewards.push(step.reward);
             obs_log.push(step.obs.clone());

@@ -229,7 +229,10 @@ mod tests {
     fn shared_log_std_is_broadcast() {
         let d = DiagGaussian::with_shared_log_std(
             t(&[0.0, 0.0, 1.0, 1.0, 2.0, 2.0], 3),
-            Tensor::from_data(TensorData::new(vec![0.1f32, -0.2], [2]), &Default::default()),
+            Tensor::from_data(
+                TensorData::new(vec![0.1f32, -0.2], [2]),
+                &Default::default(),
+            ),
         );
         assert_eq!(d.log_std.dims(), [3, 2]);
         let s = vals(d.sample_with(t(&[1.0, 1.0, 0.0, 0.0, -1.0, -1.0], 3)));

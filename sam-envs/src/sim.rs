@@ -57,7 +57,9 @@ impl MujocoSim {
 
     fn from_model(model: MjModel, frame_skip: usize) -> Result<Self, EnvsError> {
         if frame_skip == 0 {
-            return Err(EnvsError::Incompatible("frame_skip must be at least 1".into()));
+            return Err(EnvsError::Incompatible(
+                "frame_skip must be at least 1".into(),
+            ));
         }
         let nu = model.ffi().nu as usize;
         if nu == 0 {

@@ -50,9 +50,7 @@ impl InvertedDoublePendulum {
     ///
     /// # Errors
     /// As [`InvertedDoublePendulum::env`].
-    pub fn with_config(
-        config: InvertedDoublePendulumConfig,
-    ) -> Result<MujocoEnv<Self>, EnvsError> {
+    pub fn with_config(config: InvertedDoublePendulumConfig) -> Result<MujocoEnv<Self>, EnvsError> {
         let sim = MujocoSim::from_xml_str(super::assets::INVERTED_DOUBLE_PENDULUM, 5)?;
         let tip = sim.site_id("tip")?;
         MujocoEnv::from_parts(sim, Self { config, tip })

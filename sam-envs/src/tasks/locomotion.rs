@@ -57,12 +57,9 @@ impl LocomotionConfig {
     fn is_healthy(&self, sim: &MujocoSim) -> bool {
         let q = sim.qpos();
         let inside = |(lo, hi): (f64, f64), v: f64| lo < v && v < hi;
-        let state_ok = self.healthy_state_range.is_none_or(|r| {
-            q[2..]
-                .iter()
-                .chain(sim.qvel())
-                .all(|&v| inside(r, v))
-        });
+        let state_ok = self
+            .healthy_state_range
+            .is_none_or(|r| q[2..].iter().chain(sim.qvel()).all(|&v| inside(r, v)));
         state_ok && inside(self.healthy_z_range, q[1]) && inside(self.healthy_angle_range, q[2])
     }
 
@@ -138,11 +135,7 @@ macro_rules! locomotion_task {
                 self.config.observe(sim, obs);
             }
 
-            fn initial_state(
-                &mut self,
-                sim: &MujocoSim,
-                rng: &mut StdRng,
-            ) -> (Vec<f64>, Vec<f64>) {
+            fn initial_state(&mut self, sim: &MujocoSim, rng: &mut StdRng) -> (Vec<f64>, Vec<f64>) {
                 let s = self.config.reset_noise_scale;
                 uniform_noise_state(sim, rng, s, s)
             }
