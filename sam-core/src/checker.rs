@@ -3,6 +3,9 @@
 use crate::{CheckError, Env, EnvError};
 use rand::{SeedableRng, rngs::StdRng};
 
+/// Observations, rewards and the number of ended episodes of one checking pass.
+type Rollout = (Vec<Vec<f32>>, Vec<f64>, usize);
+
 /// What [`check_env`] measured on a conforming environment.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CheckReport {
@@ -81,7 +84,7 @@ pub fn check_env<E: Env + ?Sized>(env: &mut E, steps: usize) -> Result<CheckRepo
         Ok(())
     };
 
-    let run = |env: &mut E| -> Result<(Vec<Vec<f32>>, Vec<f64>, usize), CheckError> {
+    let run = |env: &mut E| -> Result<Rollout, CheckError> {
         let mut rng = StdRng::seed_from_u64(12345);
         let mut obs_log = Vec::with_capacity(steps + 1);
         let mut rewards = Vec::with_capacity(steps);

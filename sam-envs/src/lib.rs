@@ -1,18 +1,18 @@
 //! MuJoCo continuous-control tasks for `sam`, with exactly Gymnasium v5's semantics.
 //!
-//! - [`make`] builds a registered task by id, wrapped in its [`TimeLimit`](sam_core::TimeLimit):
+//! - [`make`] builds a registered task by id, wrapped in its [`TimeLimit`]:
 //!   `InvertedPendulum-v5`, `InvertedDoublePendulum-v5`, `Reacher-v5`, `Hopper-v5`,
 //!   `Walker2d-v5` ([`ENV_IDS`]).
 //! - [`MujocoSim`] is the generic core (model from an MJCF file or string, frame skip, state
 //!   get/set, physics stepping with instability detection); a [`Task`] adds observation, reward,
 //!   termination and reset distribution; [`MujocoEnv`] joins the two and implements
-//!   [`Env`](sam_core::Env) and [`PhysicsEnv`] (state injection with
+//!   [`Env`] and [`PhysicsEnv`] (state injection with
 //!   [`PhysicsEnv::set_state`]).
-//! - [`check_env`] checks any environment against the [`Env`](sam_core::Env) contract.
+//! - [`check_env`] checks any environment against the [`Env`] contract.
 //!
 //! Observations are `f32` (Gymnasium's are `f64`; the tests check agreement to 1e-6 relative);
 //! rewards are `f64`. Bad actions (wrong length, NaN, infinity) and diverging simulations are
-//! [`EnvError`](sam_core::EnvError)s, never panics or silent resets.
+//! [`EnvError`]s, never panics or silent resets.
 //!
 //! The MuJoCo 3.17.0 library is fetched by the build script on first build (see the README).
 //!

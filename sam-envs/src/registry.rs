@@ -13,9 +13,9 @@ pub const ENV_IDS: [&str; 5] = [
 ];
 
 /// Builds a registered task with its default options, wrapped in a
-/// [`TimeLimit`](sam_core::TimeLimit) of its step limit (1000, or 50 for Reacher).
+/// [`TimeLimit`](crate::TimeLimit) of its step limit (1000, or 50 for Reacher).
 ///
-/// The result implements [`Env`](sam_core::Env) and [`PhysicsEnv`]; it must be reset before the
+/// The result implements [`Env`](crate::Env) and [`PhysicsEnv`]; it must be reset before the
 /// first step.
 ///
 /// # Errors
