@@ -11,6 +11,7 @@
 //!   with its [`DiagGaussian`] (log-probabilities, entropy, KL), [`Critic`] (`Q(s, a)`),
 //!   [`ValueFunction`] (`V(s)`) and [`RewardModel`] (a learned `r(s, a)`, such as a
 //!   discriminator).
+//! - [`Actor`]: anything that picks an action for a flat observation (closures included).
 //! - Error enums: [`EnvError`], [`CoreError`], [`CheckError`].
 //! - [`testing::PointEnv`], a tiny deterministic environment for tests.
 //!
@@ -37,6 +38,7 @@
 //! ```
 #![warn(missing_docs)]
 
+mod actor;
 mod checker;
 mod env;
 mod error;
@@ -44,6 +46,7 @@ mod policy;
 mod space;
 pub mod testing;
 
+pub use actor::Actor;
 pub use checker::{CheckReport, check_env};
 pub use env::{Env, Step, TimeLimit, validate_action};
 pub use error::{CheckError, CoreError, EnvError};

@@ -8,8 +8,10 @@
 //! - [`RolloutBuffer`]: on-policy steps with GAE(lambda), bootstrapping through truncation from
 //!   the value of the final observation.
 //!
-//! Expert demonstrations (file formats, selection, statistics, recording) are the next part of
-//! this crate.
+//! - [`Demonstrations`] of [`Trajectory`]s: `.npz` files in the native, SAM and baselines
+//!   layouts ([`Layout`], autodetected), selection ([`Demonstrations::first`], `random`,
+//!   `subsample`, `split`), [`DemoStats`], validation against an env, [`record`]ing from an
+//!   [`Actor`](sam_core::Actor), atomic writes.
 //!
 //! # Example
 //! ```
@@ -33,12 +35,14 @@
 //! ```
 #![warn(missing_docs)]
 
+mod demos;
 mod error;
 mod prioritized;
 mod replay;
 mod rollout;
 mod sum_tree;
 
+pub use demos::{DemoError, DemoStats, Demonstrations, Layout, LoadOptions, Trajectory, record};
 pub use error::DataError;
 pub use prioritized::PrioritizedReplay;
 pub use replay::{Batch, NStep, NStepBatch, ReplayBuffer, Transition};

@@ -1,0 +1,63 @@
+//! Print statistics of a demonstration file, one `name: value` per line.
+//!
+//! ```text
+//! cargo run --example demos_info -- FILE [--layout native|sam|baselines] [--max-episode-steps N]
+//! ```
+
+use clap::{Parser, ValueEnum};
+use sam::data::{Demonstrations, Layout, LoadOptions};
+use std::process::ExitCode;
+
+/// File layouts on the command line.
+#[derive(Clone, Copy, ValueEnum)]
+enum LayoutArg {
+    /// sam's own layout.
+    Native,
+    /// The SAM authors' layout.
+    Sam,
+    /// OpenAI baselines' GAIL layout.
+    Baselines,
+}
+
+/// Command-line options.
+#[derive(Parser)]
+#[command(about = "Statistics of an expert demonstration file (.npz)")]
+struct Args {
+    /// The .npz file.
+    file: std::path::PathBuf,
+    /// Layout; detected from the keys when omitted.
+    #[arg(long, value_enum)]
+    layout: Option<LayoutArg>,
+    /// The env's step limit, to read done flags on that step as truncations.
+    #[arg(long)]
+    max_episode_steps: Option<usize>,
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    let opts = LoadOptions {
+        layout: args.layout.map(|l| match l {
+            LayoutArg::Native => Layout::Native,
+            LayoutArg::Sam => Layout::Sam,
+            LayoutArg::Baselines => Layout::Baselines,
+        }),
+        max_episode_steps: args.max_episode_steps,
+        ..LoadOptions::default()
+    };
+    let result = Demonstrations::load_with(&args.file, &opts).and_then(|d| {
+        let stats = d.stats()?;
+        println!("file: {}", args.file.display());
+        println!("env_id: {}", d.env_id.as_deref().unwrap_or("unknown"));
+        println!("obs_dim: {}", d.obs_dim);
+        println!("act_dim: {}", d.act_dim);
+        println!("{stats}");
+        Ok(())
+    });
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

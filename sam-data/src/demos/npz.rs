@@ -1,0 +1,808 @@
+//! Reading and writing demonstrations as `.npz` archives (with the maintained `npyz` crate).
+//!
+//! # Native layout (version 1)
+//! Written by [`Demonstrations::save`]; `M` is the total number of transitions, `N` the number
+//! of trajectories, trajectories stored one after another:
+//!
+//! | key | dtype | shape | meaning |
+//! | --- | --- | --- | --- |
+//! | `metadata` | `u1` | `[bytes]` | UTF-8 JSON: `{"format": "sam-demonstrations", "version": 1, "env_id": ..., "obs_dim": ..., "act_dim": ...}` |
+//! | `lengths` | `i8` | `[N]` | transitions stored per trajectory |
+//! | `episode_returns` | `f8` | `[N]` | return of each full episode |
+//! | `episode_lengths` | `i8` | `[N]` | length of each full episode |
+//! | `obs`, `next_obs` | `f4` | `[M, obs_dim]` | observations |
+//! | `actions` | `f4` | `[M, act_dim]` | actions |
+//! | `rewards` | `f8` | `[M]` | rewards |
+//! | `terminated`, `truncated` | `b1` | `[M]` | flags |
+//! | `obs_low`, `obs_high`, `act_low`, `act_high` | `f4` | `[dim]` | spaces (optional) |
+//!
+//! # SAM layout (the authors' code, densified)
+//! `obs0`, `obs1` `[N, T, obs_dim]`, `acs` `[N, T, act_dim]`, `env_rews`, `dones1` `[N, T]`,
+//! `ep_lens`, `ep_env_rets` `[N]`; trajectories shorter than `T` are zero-padded and `ep_lens`
+//! gives their true lengths. A set `dones1` flag is read as `terminated`, or as `truncated` when
+//! it falls on step [`LoadOptions::max_episode_steps`]; a trajectory that ends without a flag
+//! is truncated. The authors' original files store one pickled object array per key: those are
+//! refused with [`DemoError::Pickled`], whose message gives the conversion command.
+//!
+//! # OpenAI baselines GAIL layout
+//! `obs` `[N, T, obs_dim]` (or flat `[M, obs_dim]`), `acs`, `rews`, optional `ep_rets`, and
+//! optionally `dones` or `episode_starts` (required for flat arrays, to split episodes). There is
+//! no next-observation key: `next_obs[t] = obs[t + 1]`, and the last transition of each
+//! trajectory repeats its own observation (documented loss; imitation from `(s, a)` pairs and BC
+//! do not use it).
+
+use super::{DemoError, Demonstrations, Trajectory};
+use npyz::npz::{NpzArchive, NpzWriter};
+use npyz::{DType, Order, TypeChar, WriterBuilder};
+use sam_core::BoxSpace;
+use std::fs::File;
+use std::io::{BufReader, BufWriter, Read, Seek, Write};
+use std::path::Path;
+
+/// The file layouts [`Demonstrations::load_with`] understands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Layout {
+    /// sam's own layout (see the module docs).
+    Native,
+    /// The SAM authors' layout, densified.
+    Sam,
+    /// OpenAI baselines' GAIL layout.
+    Baselines,
+}
+
+/// Options of [`Demonstrations::load_with`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoadOptions {
+    /// Layout to read; `None` detects it from the keys.
+    pub layout: Option<Layout>,
+    /// Largest array (in bytes) that is read; headers claiming more are refused before any
+    /// allocation. Default 4 GiB.
+    pub max_array_bytes: u64,
+    /// The environment's step limit, to read a done flag on that step as a truncation (SAM and
+    /// baselines layouts, which do not tell the two apart).
+    pub max_episode_steps: Option<usize>,
+}
+
+impl Default for LoadOptions {
+    fn default() -> Self {
+        Self {
+            layout: None,
+            max_array_bytes: 4 << 30,
+            max_episode_steps: None,
+        }
+    }
+}
+
+const FORMAT: &str = "sam-demonstrations";
+const VERSION: u64 = 1;
+
+/// A numeric array read from the archive, converted to `f64`.
+struct Array {
+    shape: Vec<usize>,
+    data: Vec<f64>,
+}
+
+struct Reader<R: Read + Seek> {
+    npz: NpzArchive<R>,
+    origin: String,
+    keys: Vec<String>,
+    max_bytes: u64,
+}
+
+impl<R: Read + Seek> Reader<R> {
+    fn new(reader: R, origin: String, max_bytes: u64) -> Result<Self, DemoError> {
+        let npz = NpzArchive::new(reader).map_err(|e| DemoError::NotNpz {
+            origin: origin.clone(),
+            reason: e.to_string(),
+        })?;
+        let keys = npz.array_names().map(str::to_owned).collect();
+        Ok(Self {
+            npz,
+            origin,
+            keys,
+            max_bytes,
+        })
+    }
+
+    fn has(&self, key: &str) -> bool {
+        self.keys.iter().any(|k| k == key)
+    }
+
+    fn need(&mut self, key: &'static str, layout: &'static str) -> Result<Array, DemoError> {
+        if !self.has(key) {
+            return Err(DemoError::MissingKey {
+                origin: self.origin.clone(),
+                key,
+                layout,
+                present: self.keys.clone(),
+            });
+        }
+        self.read(key)
+    }
+
+    fn maybe(&mut self, key: &'static str) -> Result<Option<Array>, DemoError> {
+        if self.has(key) {
+            self.read(key).map(Some)
+        } else {
+            Ok(None)
+        }
+    }
+
+    fn read(&mut self, key: &str) -> Result<Array, DemoError> {
+        let origin = self.origin.clone();
+        let corrupt = |e: std::io::Error| DemoError::NotNpz {
+            origin: origin.clone(),
+            reason: format!("array `{key}`: {e}"),
+        };
+        // Read the whole entry first: the zip CRC is only checked at the end of an entry, and npy
+        // parsing stops after the last element. The read is bounded by the configured limit.
+        let mut bytes = Vec::new();
+        {
+            let entry = self
+                .npz
+                .zip_archive()
+                .by_name(&npyz::npz::file_name_from_array_name(key))
+                .map_err(|e| DemoError::NotNpz {
+                    origin: origin.clone(),
+                    reason: format!("array `{key}`: {e}"),
+                })?;
+            let limit = self.max_bytes.saturating_add(1 << 20);
+            if entry.size() > limit {
+                return Err(DemoError::TooLarge {
+                    origin: origin.clone(),
+                    key: key.into(),
+                    claimed: entry.size(),
+                    limit_what: "LoadOptions::max_array_bytes",
+                    limit: self.max_bytes,
+                });
+            }
+            entry.take(limit).read_to_end(&mut bytes).map_err(corrupt)?;
+        }
+        let entry_size = bytes.len() as u64;
+        let file = npyz::NpyFile::new(std::io::Cursor::new(bytes)).map_err(corrupt)?;
+        if file.uses_pickled_array() {
+            return Err(DemoError::Pickled {
+                origin,
+                key: key.into(),
+            });
+        }
+        let DType::Plain(ts) = file.dtype() else {
+            return Err(DemoError::DType {
+                origin,
+                key: key.into(),
+                dtype: format!("{:?}", file.dtype()),
+            });
+        };
+        let shape: Vec<usize> = file.shape().iter().map(|&d| d as usize).collect();
+        let elements = file
+            .shape()
+            .iter()
+            .try_fold(1u64, |acc, &d| acc.checked_mul(d))
+            .unwrap_or(u64::MAX);
+        let claimed = elements.saturating_mul(ts.num_bytes().unwrap_or(usize::MAX) as u64);
+        let too_large = |limit_what, limit| DemoError::TooLarge {
+            origin: origin.clone(),
+            key: key.into(),
+            claimed,
+            limit_what,
+            limit,
+        };
+        if claimed > entry_size {
+            return Err(too_large("the archive entry", entry_size));
+        }
+        if claimed > self.max_bytes {
+            return Err(too_large("LoadOptions::max_array_bytes", self.max_bytes));
+        }
+        if file.order() == Order::Fortran && shape.len() > 1 {
+            return Err(DemoError::Shape {
+                origin,
+                detail: format!(
+                    "array `{key}` is Fortran-ordered; save it with np.ascontiguousarray"
+                ),
+            });
+        }
+        let size = ts.size_field();
+        let data: Vec<f64> = match (ts.type_char(), size) {
+            (TypeChar::Float, 4) => conv(file.into_vec::<f32>(), f64::from),
+            (TypeChar::Float, 8) => file.into_vec::<f64>(),
+            (TypeChar::Int, 1) => conv(file.into_vec::<i8>(), f64::from),
+            (TypeChar::Int, 2) => conv(file.into_vec::<i16>(), f64::from),
+            (TypeChar::Int, 4) => conv(file.into_vec::<i32>(), f64::from),
+            (TypeChar::Int, 8) => conv(file.into_vec::<i64>(), |v| v as f64),
+            (TypeChar::Uint, 1) => conv(file.into_vec::<u8>(), f64::from),
+            (TypeChar::Uint, 2) => conv(file.into_vec::<u16>(), f64::from),
+            (TypeChar::Uint, 4) => conv(file.into_vec::<u32>(), f64::from),
+            (TypeChar::Uint, 8) => conv(file.into_vec::<u64>(), |v| v as f64),
+            (TypeChar::Bool, _) => conv(file.into_vec::<bool>(), |b| f64::from(u8::from(b))),
+            _ => {
+                return Err(DemoError::DType {
+                    origin,
+                    key: key.into(),
+                    dtype: ts.to_string(),
+                });
+            }
+        }
+        .map_err(corrupt)?;
+        Ok(Array { shape, data })
+    }
+
+    fn bytes(&mut self, key: &'static str, layout: &'static str) -> Result<Vec<u8>, DemoError> {
+        Ok(self
+            .need(key, layout)?
+            .data
+            .iter()
+            .map(|&b| b as u8)
+            .collect())
+    }
+}
+
+fn conv<T, F: Fn(T) -> f64>(v: std::io::Result<Vec<T>>, f: F) -> std::io::Result<Vec<f64>> {
+    v.map(|v| v.into_iter().map(f).collect())
+}
+
+fn shape_err(origin: &str, detail: String) -> DemoError {
+    DemoError::Shape {
+        origin: origin.into(),
+        detail,
+    }
+}
+
+fn check_finite(origin: &str, key: &str, v: &[f64]) -> Result<(), DemoError> {
+    match v.iter().position(|x| !x.is_finite()) {
+        Some(index) => Err(DemoError::NonFinite {
+            origin: origin.into(),
+            key: key.into(),
+            index,
+            value: v[index],
+        }),
+        None => Ok(()),
+    }
+}
+
+fn to_f32(v: &[f64]) -> Vec<f32> {
+    v.iter().map(|&x| x as f32).collect()
+}
+
+fn check_returns(origin: &str, trajs: &[Trajectory]) -> Result<(), DemoError> {
+    for (i, t) in trajs.iter().enumerate() {
+        if t.len() == t.episode_length {
+            let sum: f64 = t.rewards.iter().sum();
+            if (sum - t.episode_return).abs() > 1e-4 * t.episode_return.abs().max(1.0) {
+                return Err(DemoError::Inconsistent {
+                    origin: origin.into(),
+                    detail: format!(
+                        "trajectory {i}: stored return {} but its rewards sum to {sum}",
+                        t.episode_return
+                    ),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+impl Demonstrations {
+    /// Loads a file in any supported layout, detected from its keys.
+    ///
+    /// # Errors
+    /// Any [`DemoError`]: unreadable, corrupt or truncated files, unknown layouts, missing keys,
+    /// pickled arrays, ragged or inconsistent shapes, non-finite values, absurd sizes.
+    pub fn load(path: impl AsRef<Path>) -> Result<Self, DemoError> {
+        Self::load_with(path, &LoadOptions::default())
+    }
+
+    /// Loads a file with explicit options.
+    ///
+    /// # Errors
+    /// As [`Demonstrations::load`].
+    pub fn load_with(path: impl AsRef<Path>, opts: &LoadOptions) -> Result<Self, DemoError> {
+        let path = path.as_ref();
+        let file = File::open(path).map_err(|source| DemoError::Io {
+            path: path.into(),
+            source,
+        })?;
+        Self::from_reader(BufReader::new(file), &path.display().to_string(), opts)
+    }
+
+    /// Reads demonstrations from any seekable reader; `origin` names it in error messages.
+    ///
+    /// # Errors
+    /// As [`Demonstrations::load`].
+    pub fn from_reader<R: Read + Seek>(
+        reader: R,
+        origin: &str,
+        opts: &LoadOptions,
+    ) -> Result<Self, DemoError> {
+        let mut r = Reader::new(reader, origin.into(), opts.max_array_bytes)?;
+        let layout = match opts.layout {
+            Some(l) => l,
+            None if r.has("metadata") && r.has("lengths") => Layout::Native,
+            None if r.has("obs0") => Layout::Sam,
+            None if r.has("obs") && r.has("acs") => Layout::Baselines,
+            None => {
+                return Err(DemoError::UnknownLayout {
+                    origin: origin.into(),
+                    keys: r.keys.clone(),
+                });
+            }
+        };
+        let demos = match layout {
+            Layout::Native => read_native(&mut r)?,
+            Layout::Sam => read_sam(&mut r, opts)?,
+            Layout::Baselines => read_baselines(&mut r, opts)?,
+        };
+        if demos.transitions() == 0 {
+            return Err(DemoError::Empty {
+                origin: origin.into(),
+            });
+        }
+        check_returns(origin, &demos.trajectories)?;
+        Ok(demos)
+    }
+
+    /// Writes the native layout atomically: to a temporary file beside `path`, synced, then
+    /// renamed, so that a crash never leaves a half-written file under `path`.
+    ///
+    /// # Errors
+    /// [`DemoError::Io`].
+    pub fn save(&self, path: impl AsRef<Path>) -> Result<(), DemoError> {
+        let path = path.as_ref();
+        let io = |source| DemoError::Io {
+            path: path.into(),
+            source,
+        };
+        let tmp = path.with_extension(format!("npz.tmp{}", std::process::id()));
+        let result = self.write_native(&tmp).map_err(io);
+        if result.is_err() {
+            let _ = std::fs::remove_file(&tmp);
+            return result;
+        }
+        std::fs::rename(&tmp, path).map_err(io)
+    }
+
+    fn write_native(&self, tmp: &Path) -> std::io::Result<()> {
+        let file = File::create(tmp)?;
+        let mut npz = NpzWriter::new(BufWriter::new(file));
+        let m = self.transitions() as u64;
+        let meta = serde_json::json!({
+            "format": FORMAT,
+            "version": VERSION,
+            "env_id": self.env_id,
+            "obs_dim": self.obs_dim,
+            "act_dim": self.act_dim,
+        })
+        .to_string()
+        .into_bytes();
+        let t = &self.trajectories;
+        write_array(&mut npz, "metadata", &[meta.len() as u64], meta)?;
+        write_array(
+            &mut npz,
+            "lengths",
+            &[t.len() as u64],
+            t.iter().map(|t| t.len() as i64),
+        )?;
+        write_array(
+            &mut npz,
+            "episode_returns",
+            &[t.len() as u64],
+            t.iter().map(|t| t.episode_return),
+        )?;
+        write_array(
+            &mut npz,
+            "episode_lengths",
+            &[t.len() as u64],
+            t.iter().map(|t| t.episode_length as i64),
+        )?;
+        let (od, ad) = (self.obs_dim as u64, self.act_dim as u64);
+        write_array(
+            &mut npz,
+            "obs",
+            &[m, od],
+            t.iter().flat_map(|t| t.obs.iter().copied()),
+        )?;
+        write_array(
+            &mut npz,
+            "next_obs",
+            &[m, od],
+            t.iter().flat_map(|t| t.next_obs.iter().copied()),
+        )?;
+        write_array(
+            &mut npz,
+            "actions",
+            &[m, ad],
+            t.iter().flat_map(|t| t.actions.iter().copied()),
+        )?;
+        write_array(
+            &mut npz,
+            "rewards",
+            &[m],
+            t.iter().flat_map(|t| t.rewards.iter().copied()),
+        )?;
+        write_array(
+            &mut npz,
+            "terminated",
+            &[m],
+            t.iter().flat_map(|t| t.terminated.iter().copied()),
+        )?;
+        write_array(
+            &mut npz,
+            "truncated",
+            &[m],
+            t.iter().flat_map(|t| t.truncated.iter().copied()),
+        )?;
+        for (lo, hi, space) in [
+            ("obs_low", "obs_high", &self.observation_space),
+            ("act_low", "act_high", &self.action_space),
+        ] {
+            if let Some(s) = space {
+                write_array(&mut npz, lo, &[s.dim() as u64], s.low().iter().copied())?;
+                write_array(&mut npz, hi, &[s.dim() as u64], s.high().iter().copied())?;
+            }
+        }
+        let mut w = npz.zip_writer().finish().map_err(std::io::Error::other)?;
+        w.flush()?;
+        w.get_ref().sync_all()
+    }
+}
+
+fn write_array<T, W, I>(
+    npz: &mut NpzWriter<W>,
+    name: &str,
+    shape: &[u64],
+    data: I,
+) -> std::io::Result<()>
+where
+    T: npyz::AutoSerialize,
+    W: Write + Seek,
+    I: IntoIterator<Item = T>,
+{
+    let mut w = npz
+        .array::<T>(name, npyz::zip::write::FileOptions::default())?
+        .default_dtype()
+        .shape(shape)
+        .begin_nd()?;
+    w.extend(data)?;
+    w.finish()
+}
+
+fn space(lo: Option<Array>, hi: Option<Array>, dim: usize) -> Option<BoxSpace> {
+    match (lo, hi) {
+        (Some(l), Some(h)) if l.data.len() == dim && h.data.len() == dim => {
+            BoxSpace::new(to_f32(&l.data), to_f32(&h.data)).ok()
+        }
+        _ => None,
+    }
+}
+
+fn read_native<R: Read + Seek>(r: &mut Reader<R>) -> Result<Demonstrations, DemoError> {
+    const L: &str = "native";
+    let origin = r.origin.clone();
+    let meta_bytes = r.bytes("metadata", L)?;
+    let meta: serde_json::Value =
+        serde_json::from_slice(&meta_bytes).map_err(|e| DemoError::Inconsistent {
+            origin: origin.clone(),
+            detail: format!("metadata is not JSON: {e}"),
+        })?;
+    if meta["format"] != FORMAT {
+        return Err(DemoError::Inconsistent {
+            origin,
+            detail: format!(
+                "metadata format is {}, expected \"{FORMAT}\"",
+                meta["format"]
+            ),
+        });
+    }
+    let version = meta["version"].as_u64().unwrap_or(0);
+    if version != VERSION {
+        return Err(DemoError::Inconsistent {
+            origin,
+            detail: format!("native layout version {version}; this sam reads version {VERSION}"),
+        });
+    }
+    let dim = |k: &str| meta[k].as_u64().filter(|&d| d > 0).map(|d| d as usize);
+    let (Some(od), Some(ad)) = (dim("obs_dim"), dim("act_dim")) else {
+        return Err(DemoError::Inconsistent {
+            origin,
+            detail: "metadata lacks a positive obs_dim or act_dim".into(),
+        });
+    };
+    let env_id = meta["env_id"].as_str().map(str::to_owned);
+    let lengths = r.need("lengths", L)?.data;
+    let rets = r.need("episode_returns", L)?.data;
+    let ep_lens = r.need("episode_lengths", L)?.data;
+    let n = lengths.len();
+    if rets.len() != n || ep_lens.len() != n {
+        return Err(shape_err(
+            &origin,
+            format!(
+                "lengths, episode_returns, episode_lengths have {n}, {}, {} entries",
+                rets.len(),
+                ep_lens.len()
+            ),
+        ));
+    }
+    let total: usize = lengths.iter().map(|&l| l as usize).sum();
+    let mut get = |key: &'static str, width: usize| -> Result<Vec<f64>, DemoError> {
+        let a = r.need(key, L)?;
+        if a.data.len() != total * width {
+            return Err(shape_err(
+                &origin,
+                format!(
+                    "`{key}` has shape {:?}, expected [{total}, {width}] (the sum of lengths)",
+                    a.shape
+                ),
+            ));
+        }
+        check_finite(&origin, key, &a.data)?;
+        Ok(a.data)
+    };
+    let obs = get("obs", od)?;
+    let next_obs = get("next_obs", od)?;
+    let actions = get("actions", ad)?;
+    let rewards = get("rewards", 1)?;
+    let terminated = get("terminated", 1)?;
+    let truncated = get("truncated", 1)?;
+    check_finite(&origin, "episode_returns", &rets)?;
+    let mut trajectories = Vec::with_capacity(n);
+    let mut s = 0;
+    for i in 0..n {
+        let l = lengths[i] as usize;
+        trajectories.push(Trajectory {
+            obs: to_f32(&obs[s * od..(s + l) * od]),
+            actions: to_f32(&actions[s * ad..(s + l) * ad]),
+            rewards: rewards[s..s + l].to_vec(),
+            next_obs: to_f32(&next_obs[s * od..(s + l) * od]),
+            terminated: terminated[s..s + l].iter().map(|&b| b != 0.0).collect(),
+            truncated: truncated[s..s + l].iter().map(|&b| b != 0.0).collect(),
+            episode_return: rets[i],
+            episode_length: ep_lens[i] as usize,
+        });
+        s += l;
+    }
+    let observation_space = space(r.maybe("obs_low")?, r.maybe("obs_high")?, od);
+    let action_space = space(r.maybe("act_low")?, r.maybe("act_high")?, ad);
+    Ok(Demonstrations {
+        env_id,
+        obs_dim: od,
+        act_dim: ad,
+        observation_space,
+        action_space,
+        trajectories,
+    })
+}
+
+/// Flag semantics shared by the SAM and baselines layouts: a done on step `max_episode_steps`
+/// is a truncation, any other done a termination.
+fn done_flags(done: bool, step: usize, opts: &LoadOptions) -> (bool, bool) {
+    let at_limit = opts.max_episode_steps.is_some_and(|m| step + 1 == m);
+    (done && !at_limit, done && at_limit)
+}
+
+fn read_sam<R: Read + Seek>(
+    r: &mut Reader<R>,
+    opts: &LoadOptions,
+) -> Result<Demonstrations, DemoError> {
+    const L: &str = "SAM";
+    let origin = r.origin.clone();
+    let obs0 = r.need("obs0", L)?;
+    let acs = r.need("acs", L)?;
+    let rews = r.need("env_rews", L)?;
+    let dones = r.need("dones1", L)?;
+    let obs1 = r.need("obs1", L)?;
+    let ep_lens = r.need("ep_lens", L)?;
+    let rets = r.need("ep_env_rets", L)?;
+    let (n, t, od) = match obs0.shape[..] {
+        [n, t, d] if d > 0 => (n, t, d),
+        _ => {
+            return Err(shape_err(
+                &origin,
+                format!(
+                    "`obs0` has shape {:?}, expected [trajectories, T, obs_dim]",
+                    obs0.shape
+                ),
+            ));
+        }
+    };
+    let ad = match acs.shape[..] {
+        [an, at, d] if an == n && at == t && d > 0 => d,
+        _ => {
+            return Err(shape_err(
+                &origin,
+                format!(
+                    "`acs` has shape {:?}, expected [{n}, {t}, act_dim]",
+                    acs.shape
+                ),
+            ));
+        }
+    };
+    for (key, a, want) in [
+        ("obs1", &obs1, vec![n, t, od]),
+        ("env_rews", &rews, vec![n, t]),
+        ("dones1", &dones, vec![n, t]),
+        ("ep_lens", &ep_lens, vec![n]),
+        ("ep_env_rets", &rets, vec![n]),
+    ] {
+        // (n, t, 1) is accepted for per-step scalars.
+        let ok = a.shape == want || (want.len() == 2 && a.shape == [n, t, 1]);
+        if !ok {
+            return Err(shape_err(
+                &origin,
+                format!("`{key}` has shape {:?}, expected {want:?}", a.shape),
+            ));
+        }
+    }
+    check_finite(&origin, "ep_env_rets", &rets.data)?;
+    let mut trajectories = Vec::with_capacity(n);
+    for i in 0..n {
+        let len = ep_lens.data[i];
+        if !(len >= 1.0 && len <= t as f64 && len.fract() == 0.0) {
+            return Err(DemoError::Inconsistent {
+                origin,
+                detail: format!("ep_lens[{i}] = {len} but trajectories hold T = {t} steps"),
+            });
+        }
+        let len = len as usize;
+        let rows = |a: &Array, w: usize, key: &str| -> Result<Vec<f64>, DemoError> {
+            let v = a.data[i * t * w..(i * t + len) * w].to_vec();
+            check_finite(&origin, key, &v).map(|()| v)
+        };
+        let d = rows(&dones, 1, "dones1")?;
+        let mut terminated = Vec::with_capacity(len);
+        let mut truncated = Vec::with_capacity(len);
+        for (s, &done) in d.iter().enumerate() {
+            let (te, tr) = done_flags(done != 0.0, s, opts);
+            terminated.push(te);
+            truncated.push(tr || (s + 1 == len && done == 0.0));
+        }
+        trajectories.push(Trajectory {
+            obs: to_f32(&rows(&obs0, od, "obs0")?),
+            actions: to_f32(&rows(&acs, ad, "acs")?),
+            rewards: rows(&rews, 1, "env_rews")?,
+            next_obs: to_f32(&rows(&obs1, od, "obs1")?),
+            terminated,
+            truncated,
+            episode_return: rets.data[i],
+            episode_length: len,
+        });
+    }
+    Ok(Demonstrations {
+        env_id: None,
+        obs_dim: od,
+        act_dim: ad,
+        observation_space: None,
+        action_space: None,
+        trajectories,
+    })
+}
+
+fn read_baselines<R: Read + Seek>(
+    r: &mut Reader<R>,
+    opts: &LoadOptions,
+) -> Result<Demonstrations, DemoError> {
+    const L: &str = "baselines";
+    let origin = r.origin.clone();
+    let obs = r.need("obs", L)?;
+    let acs = r.need("acs", L)?;
+    let rews = r.need("rews", L)?;
+    let rets = r.maybe("ep_rets")?;
+    let dones = r.maybe("dones")?;
+    let starts = r.maybe("episode_starts")?;
+    check_finite(&origin, "obs", &obs.data)?;
+    check_finite(&origin, "acs", &acs.data)?;
+    check_finite(&origin, "rews", &rews.data)?;
+    // Episode boundaries as (start row, length, ended by a done flag) over flat rows.
+    let (od, ad, episodes): (usize, usize, Vec<(usize, usize, bool)>) = match (
+        &obs.shape[..],
+        &acs.shape[..],
+    ) {
+        ([n, t, od], [an, at, ad]) if an == n && at == t => {
+            if rews.data.len() != n * t {
+                return Err(shape_err(
+                    &origin,
+                    format!("`rews` has shape {:?}, expected [{n}, {t}]", rews.shape),
+                ));
+            }
+            let eps = (0..*n)
+                .map(|i| match &dones {
+                    Some(d) => match (0..*t).find(|&s| d.data[i * t + s] != 0.0) {
+                        Some(s) => (i * t, s + 1, true),
+                        None => (i * t, *t, false),
+                    },
+                    None => (i * t, *t, false),
+                })
+                .collect();
+            (*od, *ad, eps)
+        }
+        ([m, od], [am, ad]) if am == m => {
+            if rews.data.len() != *m {
+                return Err(shape_err(
+                    &origin,
+                    format!("`rews` has shape {:?}, expected [{m}]", rews.shape),
+                ));
+            }
+            let mut eps = Vec::new();
+            let mut begin = 0;
+            for s in 0..*m {
+                let ends = match (&starts, &dones) {
+                    (Some(st), _) => s + 1 == *m || st.data[s + 1] != 0.0,
+                    (None, Some(d)) => d.data[s] != 0.0 || s + 1 == *m,
+                    (None, None) => {
+                        return Err(shape_err(
+                            &origin,
+                            "flat `obs` needs `episode_starts` or `dones` to split episodes".into(),
+                        ));
+                    }
+                };
+                if ends {
+                    let by_done = dones.as_ref().is_some_and(|d| d.data[s] != 0.0);
+                    eps.push((begin, s + 1 - begin, by_done));
+                    begin = s + 1;
+                }
+            }
+            (*od, *ad, eps)
+        }
+        _ => {
+            return Err(shape_err(
+                &origin,
+                format!(
+                    "`obs` {:?} and `acs` {:?} must both be [trajectories, T, dim] or [transitions, dim]",
+                    obs.shape, acs.shape
+                ),
+            ));
+        }
+    };
+    if od == 0 || ad == 0 {
+        return Err(shape_err(
+            &origin,
+            "zero-width observations or actions".into(),
+        ));
+    }
+    if let Some(r) = &rets
+        && r.data.len() != episodes.len()
+    {
+        return Err(DemoError::Inconsistent {
+            origin,
+            detail: format!(
+                "`ep_rets` has {} entries for {} episodes",
+                r.data.len(),
+                episodes.len()
+            ),
+        });
+    }
+    let trajectories = episodes
+        .iter()
+        .enumerate()
+        .map(|(i, &(start, len, by_done))| {
+            let o = &obs.data[start * od..(start + len) * od];
+            let mut next = o[od..].to_vec();
+            next.extend_from_slice(&o[(len - 1) * od..]);
+            let mut terminated = vec![false; len];
+            let mut truncated = vec![false; len];
+            let (te, tr) = done_flags(by_done, len - 1, opts);
+            terminated[len - 1] = te;
+            truncated[len - 1] = tr || !by_done;
+            let rewards = rews.data[start..start + len].to_vec();
+            let episode_return = rets
+                .as_ref()
+                .map_or_else(|| rewards.iter().sum(), |r| r.data[i]);
+            Trajectory {
+                obs: to_f32(o),
+                actions: to_f32(&acs.data[start * ad..(start + len) * ad]),
+                rewards,
+                next_obs: to_f32(&next),
+                terminated,
+                truncated,
+                episode_return,
+                episode_length: len,
+            }
+        })
+        .collect();
+    Ok(Demonstrations {
+        env_id: None,
+        obs_dim: od,
+        act_dim: ad,
+        observation_space: None,
+        action_space: None,
+        trajectories,
+    })
+}
