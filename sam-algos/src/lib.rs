@@ -1,10 +1,76 @@
-//! Learners of `sam`: SAM, the off-policy adversarial imitation learner of Blondé & Kalousis
-//! (AISTATS 2019), and its baseline GAIL with TRPO or PPO.
+//! Learners of `sam` and the building blocks they share.
 //!
-//! This crate is being built issue by issue (see `docs/ARCHITECTURE.md`); the learners will
-//! implement their parts through the traits of [`sam_core`]: actors are
-//! [`Policy`](sam_core::Policy)s, critics [`Critic`](sam_core::Critic)s and the discriminator a
-//! [`RewardModel`](sam_core::RewardModel).
+//! - Networks: [`Mlp`] + [`MlpConfig`] (widths, [`Activation`], optional layer norm after the
+//!   activation, output activation, [`Init`]), with an explicit input-gradient pass
+//!   ([`Mlp::input_gradient`]) for gradient penalties; [`DeterministicActor`], [`QNetwork`].
+//! - Optimisation: [`adam`] (epsilon 1e-8), [`FlatGrads`] (flat gradient vectors for worker
+//!   averaging and global-norm clipping), [`polyak_update`].
+//! - Normalisation: [`RunningMeanStd`] (mergeable), [`ObsNormalizer`], [`PopArt`].
+//! - Exploration: [`GaussianNoise`], [`OuNoise`], [`AdaptiveParamNoise`].
+//! - Gradient penalty: [`gradient_penalty`].
+//! - The expert trainer [`Td3`] / [`train_td3`].
+//!
+//! Everything is generic over burn's backend; [`Cpu`] is the default CPU backend (burn-flex,
+//! or ndarray without the `flex` feature) and [`CpuAutodiff`] its autodiff decorator.
+//!
+//! # Example
+//! ```
+//! use sam_algos::{Cpu, Mlp, MlpConfig, Activation};
+//! use burn::tensor::Tensor;
+//! let device = Default::default();
+//! let net: Mlp<Cpu> = MlpConfig::new(3, vec![8, 8], 2)
+//!     .with_activation(Activation::LeakyRelu(0.2))
+//!     .with_layer_norm(true)
+//!     .init(&device);
+//! let y = net.forward(Tensor::zeros([5, 3], &device));
+//! assert_eq!(y.dims(), [5, 2]);
+//! ```
 #![warn(missing_docs)]
 
+mod error;
+mod gp;
+mod modules;
+mod nn;
+mod noise;
+mod normalize;
+mod optim;
+mod td3;
+
+pub use error::AlgoError;
+pub use gp::{GpNorm, gradient_penalty};
+pub use modules::{DeterministicActor, QNetwork, TwinQ, tensor2, values};
+pub use nn::{Activation, Init, LAYER_NORM_EPS, Mlp, MlpConfig, MlpTrace};
+pub use noise::{AdaptiveParamNoise, GaussianNoise, OuNoise};
+pub use normalize::{ObsNormalizer, PopArt, RunningMeanStd};
+pub use optim::{FlatGrads, adam, copy_params, polyak_update};
 pub use sam_core;
+pub use td3::{
+    ActorSpec, Td3, Td3Config, Td3Report, Td3Stats, evaluate, load_actor, save_actor, train_td3,
+};
+
+/// The default CPU backend: burn-flex (fastest measured for these network sizes), or ndarray
+/// when the `flex` feature is off.
+#[cfg(feature = "flex")]
+pub type Cpu = burn::backend::Flex;
+/// The default CPU backend: burn-flex (fastest measured for these network sizes), or ndarray
+/// when the `flex` feature is off.
+#[cfg(not(feature = "flex"))]
+pub type Cpu = burn::backend::NdArray;
+/// [`Cpu`] with autodiff.
+pub type CpuAutodiff = burn::backend::Autodiff<Cpu>;
+
+/// Runs `f` inside a one-thread rayon pool: burn's CPU backends hand every op to rayon, and for
+/// networks this small the hand-offs cost more than they save (3-7x slower, burn-notes).
+///
+/// # Errors
+/// [`AlgoError::Io`] if the pool cannot be built.
+pub fn single_threaded<T: Send>(f: impl FnOnce() -> T + Send) -> Result<T, AlgoError> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .map_err(|e| AlgoError::Io {
+            path: "rayon pool".into(),
+            message: e.to_string(),
+        })?;
+    Ok(pool.install(f))
+}

@@ -1,0 +1,56 @@
+//! Errors of sam-algos.
+
+use thiserror::Error;
+
+/// What can go wrong when configuring, training, checkpointing or evaluating a learner.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum AlgoError {
+    /// A configuration value is out of range.
+    #[error("invalid config field `{field}` = {value}: {expected}")]
+    Config {
+        /// Field name.
+        field: &'static str,
+        /// Given value.
+        value: String,
+        /// What is required.
+        expected: &'static str,
+    },
+    /// The environment failed.
+    #[error(transparent)]
+    Env(#[from] sam_core::EnvError),
+    /// A buffer rejected data.
+    #[error(transparent)]
+    Data(#[from] sam_data::DataError),
+    /// Demonstrations could not be used.
+    #[error(transparent)]
+    Demo(#[from] sam_data::DemoError),
+    /// A training quantity became NaN or infinite.
+    #[error(
+        "{what} became non-finite ({value}) at update {update}; lower the learning rate or check rewards"
+    )]
+    NonFinite {
+        /// Which quantity.
+        what: &'static str,
+        /// The value.
+        value: f64,
+        /// Update counter.
+        update: usize,
+    },
+    /// Reading or writing a file failed.
+    #[error("{path}: {message}")]
+    Io {
+        /// File path.
+        path: String,
+        /// What failed.
+        message: String,
+    },
+    /// A checkpoint does not fit the network it is loaded into.
+    #[error("checkpoint {path} does not fit: {detail}")]
+    Checkpoint {
+        /// File path.
+        path: String,
+        /// What does not fit.
+        detail: String,
+    },
+}

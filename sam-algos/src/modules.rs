@@ -1,0 +1,144 @@
+//! The actor and critic networks, behind the sam-core traits.
+
+use crate::{Activation, Init, Mlp, MlpConfig};
+use burn::module::Module;
+use burn::tensor::{Tensor, TensorData, backend::Backend};
+use sam_core::{BoxSpace, Critic, Policy};
+
+/// A deterministic actor: an [`Mlp`] with tanh output, mapped affinely onto the action box
+/// (`mid + half_range * tanh(.)`; for symmetric bounds, tanh times the bound).
+#[derive(Module, Debug)]
+pub struct DeterministicActor<B: Backend> {
+    /// The network (its output activation is tanh).
+    pub net: Mlp<B>,
+    /// Centre of the action box per dimension.
+    pub mid: Vec<f32>,
+    /// Half-width of the action box per dimension.
+    pub half_range: Vec<f32>,
+}
+
+impl<B: Backend> DeterministicActor<B> {
+    /// An actor for `obs_dim` observations and the bounded `action_space`.
+    pub fn new(
+        obs_dim: usize,
+        action_space: &BoxSpace,
+        hidden: &[usize],
+        activation: Activation,
+        layer_norm: bool,
+        init: Init,
+        device: &B::Device,
+    ) -> Self {
+        let net = MlpConfig::new(obs_dim, hidden.to_vec(), action_space.dim())
+            .with_activation(activation)
+            .with_layer_norm(layer_norm)
+            .with_output_activation(Activation::Tanh)
+            .with_init(init)
+            .init(device);
+        let (low, high) = (action_space.low(), action_space.high());
+        Self {
+            net,
+            mid: low.iter().zip(high).map(|(l, h)| (l + h) / 2.0).collect(),
+            half_range: low.iter().zip(high).map(|(l, h)| (h - l) / 2.0).collect(),
+        }
+    }
+
+    fn row(&self, v: &[f32], device: &B::Device) -> Tensor<B, 2> {
+        Tensor::from_data(TensorData::new(v.to_vec(), [1, v.len()]), device)
+    }
+
+    /// Actions for a batch of observations.
+    ///
+    /// # Shapes
+    /// - `obs`: `[batch, obs_dim]`; output `[batch, act_dim]`
+    pub fn forward(&self, obs: Tensor<B, 2>) -> Tensor<B, 2> {
+        let device = obs.device();
+        self.net.forward(obs) * self.row(&self.half_range, &device) + self.row(&self.mid, &device)
+    }
+
+    /// Lower and upper action bounds as `[1, act_dim]` tensors.
+    pub fn bounds(&self, device: &B::Device) -> (Tensor<B, 2>, Tensor<B, 2>) {
+        let low: Vec<f32> = self
+            .mid
+            .iter()
+            .zip(&self.half_range)
+            .map(|(m, h)| m - h)
+            .collect();
+        let high: Vec<f32> = self
+            .mid
+            .iter()
+            .zip(&self.half_range)
+            .map(|(m, h)| m + h)
+            .collect();
+        (self.row(&low, device), self.row(&high, device))
+    }
+}
+
+impl<B: Backend> Policy<B> for DeterministicActor<B> {
+    fn act(&self, obs: Tensor<B, 2>) -> Tensor<B, 2> {
+        self.forward(obs)
+    }
+}
+
+/// A state-action value network `Q(s, a)`: an [`Mlp`] over `[s, a]` (the action enters at the
+/// first layer).
+#[derive(Module, Debug)]
+pub struct QNetwork<B: Backend> {
+    /// The network, input `obs_dim + act_dim`, output 1.
+    pub net: Mlp<B>,
+}
+
+impl<B: Backend> QNetwork<B> {
+    /// A Q network.
+    pub fn new(
+        obs_dim: usize,
+        act_dim: usize,
+        hidden: &[usize],
+        activation: Activation,
+        layer_norm: bool,
+        init: Init,
+        device: &B::Device,
+    ) -> Self {
+        let net = MlpConfig::new(obs_dim + act_dim, hidden.to_vec(), 1)
+            .with_activation(activation)
+            .with_layer_norm(layer_norm)
+            .with_init(init)
+            .init(device);
+        Self { net }
+    }
+
+    /// `Q(s, a)`.
+    ///
+    /// # Shapes
+    /// - `obs`: `[batch, obs_dim]`, `action`: `[batch, act_dim]`; output `[batch, 1]`
+    pub fn forward(&self, obs: Tensor<B, 2>, action: Tensor<B, 2>) -> Tensor<B, 2> {
+        self.net.forward(Tensor::cat(vec![obs, action], 1))
+    }
+}
+
+impl<B: Backend> Critic<B> for QNetwork<B> {
+    fn q_value(&self, obs: Tensor<B, 2>, action: Tensor<B, 2>) -> Tensor<B, 2> {
+        self.forward(obs, action)
+    }
+}
+
+/// Two Q networks trained together (TD3's clipped double Q).
+#[derive(Module, Debug)]
+pub struct TwinQ<B: Backend> {
+    /// First critic (also used for the actor's loss).
+    pub q1: QNetwork<B>,
+    /// Second critic.
+    pub q2: QNetwork<B>,
+}
+
+/// Builds a `[rows, cols]` tensor from row-major data.
+pub fn tensor2<B: Backend>(data: &[f32], cols: usize, device: &B::Device) -> Tensor<B, 2> {
+    Tensor::from_data(
+        TensorData::new(data.to_vec(), [data.len() / cols.max(1), cols]),
+        device,
+    )
+}
+
+/// The values of a tensor, row-major.
+pub fn values<B: Backend, const D: usize>(t: Tensor<B, D>) -> Vec<f32> {
+    t.into_data().into_vec::<f32>().unwrap_or_default()
+}

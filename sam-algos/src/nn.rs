@@ -1,0 +1,280 @@
+//! Multi-layer perceptrons: the networks of every learner.
+
+use burn::config::Config;
+use burn::module::{Module, Param, ParamId};
+use burn::nn::{Initializer, LayerNorm, LayerNormConfig, Linear, LinearConfig};
+use burn::tensor::{Tensor, activation, backend::Backend};
+use serde::{Deserialize, Serialize};
+
+/// Element-wise activation functions.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Activation {
+    /// `x`.
+    Identity,
+    /// `tanh(x)`.
+    Tanh,
+    /// `max(x, 0)`.
+    Relu,
+    /// `max(x, slope * x)` for `0 <= slope < 1` (SAM uses 0.2).
+    LeakyRelu(f64),
+}
+
+impl Activation {
+    /// Applies the activation.
+    pub fn apply<B: Backend, const D: usize>(self, x: Tensor<B, D>) -> Tensor<B, D> {
+        match self {
+            Self::Identity => x,
+            Self::Tanh => activation::tanh(x),
+            Self::Relu => activation::relu(x),
+            // Through relu: 1.2-1.55x faster than burn's leaky_relu (a comparison + mask_where).
+            Self::LeakyRelu(s) => activation::relu(x.clone()) * (1.0 - s) + x * s,
+        }
+    }
+
+    /// The derivative `f'(z)` evaluated at pre-activations `z` (for explicit backward passes).
+    pub fn derivative<B: Backend, const D: usize>(self, z: Tensor<B, D>) -> Tensor<B, D> {
+        match self {
+            Self::Identity => z.ones_like(),
+            Self::Tanh => {
+                let t = activation::tanh(z);
+                t.clone().mul(t).neg().add_scalar(1.0)
+            }
+            Self::Relu => z.greater_elem(0.0).float(),
+            Self::LeakyRelu(s) => z.greater_elem(0.0).float() * (1.0 - s) + s,
+        }
+    }
+}
+
+/// Weight initialisation schemes; biases start at zero (except [`Init::Default`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Init {
+    /// He (Kaiming) normal: `N(0, 2 / fan_in)` (SAM's original).
+    HeNormal,
+    /// Orthogonal with a gain (PPO/TRPO practice: sqrt(2) hidden, 0.01 policy output).
+    Orthogonal(f64),
+    /// Xavier (Glorot) uniform.
+    XavierUniform,
+    /// burn's default, PyTorch's `U(+-1/sqrt(fan_in))` for weights and biases.
+    Default,
+}
+
+/// Configuration of an [`Mlp`].
+#[derive(Config, Debug, PartialEq)]
+pub struct MlpConfig {
+    /// Input width.
+    pub input: usize,
+    /// Hidden widths, for example `[64, 64]`.
+    pub hidden: Vec<usize>,
+    /// Output width.
+    pub output: usize,
+    /// Hidden activation.
+    #[config(default = "Activation::LeakyRelu(0.2)")]
+    pub activation: Activation,
+    /// Layer normalisation after each hidden activation.
+    #[config(default = false)]
+    pub layer_norm: bool,
+    /// Activation of the output layer.
+    #[config(default = "Activation::Identity")]
+    pub output_activation: Activation,
+    /// Initialisation of the hidden layers.
+    #[config(default = "Init::HeNormal")]
+    pub init: Init,
+    /// Initialisation of the output layer (`None`: as the hidden layers).
+    #[config(default = "None")]
+    pub output_init: Option<Init>,
+}
+
+/// Layer-norm epsilon (burn's and PyTorch's default).
+pub const LAYER_NORM_EPS: f64 = 1e-5;
+
+fn linear<B: Backend>(i: usize, o: usize, init: Init, device: &B::Device) -> Linear<B> {
+    let initializer = match init {
+        Init::HeNormal => Initializer::KaimingNormal {
+            gain: 2f64.sqrt(),
+            fan_out_only: false,
+        },
+        Init::Orthogonal(gain) => Initializer::Orthogonal { gain },
+        Init::XavierUniform => Initializer::XavierUniform { gain: 1.0 },
+        Init::Default => return LinearConfig::new(i, o).init(device),
+    };
+    let mut layer = LinearConfig::new(i, o)
+        .with_initializer(initializer)
+        .init(device);
+    layer.bias = Some(Param::from_tensor(Tensor::zeros([o], device)));
+    layer
+}
+
+impl MlpConfig {
+    /// Builds the network on `device`.
+    pub fn init<B: Backend>(&self, device: &B::Device) -> Mlp<B> {
+        let mut widths = vec![self.input];
+        widths.extend(&self.hidden);
+        let n_hidden = self.hidden.len();
+        let mut layers = Vec::with_capacity(n_hidden + 1);
+        for k in 0..n_hidden {
+            layers.push(linear(widths[k], widths[k + 1], self.init, device));
+        }
+        layers.push(linear(
+            widths[n_hidden],
+            self.output,
+            self.output_init.unwrap_or(self.init),
+            device,
+        ));
+        let norms = if self.layer_norm {
+            self.hidden
+                .iter()
+                .map(|&w| {
+                    LayerNormConfig::new(w)
+                        .with_epsilon(LAYER_NORM_EPS)
+                        .init(device)
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        Mlp {
+            layers,
+            norms,
+            activation: self.activation,
+            output_activation: self.output_activation,
+        }
+    }
+}
+
+/// A multi-layer perceptron: `Linear -> activation -> [LayerNorm]` per hidden layer, then
+/// `Linear -> output activation`.
+///
+/// # Shapes
+/// - input `[batch, input]`, output `[batch, output]`
+#[derive(Module, Debug)]
+pub struct Mlp<B: Backend> {
+    /// Hidden layers then the output layer. Weights are `[d_in, d_out]`.
+    pub layers: Vec<Linear<B>>,
+    /// One layer norm per hidden layer, or none.
+    pub norms: Vec<LayerNorm<B>>,
+    /// Hidden activation.
+    pub activation: Activation,
+    /// Output activation.
+    pub output_activation: Activation,
+}
+
+/// Intermediate values of a forward pass, for explicit backward passes.
+#[derive(Debug, Clone)]
+pub struct MlpTrace<B: Backend> {
+    /// Pre-activations of each hidden layer.
+    pub pre: Vec<Tensor<B, 2>>,
+    /// Activated values (before layer norm) of each hidden layer.
+    pub act: Vec<Tensor<B, 2>>,
+    /// `1 / sqrt(var + eps)` of each layer norm, `[batch, 1]`.
+    pub inv_std: Vec<Tensor<B, 2>>,
+    /// Normalised values `(a - mean) * inv_std` of each layer norm.
+    pub xhat: Vec<Tensor<B, 2>>,
+    /// Output pre-activation.
+    pub out_pre: Tensor<B, 2>,
+}
+
+impl<B: Backend> Mlp<B> {
+    /// Number of hidden layers.
+    pub fn depth(&self) -> usize {
+        self.layers.len() - 1
+    }
+
+    fn affine(layer: &Linear<B>, x: Tensor<B, 2>) -> Tensor<B, 2> {
+        let y = x.matmul(layer.weight.val());
+        match &layer.bias {
+            Some(b) => y + b.val().unsqueeze_dim(0),
+            None => y,
+        }
+    }
+
+    fn norm(&self, k: usize, a: Tensor<B, 2>) -> (Tensor<B, 2>, Tensor<B, 2>, Tensor<B, 2>) {
+        let ln = &self.norms[k];
+        let (var, mean) = a.clone().var_mean_bias(1);
+        let inv_std = var.add_scalar(LAYER_NORM_EPS).sqrt().recip();
+        let xhat = (a - mean) * inv_std.clone();
+        let mut y = xhat.clone() * ln.gamma.val().unsqueeze_dim(0);
+        if let Some(beta) = &ln.beta {
+            y = y + beta.val().unsqueeze_dim(0);
+        }
+        (y, inv_std, xhat)
+    }
+
+    /// The forward pass.
+    ///
+    /// # Shapes
+    /// - `x`: `[batch, input]`; output `[batch, output]`
+    pub fn forward(&self, x: Tensor<B, 2>) -> Tensor<B, 2> {
+        let mut h = x;
+        for k in 0..self.depth() {
+            h = self.activation.apply(Self::affine(&self.layers[k], h));
+            if !self.norms.is_empty() {
+                h = self.norm(k, h).0;
+            }
+        }
+        self.output_activation
+            .apply(Self::affine(&self.layers[self.depth()], h))
+    }
+
+    /// The forward pass, also returning the intermediate values.
+    pub fn forward_trace(&self, x: Tensor<B, 2>) -> (Tensor<B, 2>, MlpTrace<B>) {
+        let mut trace = MlpTrace {
+            pre: Vec::new(),
+            act: Vec::new(),
+            inv_std: Vec::new(),
+            xhat: Vec::new(),
+            out_pre: x.clone(),
+        };
+        let mut h = x;
+        for k in 0..self.depth() {
+            let z = Self::affine(&self.layers[k], h);
+            let a = self.activation.apply(z.clone());
+            trace.pre.push(z);
+            trace.act.push(a.clone());
+            h = if self.norms.is_empty() {
+                a
+            } else {
+                let (y, inv_std, xhat) = self.norm(k, a);
+                trace.inv_std.push(inv_std);
+                trace.xhat.push(xhat);
+                y
+            };
+        }
+        let z = Self::affine(&self.layers[self.depth()], h);
+        trace.out_pre = z.clone();
+        (self.output_activation.apply(z), trace)
+    }
+
+    /// The gradient of `sum(output * upstream)` with respect to the input, written as tensor
+    /// operations so that first-order autodiff can differentiate through it (burn's autodiff
+    /// cannot differentiate a gradient). Used by the gradient penalty.
+    ///
+    /// # Shapes
+    /// - `upstream`: `[batch, output]`; result `[batch, input]`
+    pub fn input_gradient(&self, trace: &MlpTrace<B>, upstream: Tensor<B, 2>) -> Tensor<B, 2> {
+        let d = self.depth();
+        let mut g = upstream * self.output_activation.derivative(trace.out_pre.clone());
+        g = g.matmul(self.layers[d].weight.val().transpose());
+        for k in (0..d).rev() {
+            if !self.norms.is_empty() {
+                // y = gamma * xhat + beta, xhat = (a - mean) * inv_std:
+                // da = inv_std * (gx - mean(gx) - xhat * mean(gx * xhat)), gx = g * gamma.
+                let gx = g * self.norms[k].gamma.val().unsqueeze_dim(0);
+                let xhat = trace.xhat[k].clone();
+                let m1 = gx.clone().mean_dim(1);
+                let m2 = (gx.clone() * xhat.clone()).mean_dim(1);
+                g = (gx - m1 - xhat * m2) * trace.inv_std[k].clone();
+            }
+            g = g * self.activation.derivative(trace.pre[k].clone());
+            g = g.matmul(self.layers[k].weight.val().transpose());
+        }
+        g
+    }
+
+    /// Ids of the hidden layers' weight matrices (SAM decays only these in the critic).
+    pub fn hidden_weight_ids(&self) -> Vec<ParamId> {
+        self.layers[..self.depth()]
+            .iter()
+            .map(|l| l.weight.id)
+            .collect()
+    }
+}

@@ -1,0 +1,138 @@
+//! Exploration noise: Gaussian, Ornstein-Uhlenbeck, and adaptive parameter noise.
+
+use crate::Mlp;
+use burn::module::Param;
+use burn::tensor::{Tensor, TensorData, backend::Backend};
+use rand::Rng;
+use rand_distr::{Distribution, Normal, StandardNormal};
+use serde::{Deserialize, Serialize};
+
+/// Independent Gaussian action noise `N(0, std^2)`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GaussianNoise {
+    /// Standard deviation.
+    pub std: f64,
+}
+
+impl GaussianNoise {
+    /// Adds noise to `action` in place.
+    pub fn apply<R: Rng + ?Sized>(&self, action: &mut [f32], rng: &mut R) {
+        for a in action {
+            *a += (self.std * rng.sample::<f64, _>(StandardNormal)) as f32;
+        }
+    }
+}
+
+/// Ornstein-Uhlenbeck process noise:
+/// `x <- x + theta (mu - x) dt + sigma sqrt(dt) N(0, 1)`, with `mu = 0`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OuNoise {
+    /// Mean reversion rate (0.15).
+    pub theta: f64,
+    /// Scale (SAM: 0.2).
+    pub sigma: f64,
+    /// Time step (0.01).
+    pub dt: f64,
+    state: Vec<f64>,
+}
+
+impl OuNoise {
+    /// A process of `dim` dimensions starting at 0.
+    pub fn new(dim: usize, sigma: f64, theta: f64, dt: f64) -> Self {
+        Self {
+            theta,
+            sigma,
+            dt,
+            state: vec![0.0; dim],
+        }
+    }
+
+    /// Resets the state to 0 (at episode starts).
+    pub fn reset(&mut self) {
+        self.state.iter_mut().for_each(|x| *x = 0.0);
+    }
+
+    /// Current state.
+    pub fn state(&self) -> &[f64] {
+        &self.state
+    }
+
+    /// Advances the process and adds it to `action`.
+    pub fn apply<R: Rng + ?Sized>(&mut self, action: &mut [f32], rng: &mut R) {
+        for (x, a) in self.state.iter_mut().zip(action) {
+            *x += self.theta * (0.0 - *x) * self.dt
+                + self.sigma * self.dt.sqrt() * rng.sample::<f64, _>(StandardNormal);
+            *a += *x as f32;
+        }
+    }
+}
+
+/// Adaptive parameter-space noise (Plappert et al. 2018): the actor's weights are perturbed
+/// with `N(0, std^2)`, and `std` is adapted so that the induced change in actions, measured as
+/// `sqrt(mean((mu(s) - mu~(s))^2))` on a batch of states, tracks `target`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AdaptiveParamNoise {
+    /// Current parameter std.
+    pub std: f64,
+    /// Target action-space distance (SAM: 0.2).
+    pub target: f64,
+    /// Multiplicative adaptation factor (1.01).
+    pub factor: f64,
+}
+
+impl AdaptiveParamNoise {
+    /// Noise starting at `initial_std` with action-space target `target`.
+    pub fn new(initial_std: f64, target: f64) -> Self {
+        Self {
+            std: initial_std,
+            target,
+            factor: 1.01,
+        }
+    }
+
+    /// Shrinks `std` when the measured distance exceeds the target, grows it otherwise.
+    pub fn adapt(&mut self, distance: f64) {
+        if distance > self.target {
+            self.std /= self.factor;
+        } else {
+            self.std *= self.factor;
+        }
+    }
+
+    /// A copy of `actor` with every linear weight and bias perturbed by `N(0, std^2)` (layer
+    /// norm parameters are left alone, as in the original).
+    pub fn perturb<B: Backend, R: Rng + ?Sized>(&self, actor: &Mlp<B>, rng: &mut R) -> Mlp<B> {
+        let mut out = actor.clone();
+        let normal = Normal::new(0.0, self.std.max(0.0)).expect("finite std");
+        let mut noisy = |t: Tensor<B, 2>| -> Tensor<B, 2> {
+            let dims = t.dims();
+            let n: Vec<f32> = (0..dims[0] * dims[1])
+                .map(|_| normal.sample(rng) as f32)
+                .collect();
+            let device = t.device();
+            t + Tensor::from_data(TensorData::new(n, dims), &device)
+        };
+        for layer in &mut out.layers {
+            let w = noisy(layer.weight.val());
+            layer.weight = Param::from_tensor(w);
+            if let Some(b) = &layer.bias {
+                let v = b.val();
+                let d = v.dims()[0];
+                let nb = noisy(v.reshape([1, d])).reshape([d]);
+                layer.bias = Some(Param::from_tensor(nb));
+            }
+        }
+        out
+    }
+
+    /// `sqrt(mean((a - b)^2))` of two action batches.
+    pub fn distance(a: &[f32], b: &[f32]) -> f64 {
+        let n = a.len().max(1) as f64;
+        (a.iter()
+            .zip(b)
+            .map(|(x, y)| f64::from(x - y).powi(2))
+            .sum::<f64>()
+            / n)
+            .sqrt()
+    }
+}
