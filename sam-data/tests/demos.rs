@@ -118,6 +118,10 @@ fn native_round_trip_is_lossless() {
     d.save(&path).unwrap();
     let back = Demonstrations::load(&path).unwrap();
     assert_eq!(back, d);
+    // Subsampled trajectories are not contiguous: next_obs is stored in full.
+    let sub = d.subsample(2, 1).unwrap();
+    sub.save(&path).unwrap();
+    assert_eq!(Demonstrations::load(&path).unwrap(), sub);
     // Recorded demonstrations keep env id and spaces through the file.
     let mut env = TimeLimit::new(PointEnv::new(), 10);
     let mut brake = |o: &[f32]| vec![(-o[0] - o[1]).clamp(-1.0, 1.0)];

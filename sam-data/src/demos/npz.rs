@@ -10,7 +10,9 @@
 //! | `lengths` | `i8` | `[N]` | transitions stored per trajectory |
 //! | `episode_returns` | `f8` | `[N]` | return of each full episode |
 //! | `episode_lengths` | `i8` | `[N]` | length of each full episode |
-//! | `obs`, `next_obs` | `f4` | `[M, obs_dim]` | observations |
+//! | `obs` | `f4` | `[M, obs_dim]` | observations |
+//! | `next_obs` | `f4` | `[M, obs_dim]` | next observations, written only when some `next_obs[t]` differs from `obs[t + 1]` inside a trajectory (subsampled data) |
+//! | `final_next_obs` | `f4` | `[N, obs_dim]` | otherwise: the next observation after each trajectory's last transition (the rest is `obs[t + 1]`), halving the file |
 //! | `actions` | `f4` | `[M, act_dim]` | actions |
 //! | `rewards` | `f8` | `[M]` | rewards |
 //! | `terminated`, `truncated` | `b1` | `[M]` | flags |
@@ -522,26 +524,56 @@ fn read_native<R: Read + Seek>(r: &mut Reader<R>) -> Result<Demonstrations, Demo
         ));
     }
     let total: usize = lengths.iter().map(|&l| l as usize).sum();
-    let mut get = |key: &'static str, width: usize| -> Result<Vec<f64>, DemoError> {
-        let a = r.need(key, L)?;
+    fn get<R: Read + Seek>(
+        r: &mut Reader<R>,
+        key: &'static str,
+        width: usize,
+        total: usize,
+    ) -> Result<Vec<f64>, DemoError> {
+        let a = r.need(key, "native")?;
         if a.data.len() != total * width {
             return Err(shape_err(
-                &origin,
+                &r.origin,
                 format!(
                     "`{key}` has shape {:?}, expected [{total}, {width}] (the sum of lengths)",
                     a.shape
                 ),
             ));
         }
-        check_finite(&origin, key, &a.data)?;
+        check_finite(&r.origin, key, &a.data)?;
         Ok(a.data)
+    }
+    let obs = get(r, "obs", od, total)?;
+    let next_obs = if r.has("next_obs") || !r.has("final_next_obs") {
+        get(r, "next_obs", od, total)?
+    } else {
+        let finals = r.need("final_next_obs", L)?;
+        if finals.data.len() != n * od {
+            return Err(shape_err(
+                &origin,
+                format!(
+                    "`final_next_obs` has shape {:?}, expected [{n}, {od}]",
+                    finals.shape
+                ),
+            ));
+        }
+        check_finite(&origin, "final_next_obs", &finals.data)?;
+        let mut next = Vec::with_capacity(total * od);
+        let mut s = 0;
+        for i in 0..n {
+            let l = lengths[i] as usize;
+            if l > 0 {
+                next.extend_from_slice(&obs[(s + 1) * od..(s + l) * od]);
+                next.extend_from_slice(&finals.data[i * od..(i + 1) * od]);
+            }
+            s += l;
+        }
+        next
     };
-    let obs = get("obs", od)?;
-    let next_obs = get("next_obs", od)?;
-    let actions = get("actions", ad)?;
-    let rewards = get("rewards", 1)?;
-    let terminated = get("terminated", 1)?;
-    let truncated = get("truncated", 1)?;
+    let actions = get(r, "actions", ad, total)?;
+    let rewards = get(r, "rewards", 1, total)?;
+    let terminated = get(r, "terminated", 1, total)?;
+    let truncated = get(r, "truncated", 1, total)?;
     check_finite(&origin, "episode_returns", &rets)?;
     let mut trajectories = Vec::with_capacity(n);
     let mut s = 0;
