@@ -42,7 +42,7 @@ pub use modules::{DeterministicActor, QNetwork, TwinQ, tensor2, values};
 pub use nn::{Activation, Init, LAYER_NORM_EPS, Mlp, MlpConfig, MlpTrace};
 pub use noise::{AdaptiveParamNoise, GaussianNoise, OuNoise};
 pub use normalize::{ObsNormalizer, PopArt, RunningMeanStd};
-pub use optim::{FlatGrads, adam, copy_params, polyak_update};
+pub use optim::{FlatGrads, adam, copy_params, polyak_update, step_clipped};
 pub use sam_core;
 pub use td3::{
     ActorSpec, Td3, Td3Config, Td3Report, Td3Stats, evaluate, load_actor, save_actor, train_td3,

@@ -270,6 +270,19 @@ impl<B: Backend> Mlp<B> {
         g
     }
 
+    /// `0.5 * sum of squares` of the hidden layers' weight matrices (not biases, not the output
+    /// layer, not layer norms). Add `weight_decay * mlp.hidden_weight_l2()` to a loss for
+    /// TensorFlow-style L2 regularisation restricted to hidden weights, as SAM's critic: its
+    /// gradient is `weight_decay * w` on exactly those weights.
+    pub fn hidden_weight_l2(&self) -> Tensor<B, 1> {
+        let device = self.layers[0].weight.val().device();
+        self.layers[..self.depth()]
+            .iter()
+            .fold(Tensor::zeros([1], &device), |acc, l| {
+                acc + l.weight.val().powi_scalar(2).sum() * 0.5
+            })
+    }
+
     /// Ids of the hidden layers' weight matrices (SAM decays only these in the critic).
     pub fn hidden_weight_ids(&self) -> Vec<ParamId> {
         self.layers[..self.depth()]

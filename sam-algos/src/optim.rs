@@ -2,7 +2,7 @@
 //! clipping), Adam with the paper's epsilon, Polyak target updates.
 
 use burn::module::{AutodiffModule, Module, ModuleMapper, ModuleVisitor, Param, ParamId};
-use burn::optim::{Adam, AdamConfig, GradientsParams, adaptor::OptimizerAdaptor};
+use burn::optim::{Adam, AdamConfig, GradientsParams, Optimizer, adaptor::OptimizerAdaptor};
 use burn::tensor::backend::{AutodiffBackend, Backend};
 use burn::tensor::{Tensor, TensorData};
 
@@ -160,4 +160,21 @@ pub fn copy_params<B: Backend, M: Module<B>>(target: M, source: &M) -> M {
         source: f.out.into_iter(),
         tau: 1.0,
     })
+}
+
+/// One optimiser step with the gradients clipped to a global L2 norm (over all of the module's
+/// parameters together, unlike burn's per-tensor clipping). Returns the updated module and the
+/// norm before clipping.
+pub fn step_clipped<B: AutodiffBackend, M: AutodiffModule<B>, O: Optimizer<M, B>>(
+    optim: &mut O,
+    lr: f64,
+    module: M,
+    grads: &GradientsParams,
+    max_norm: f64,
+    device: &B::Device,
+) -> (M, f64) {
+    let mut flat = FlatGrads::from_grads::<B, M>(&module, grads);
+    let norm = flat.clip_global_norm(max_norm);
+    let grads = flat.to_params::<B>(device);
+    (optim.step(lr, module, grads), norm)
 }

@@ -40,7 +40,8 @@ pub struct Td3Config {
     pub batch_size: usize,
     /// Replay capacity.
     pub buffer_size: usize,
-    /// Uniformly random actions before learning starts.
+    /// Uniformly random actions for the first `start_steps` steps (updates begin as soon as a
+    /// batch is available, unlike the reference code, which waits for `start_steps`).
     pub start_steps: usize,
     /// Std of the Gaussian exploration noise, relative to the action half-range.
     pub expl_noise: f64,
@@ -324,7 +325,7 @@ impl<B: AutodiffBackend> Td3<B> {
         self.updates += 1;
 
         let mut actor_loss = None;
-        if self.updates % cfg.policy_delay == 0 {
+        if self.updates.is_multiple_of(cfg.policy_delay) {
             let a = self.actor.forward(obs.clone());
             let loss = -self.critic.q1.forward(obs, a).mean();
             actor_loss = Some(f64::from(values(loss.clone().inner())[0]));
@@ -589,10 +590,10 @@ pub fn train_td3<B: AutodiffBackend, E: Env + ?Sized, F: Env + ?Sized>(
         } else {
             s.obs
         };
-        if step > cfg.start_steps.min(cfg.batch_size).max(cfg.batch_size) {
+        if step > cfg.batch_size {
             last = agent.update()?;
         }
-        if step % cfg.eval_every == 0 || step == cfg.total_steps {
+        if step.is_multiple_of(cfg.eval_every) || step == cfg.total_steps {
             let mut pol = |o: &[f32]| agent.act(o);
             let res = evaluate(
                 eval_env,

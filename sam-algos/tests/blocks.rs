@@ -275,3 +275,50 @@ fn noise_processes() {
     ou.apply(&mut a, &mut rng);
     assert_eq!(ou.state(), &[0.0]);
 }
+
+#[test]
+fn weight_decay_reaches_hidden_weights_only() {
+    use burn::optim::GradientsParams;
+    let net = mlp_ln(4);
+    let loss = net.hidden_weight_l2() * 1e-3;
+    let grads = GradientsParams::from_grads(loss.backward(), &net);
+    for (k, layer) in net.layers.iter().enumerate() {
+        let g = grads.get::<B, 2>(layer.weight.id);
+        if k < net.depth() {
+            let (g, w) = (values(g.unwrap()), values(layer.weight.val().inner()));
+            for (a, b) in g.iter().zip(&w) {
+                assert!((a - 1e-3 * b).abs() < 1e-9);
+            }
+        } else {
+            assert!(g.is_none(), "the output layer is not decayed");
+        }
+        assert!(
+            grads.get::<B, 1>(layer.bias.as_ref().unwrap().id).is_none(),
+            "biases are not decayed"
+        );
+    }
+    assert_eq!(net.hidden_weight_ids().len(), 2);
+}
+
+#[test]
+fn clipped_step_moves_by_the_clipped_gradient() {
+    use burn::module::AutodiffModule;
+    use burn::optim::{GradientsParams, SgdConfig};
+    // No layer norm, so that `params` covers every parameter.
+    let net: Mlp<AD> = MlpConfig::new(4, vec![6, 5], 1).init(&Default::default());
+    let before = params(&net.valid());
+    let loss = net.forward(t2::<AD>(&[1.0, 2.0, 3.0, 4.0], 4)).sum() * 100.0;
+    let grads = GradientsParams::from_grads(loss.backward(), &net);
+    let flat = FlatGrads::from_grads::<AD, _>(&net, &grads);
+    let mut sgd = SgdConfig::new().init();
+    let (after, norm) = step_clipped(&mut sgd, 0.1, net, &grads, 1.0, &Default::default());
+    assert!((norm - flat.norm()).abs() < 1e-9 && norm > 1.0);
+    let moved: f64 = params(&after.valid())
+        .iter()
+        .zip(&before)
+        .map(|(a, b)| f64::from(a - b).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    // SGD with lr 0.1 on a gradient of global norm 1 moves the parameters by exactly 0.1.
+    assert!((moved - 0.1).abs() < 1e-4, "moved {moved}");
+}

@@ -560,11 +560,11 @@ fn read_native<R: Read + Seek>(r: &mut Reader<R>) -> Result<Demonstrations, Demo
         check_finite(&origin, "final_next_obs", &finals.data)?;
         let mut next = Vec::with_capacity(total * od);
         let mut s = 0;
-        for i in 0..n {
-            let l = lengths[i] as usize;
+        for (&len, fin) in lengths.iter().zip(finals.data.chunks_exact(od)) {
+            let l = len as usize;
             if l > 0 {
                 next.extend_from_slice(&obs[(s + 1) * od..(s + l) * od]);
-                next.extend_from_slice(&finals.data[i * od..(i + 1) * od]);
+                next.extend_from_slice(fin);
             }
             s += l;
         }

@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# Regenerate the shipped experts (data/experts/) and demonstrations (data/demos/).
+# Each line is the exact command that produced the shipped files (seed 0, TD3, one thread).
+# Wall time on the 2-core machine: see data/README.md.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+cargo build --release --example train_expert --example record_demos
+T=./target/release/examples/train_expert
+R=./target/release/examples/record_demos
+C=data/experts/configs
+
+$T --env InvertedPendulum-v5 --steps 30000 --seed 0 --eval-every 3000 --start-steps 1000 --config $C/td3_64_fast.json
+$T --env InvertedDoublePendulum-v5 --steps 60000 --seed 0 --eval-every 10000 --start-steps 10000 --config $C/td3_256_b100.json
+$T --env Reacher-v5 --steps 150000 --seed 0 --eval-every 10000 --start-steps 10000 --config $C/td3_256_b100.json
+$T --env Hopper-v5 --steps 1000000 --seed 0 --eval-every 10000 --config $C/td3_256_b100.json
+$T --env Walker2d-v5 --steps 1000000 --seed 0 --eval-every 10000 --config $C/td3_256_b100.json
+
+for id in InvertedPendulum-v5 InvertedDoublePendulum-v5 Reacher-v5 Hopper-v5 Walker2d-v5; do
+  mkdir -p data/experts/$id
+  cp runs/expert/$id-s0/actor_best.mpk data/experts/$id/actor.mpk
+  cp runs/expert/$id-s0/actor_best.json data/experts/$id/actor.json
+  cp runs/expert/$id-s0/metrics.csv data/experts/$id/training_metrics.csv
+  $R --env $id --policy data/experts/$id/actor.mpk --episodes 32 --seed 0 --out data/demos/$id.npz
+done
