@@ -3,7 +3,6 @@
 //! episode resets with seed 0, later ones continue the env's stream).
 
 use sam::algos::{Cpu, load_actor, tensor2, values};
-use sam::core::Env;
 use sam::data::{Demonstrations, record};
 use std::path::Path;
 
