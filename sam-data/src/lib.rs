@@ -45,6 +45,6 @@ mod sum_tree;
 pub use demos::{DemoError, DemoStats, Demonstrations, Layout, LoadOptions, Trajectory, record};
 pub use error::DataError;
 pub use prioritized::PrioritizedReplay;
-pub use replay::{Batch, NStep, NStepBatch, ReplayBuffer, Transition};
+pub use replay::{Batch, NStep, NStepBatch, NStepWindows, ReplayBuffer, Transition};
 pub use rollout::{RolloutBuffer, RolloutStep};
 pub use sum_tree::SumTree;

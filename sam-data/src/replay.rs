@@ -346,21 +346,87 @@ impl ReplayBuffer {
         Ok(b)
     }
 
+    /// `(index of the last transition, k)` of the n-step window starting at `i` (rules in the
+    /// type's docs).
+    fn window_end(&self, i: usize, cfg: NStep) -> (usize, usize) {
+        let newest = self.newest().unwrap_or(i);
+        let mut j = i;
+        let mut k = 1;
+        while !(k == cfg.n || self.terminated[j] || self.truncated[j] || j == newest) {
+            j = (j + 1) % self.capacity;
+            k += 1;
+        }
+        (j, k)
+    }
+
     /// `(discounted reward sum, index of the last transition, k)` of the window starting at `i`.
     fn nstep_window(&self, i: usize, cfg: NStep) -> (f32, usize, usize) {
-        let newest = self.newest().unwrap_or(i);
+        let (last, k) = self.window_end(i, cfg);
         let mut ret = 0.0f32;
         let mut discount = 1.0f32;
-        let mut j = i;
-        let mut k = 0;
-        loop {
-            ret += discount * self.rewards[j];
+        for step in 0..k {
+            ret += discount * self.rewards[(i + step) % self.capacity];
             discount *= cfg.gamma;
-            k += 1;
-            if k == cfg.n || self.terminated[j] || self.truncated[j] || j == newest {
-                return (ret, j, k);
-            }
-            j = (j + 1) % self.capacity;
         }
+        (ret, last, k)
+    }
+
+    /// The n-step windows of `indices` as lists of buffer indices, for learners whose rewards
+    /// are recomputed at sample time (SAM's discriminator): evaluate the reward of every member,
+    /// then [`NStepWindows::discounted_sums`].
+    ///
+    /// # Errors
+    /// [`DataError::Index`] for an index that holds nothing.
+    pub fn nstep_windows(&self, indices: &[usize], cfg: NStep) -> Result<NStepWindows, DataError> {
+        let mut w = NStepWindows {
+            offsets: Vec::with_capacity(indices.len() + 1),
+            members: Vec::new(),
+            last: Vec::with_capacity(indices.len()),
+            discounts: Vec::with_capacity(indices.len()),
+            gamma: cfg.gamma,
+        };
+        w.offsets.push(0);
+        for &i in indices {
+            self.check_index(i)?;
+            let (last, k) = self.window_end(i, cfg);
+            w.members.extend((0..k).map(|s| (i + s) % self.capacity));
+            w.offsets.push(w.members.len());
+            w.last.push(last);
+            let mask = if self.terminated[last] { 0.0 } else { 1.0 };
+            w.discounts.push(cfg.gamma.powi(k as i32) * mask);
+        }
+        Ok(w)
+    }
+}
+
+/// n-step windows of a batch as buffer indices (see [`ReplayBuffer::nstep_windows`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct NStepWindows {
+    /// Row `r`'s members are `members[offsets[r]..offsets[r + 1]]`, in time order.
+    pub offsets: Vec<usize>,
+    /// Buffer indices of all window members, row after row.
+    pub members: Vec<usize>,
+    /// Buffer index of each row's last transition (bootstrap from its `next_obs`).
+    pub last: Vec<usize>,
+    /// `gamma^k * (1 - terminated_last)` per row.
+    pub discounts: Vec<f32>,
+    gamma: f32,
+}
+
+impl NStepWindows {
+    /// Per-row `sum_i gamma^i r_i` given one reward per member (in `members` order).
+    pub fn discounted_sums(&self, member_rewards: &[f32]) -> Vec<f32> {
+        self.offsets
+            .windows(2)
+            .map(|w| {
+                let mut d = 1.0f32;
+                let mut s = 0.0f32;
+                for &r in &member_rewards[w[0]..w[1]] {
+                    s += d * r;
+                    d *= self.gamma;
+                }
+                s
+            })
+            .collect()
     }
 }

@@ -1,0 +1,138 @@
+//! Collective operations between workers: gradient averaging and statistics gathering.
+//!
+//! [`AllReduce`] is the seam a multi-machine engine (MPI, NCCL, TCP) can implement later; the
+//! default [`ThreadGroup`] joins worker threads of one process. Reductions always combine
+//! contributions in rank order, so results are bit-identical on every worker and reproducible.
+
+use std::sync::{Arc, Barrier, Mutex};
+
+/// Collective operations among `size()` workers. Every worker must call the same operations in
+/// the same order (they block until all have arrived).
+pub trait AllReduce: Send {
+    /// This worker's rank in `0..size()`.
+    fn rank(&self) -> usize;
+    /// Number of workers.
+    fn size(&self) -> usize;
+    /// Replaces `values` by the element-wise mean over workers (summed in rank order).
+    fn mean(&self, values: &mut [f32]);
+    /// Every worker's `values`, in rank order.
+    fn gather(&self, values: &[f32]) -> Vec<Vec<f32>>;
+}
+
+/// The trivial group of one worker.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Single;
+
+impl AllReduce for Single {
+    fn rank(&self) -> usize {
+        0
+    }
+    fn size(&self) -> usize {
+        1
+    }
+    fn mean(&self, _values: &mut [f32]) {}
+    fn gather(&self, values: &[f32]) -> Vec<Vec<f32>> {
+        vec![values.to_vec()]
+    }
+}
+
+struct Shared {
+    slots: Mutex<Vec<Vec<f32>>>,
+    barrier: Barrier,
+}
+
+/// Worker threads of one process; create with [`ThreadGroup::new`] and hand one member to each
+/// thread.
+#[derive(Clone)]
+pub struct ThreadGroup {
+    rank: usize,
+    size: usize,
+    shared: Arc<Shared>,
+}
+
+impl std::fmt::Debug for ThreadGroup {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "ThreadGroup(rank {} of {})", self.rank, self.size)
+    }
+}
+
+impl ThreadGroup {
+    /// `size` members, ranks `0..size`.
+    pub fn new(size: usize) -> Vec<Self> {
+        let size = size.max(1);
+        let shared = Arc::new(Shared {
+            slots: Mutex::new(vec![Vec::new(); size]),
+            barrier: Barrier::new(size),
+        });
+        (0..size)
+            .map(|rank| Self { rank, size, shared: shared.clone() })
+            .collect()
+    }
+
+    fn exchange(&self, values: &[f32]) -> Vec<Vec<f32>> {
+        if self.size == 1 {
+            return vec![values.to_vec()];
+        }
+        {
+            let mut slots = self.shared.slots.lock().unwrap_or_else(|p| p.into_inner());
+            slots[self.rank] = values.to_vec();
+        }
+        self.shared.barrier.wait();
+        let all = self.shared.slots.lock().unwrap_or_else(|p| p.into_inner()).clone();
+        // Nobody may overwrite a slot before everyone has read it.
+        self.shared.barrier.wait();
+        all
+    }
+}
+
+impl AllReduce for ThreadGroup {
+    fn rank(&self) -> usize {
+        self.rank
+    }
+    fn size(&self) -> usize {
+        self.size
+    }
+    fn mean(&self, values: &mut [f32]) {
+        if self.size == 1 {
+            return;
+        }
+        let all = self.exchange(values);
+        let n = self.size as f32;
+        for (i, v) in values.iter_mut().enumerate() {
+            let mut s = 0.0f32;
+            for w in &all {
+                s += w[i];
+            }
+            *v = s / n;
+        }
+    }
+    fn gather(&self, values: &[f32]) -> Vec<Vec<f32>> {
+        self.exchange(values)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn thread_group_means_and_gathers_in_rank_order() {
+        let group = ThreadGroup::new(3);
+        let handles: Vec<_> = group
+            .into_iter()
+            .map(|g| {
+                std::thread::spawn(move || {
+                    let mut v = vec![g.rank() as f32, 1.0];
+                    g.mean(&mut v);
+                    let all = g.gather(&[g.rank() as f32 * 10.0]);
+                    (v, all)
+                })
+            })
+            .collect();
+        for h in handles {
+            let (v, all) = h.join().unwrap();
+            assert_eq!(v, vec![1.0, 1.0]);
+            assert_eq!(all, vec![vec![0.0], vec![10.0], vec![20.0]]);
+        }
+    }
+}
