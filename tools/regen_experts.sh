@@ -17,8 +17,10 @@ $T --env Walker2d-v5 --steps 1000000 --seed 0 --eval-every 10000 --config $C/td3
 
 for id in InvertedPendulum-v5 InvertedDoublePendulum-v5 Reacher-v5 Hopper-v5 Walker2d-v5; do
   mkdir -p data/experts/$id
-  cp runs/expert/$id-s0/actor_best.mpk data/experts/$id/actor.mpk
-  cp runs/expert/$id-s0/actor_best.json data/experts/$id/actor.json
+  # The best 10-episode evaluation, except Reacher, whose final actor was better over 32 episodes.
+  which=actor_best; [ "$id" = Reacher-v5 ] && which=actor_final
+  cp runs/expert/$id-s0/$which.mpk data/experts/$id/actor.mpk
+  cp runs/expert/$id-s0/$which.json data/experts/$id/actor.json
   cp runs/expert/$id-s0/metrics.csv data/experts/$id/training_metrics.csv
   $R --env $id --policy data/experts/$id/actor.mpk --episodes 32 --seed 0 --out data/demos/$id.npz
 done

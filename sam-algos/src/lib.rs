@@ -34,7 +34,10 @@ mod nn;
 mod noise;
 mod normalize;
 mod optim;
+mod sam;
+mod sam_run;
 mod td3;
+mod workers;
 
 pub use error::AlgoError;
 pub use gp::{GpNorm, gradient_penalty};
@@ -43,10 +46,16 @@ pub use nn::{Activation, Init, LAYER_NORM_EPS, Mlp, MlpConfig, MlpTrace};
 pub use noise::{AdaptiveParamNoise, GaussianNoise, OuNoise};
 pub use normalize::{ObsNormalizer, PopArt, RunningMeanStd};
 pub use optim::{FlatGrads, adam, copy_params, polyak_update, step_clipped};
+pub use sam::{
+    DiscStats, Discriminator, RewardKind, SamConfig, SamNetworks, SamStats, SamWorker,
+    apply_averaged,
+};
 pub use sam_core;
+pub use sam_run::{SamReport, train_sam};
 pub use td3::{
     ActorSpec, Td3, Td3Config, Td3Report, Td3Stats, evaluate, load_actor, save_actor, train_td3,
 };
+pub use workers::{AllReduce, Single, ThreadGroup};
 
 /// The default CPU backend: burn-flex (fastest measured for these network sizes), or ndarray
 /// when the `flex` feature is off.
@@ -56,6 +65,8 @@ pub type Cpu = burn::backend::Flex;
 /// when the `flex` feature is off.
 #[cfg(not(feature = "flex"))]
 pub type Cpu = burn::backend::NdArray;
+/// burn's ndarray backend with autodiff (the design's reference backend).
+pub type NdArrayAutodiff = burn::backend::Autodiff<burn::backend::NdArray>;
 /// [`Cpu`] with autodiff.
 pub type CpuAutodiff = burn::backend::Autodiff<Cpu>;
 

@@ -42,6 +42,36 @@ impl<B: Backend> DeterministicActor<B> {
         }
     }
 
+    /// As [`DeterministicActor::new`], with weights drawn from `rng`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn with_rng<R: rand::Rng + ?Sized>(
+        obs_dim: usize,
+        action_space: &BoxSpace,
+        hidden: &[usize],
+        activation: Activation,
+        layer_norm: bool,
+        init: Init,
+        device: &B::Device,
+        rng: &mut R,
+    ) -> Self {
+        let mut actor = Self::new(
+            obs_dim,
+            action_space,
+            hidden,
+            activation,
+            layer_norm,
+            init,
+            device,
+        );
+        actor.net = MlpConfig::new(obs_dim, hidden.to_vec(), action_space.dim())
+            .with_activation(activation)
+            .with_layer_norm(layer_norm)
+            .with_output_activation(Activation::Tanh)
+            .with_init(init)
+            .init_with_rng(device, rng);
+        actor
+    }
+
     fn row(&self, v: &[f32], device: &B::Device) -> Tensor<B, 2> {
         Tensor::from_data(TensorData::new(v.to_vec(), [1, v.len()]), device)
     }
@@ -103,6 +133,26 @@ impl<B: Backend> QNetwork<B> {
             .with_layer_norm(layer_norm)
             .with_init(init)
             .init(device);
+        Self { net }
+    }
+
+    /// As [`QNetwork::new`], with weights drawn from `rng`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn with_rng<R: rand::Rng + ?Sized>(
+        obs_dim: usize,
+        act_dim: usize,
+        hidden: &[usize],
+        activation: Activation,
+        layer_norm: bool,
+        init: Init,
+        device: &B::Device,
+        rng: &mut R,
+    ) -> Self {
+        let net = MlpConfig::new(obs_dim + act_dim, hidden.to_vec(), 1)
+            .with_activation(activation)
+            .with_layer_norm(layer_norm)
+            .with_init(init)
+            .init_with_rng(device, rng);
         Self { net }
     }
 

@@ -3,7 +3,9 @@
 use burn::config::Config;
 use burn::module::{Module, Param, ParamId};
 use burn::nn::{Initializer, LayerNorm, LayerNormConfig, Linear, LinearConfig};
-use burn::tensor::{Tensor, activation, backend::Backend};
+use burn::tensor::{Tensor, TensorData, activation, backend::Backend};
+use rand::Rng;
+use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 /// Element-wise activation functions.
@@ -104,8 +106,131 @@ fn linear<B: Backend>(i: usize, o: usize, init: Init, device: &B::Device) -> Lin
     layer
 }
 
+/// Weights drawn from our own generator, so that initialisation is reproducible even when
+/// several networks are built concurrently (burn's backend seed is process-global).
+fn linear_rng<B: Backend, R: Rng + ?Sized>(
+    i: usize,
+    o: usize,
+    init: Init,
+    device: &B::Device,
+    rng: &mut R,
+) -> Linear<B> {
+    let fan_in = i as f64;
+    let w: Vec<f32> = match init {
+        Init::HeNormal => {
+            let sd = (2.0 / fan_in).sqrt();
+            (0..i * o)
+                .map(|_| (rng.sample::<f64, _>(StandardNormal) * sd) as f32)
+                .collect()
+        }
+        Init::XavierUniform => {
+            let a = (6.0 / (fan_in + o as f64)).sqrt();
+            (0..i * o).map(|_| rng.random_range(-a..a) as f32).collect()
+        }
+        Init::Default => {
+            let a = 1.0 / fan_in.sqrt();
+            (0..i * o).map(|_| rng.random_range(-a..a) as f32).collect()
+        }
+        Init::Orthogonal(gain) => orthogonal(i, o, gain, rng),
+    };
+    let b: Vec<f32> = match init {
+        Init::Default => {
+            let a = 1.0 / fan_in.sqrt();
+            (0..o).map(|_| rng.random_range(-a..a) as f32).collect()
+        }
+        _ => vec![0.0; o],
+    };
+    let mut layer = LinearConfig::new(i, o).init(device);
+    layer.weight = Param::from_tensor(Tensor::from_data(TensorData::new(w, [i, o]), device));
+    layer.bias = Some(Param::from_tensor(Tensor::from_data(
+        TensorData::new(b, [o]),
+        device,
+    )));
+    layer
+}
+
+/// A `[rows, cols]` matrix with orthonormal rows or columns (whichever are fewer) times `gain`,
+/// by Gram-Schmidt on a Gaussian matrix.
+fn orthogonal<R: Rng + ?Sized>(rows: usize, cols: usize, gain: f64, rng: &mut R) -> Vec<f32> {
+    let (n, m) = if rows >= cols {
+        (cols, rows)
+    } else {
+        (rows, cols)
+    };
+    // n orthonormal vectors of length m.
+    let mut basis: Vec<Vec<f64>> = Vec::with_capacity(n);
+    while basis.len() < n {
+        let mut v: Vec<f64> = (0..m).map(|_| rng.sample(StandardNormal)).collect();
+        for b in &basis {
+            let d: f64 = v.iter().zip(b).map(|(x, y)| x * y).sum();
+            v.iter_mut().zip(b).for_each(|(x, y)| *x -= d * y);
+        }
+        let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if norm > 1e-8 {
+            basis.push(v.into_iter().map(|x| x / norm).collect());
+        }
+    }
+    let mut out = vec![0.0f32; rows * cols];
+    for r in 0..rows {
+        for c in 0..cols {
+            let v = if rows >= cols {
+                basis[c][r]
+            } else {
+                basis[r][c]
+            };
+            out[r * cols + c] = (v * gain) as f32;
+        }
+    }
+    out
+}
+
 impl MlpConfig {
-    /// Builds the network on `device`.
+    /// Builds the network with weights drawn from `rng` (reproducible, thread-safe).
+    pub fn init_with_rng<B: Backend, R: Rng + ?Sized>(
+        &self,
+        device: &B::Device,
+        rng: &mut R,
+    ) -> Mlp<B> {
+        let mut widths = vec![self.input];
+        widths.extend(&self.hidden);
+        let n_hidden = self.hidden.len();
+        let mut layers = Vec::with_capacity(n_hidden + 1);
+        for k in 0..n_hidden {
+            layers.push(linear_rng(widths[k], widths[k + 1], self.init, device, rng));
+        }
+        layers.push(linear_rng(
+            widths[n_hidden],
+            self.output,
+            self.output_init.unwrap_or(self.init),
+            device,
+            rng,
+        ));
+        self.assemble(layers, device)
+    }
+
+    fn assemble<B: Backend>(&self, layers: Vec<Linear<B>>, device: &B::Device) -> Mlp<B> {
+        let norms = if self.layer_norm {
+            self.hidden
+                .iter()
+                .map(|&w| {
+                    LayerNormConfig::new(w)
+                        .with_epsilon(LAYER_NORM_EPS)
+                        .init(device)
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        Mlp {
+            layers,
+            norms,
+            activation: self.activation,
+            output_activation: self.output_activation,
+        }
+    }
+
+    /// Builds the network on `device` with burn's initialisers (seeded by the backend's
+    /// process-global seed; prefer [`MlpConfig::init_with_rng`] for reproducible runs).
     pub fn init<B: Backend>(&self, device: &B::Device) -> Mlp<B> {
         let mut widths = vec![self.input];
         widths.extend(&self.hidden);

@@ -199,9 +199,16 @@ impl PopArt {
         let layer = &mut net.layers[last];
         let w_scale = sigma / sigma_new;
         let placeholder = Param::from_tensor(layer.weight.val());
-        layer.weight = std::mem::replace(&mut layer.weight, placeholder).map(|w| w * w_scale);
+        // detach + require_grad: the rescaled values are new leaves (on an autodiff backend the
+        // optimiser must see them as parameters, not as the output of an operation).
+        layer.weight = std::mem::replace(&mut layer.weight, placeholder)
+            .map(|w| (w * w_scale).detach().require_grad());
         if let Some(b) = layer.bias.take() {
-            layer.bias = Some(b.map(|b| (b * sigma + (mu - mu_new)) / sigma_new));
+            layer.bias = Some(b.map(|b| {
+                ((b * sigma + (mu - mu_new)) / sigma_new)
+                    .detach()
+                    .require_grad()
+            }));
         }
         net
     }

@@ -65,7 +65,11 @@ impl ThreadGroup {
             barrier: Barrier::new(size),
         });
         (0..size)
-            .map(|rank| Self { rank, size, shared: shared.clone() })
+            .map(|rank| Self {
+                rank,
+                size,
+                shared: shared.clone(),
+            })
             .collect()
     }
 
@@ -78,7 +82,12 @@ impl ThreadGroup {
             slots[self.rank] = values.to_vec();
         }
         self.shared.barrier.wait();
-        let all = self.shared.slots.lock().unwrap_or_else(|p| p.into_inner()).clone();
+        let all = self
+            .shared
+            .slots
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .clone();
         // Nobody may overwrite a slot before everyone has read it.
         self.shared.barrier.wait();
         all

@@ -123,18 +123,28 @@ fn nstep_windows_with_recomputed_rewards_equal_stored_reward_targets() {
     let mut buf = ReplayBuffer::new(cap, 1, 1).unwrap();
     for t in 0..60 {
         let term = rng.random_bool(0.08);
-        push(&mut buf, t as f32, rng.random_range(-1.0..1.0), term, !term && rng.random_bool(0.05));
+        push(
+            &mut buf,
+            t as f32,
+            rng.random_range(-1.0..1.0),
+            term,
+            !term && rng.random_bool(0.05),
+        );
     }
     let idx: Vec<usize> = (0..cap).collect();
     let cfg = NStep::new(7, 0.9).unwrap();
     let w = buf.nstep_windows(&idx, cfg).unwrap();
     // "Recompute" each member's reward by reading it back from the buffer.
-    let rewards: Vec<f32> = w.members.iter().map(|&m| buf.get(m).unwrap().reward).collect();
+    let rewards: Vec<f32> = w
+        .members
+        .iter()
+        .map(|&m| buf.get(m).unwrap().reward)
+        .collect();
     let sums = w.discounted_sums(&rewards);
     let b = buf.gather(&idx, Some(cfg)).unwrap();
     let ns = b.nstep.unwrap();
-    for r in 0..cap {
-        assert!((sums[r] - ns.returns[r]).abs() < 1e-6);
+    for (r, sum) in sums.iter().enumerate() {
+        assert!((sum - ns.returns[r]).abs() < 1e-6);
         assert_eq!(w.discounts[r], ns.discounts[r]);
         assert_eq!(w.offsets[r + 1] - w.offsets[r], ns.steps[r]);
         assert_eq!(buf.get(w.last[r]).unwrap().next_obs, &ns.next_obs[r..r + 1]);

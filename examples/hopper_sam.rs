@@ -1,0 +1,13 @@
+//! SAM on Hopper-v5 from the shipped expert demonstrations, with the paper's settings
+//! (4 workers, 4 demonstrations). Outputs go to runs/sam/Hopper-v5-s<seed>.
+//!
+//! ```text
+//! cargo run --release --example hopper_sam
+//! ```
+
+#[path = "common/sam_cli.rs"]
+mod sam_cli;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    sam_cli::run("Hopper-v5", 200_000)
+}

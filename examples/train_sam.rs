@@ -1,0 +1,12 @@
+//! Train SAM on any task from its shipped expert demonstrations.
+//!
+//! ```text
+//! cargo run --release --example train_sam -- --env InvertedPendulum-v5 --interactions 10000
+//! ```
+
+#[path = "common/sam_cli.rs"]
+mod sam_cli;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    sam_cli::run("InvertedPendulum-v5", 100_000)
+}

@@ -1,0 +1,310 @@
+//! Running SAM: worker threads, evaluation, run directory.
+
+use crate::{
+    AlgoError, AllReduce, SamConfig, SamNetworks, SamWorker, ThreadGroup, single_threaded,
+};
+use burn::tensor::backend::AutodiffBackend;
+use sam_core::{Env, EnvError};
+use sam_data::{Demonstrations, Transition};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// What [`train_sam`] produced.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SamReport {
+    /// `(interactions, mean eval return)` per evaluation.
+    pub evaluations: Vec<(usize, f64)>,
+    /// Interactions of all workers at the end.
+    pub interactions: usize,
+    /// Wall-clock seconds.
+    pub seconds: f64,
+    /// The run directory.
+    pub run_dir: PathBuf,
+}
+
+fn io_err(path: &Path, e: impl std::fmt::Display) -> AlgoError {
+    AlgoError::Io {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
+/// Trains SAM with `cfg.workers` worker threads. `make_env(rank)` builds each worker's env (all
+/// on the calling thread, before training); worker 0 also evaluates on `make_env(usize::MAX)`. Writes into `run_dir`: `config.json`,
+/// `metrics.csv` (one row per iteration), `eval.csv` (`seed,interactions,episode,return,length`),
+/// `actor.{mpk,json}` and `obs_norm.json` (the final noise-free actor and its observation
+/// statistics). `log` receives progress lines from worker 0.
+///
+/// # Errors
+/// [`AlgoError`] for bad configs, mismatched demonstrations, env or file failures.
+pub fn train_sam<B, F>(
+    make_env: F,
+    demos: &Demonstrations,
+    cfg: SamConfig,
+    run_dir: &Path,
+    device: &B::Device,
+    log: &(dyn Fn(&str) + Sync),
+) -> Result<SamReport, AlgoError>
+where
+    B: AutodiffBackend,
+    F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
+{
+    cfg.validate()?;
+    let probe = make_env(0)?;
+    demos.check_env(probe.as_ref())?;
+    let expert = demos.first(cfg.demos)?;
+    let obs_dim = probe.observation_space().dim();
+    let space = probe.action_space().clone();
+    drop(probe);
+    std::fs::create_dir_all(run_dir).map_err(|e| io_err(run_dir, e))?;
+    let cfg_json = serde_json::to_string_pretty(&cfg).map_err(|e| io_err(run_dir, e))?;
+    std::fs::write(run_dir.join("config.json"), cfg_json).map_err(|e| io_err(run_dir, e))?;
+    let groups = ThreadGroup::new(cfg.workers);
+    // Environments are built here, one after another: compiling MuJoCo models concurrently from
+    // several threads is not reproducible.
+    let mut envs = Vec::with_capacity(cfg.workers);
+    for rank in 0..cfg.workers {
+        envs.push(Some(make_env(rank)?));
+    }
+    let mut eval_env = Some(make_env(usize::MAX)?);
+    let per_iter = cfg.workers * cfg.rollout_steps;
+    let iterations = cfg.interactions.div_ceil(per_iter);
+    let results: Vec<Result<Option<SamReport>, AlgoError>> = std::thread::scope(|s| {
+        let handles: Vec<_> = groups
+            .into_iter()
+            .zip(envs.iter_mut())
+            .map(|(group, env)| {
+                let mut env = env.take().expect("one env per worker");
+                let eval_env = if group.rank() == 0 {
+                    eval_env.take()
+                } else {
+                    None
+                };
+                let (expert, cfg, space) = (&expert, cfg.clone(), space.clone());
+                s.spawn(move || {
+                    single_threaded(|| {
+                        // Each worker builds its own replica from the same seed: identical values,
+                        // but separate autodiff leaves (shared leaves would join the workers'
+                        // autodiff graphs across threads).
+                        let nets = SamNetworks::<B>::new(obs_dim, &space, &cfg, device);
+                        let mut worker = SamWorker::<B, _>::new(
+                            nets,
+                            obs_dim,
+                            &space,
+                            expert,
+                            cfg.clone(),
+                            group,
+                            device,
+                        )?;
+                        run_worker(
+                            &mut worker,
+                            env.as_mut(),
+                            eval_env,
+                            &cfg,
+                            iterations,
+                            run_dir,
+                            log,
+                        )
+                    })?
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join().unwrap_or_else(|_| {
+                    Err(AlgoError::Io {
+                        path: "worker thread".into(),
+                        message: "panicked".into(),
+                    })
+                })
+            })
+            .collect()
+    });
+    let mut report = None;
+    for r in results {
+        if let Some(rep) = r? {
+            report = Some(rep);
+        }
+    }
+    report.ok_or_else(|| AlgoError::Io {
+        path: run_dir.display().to_string(),
+        message: "worker 0 produced no report".into(),
+    })
+}
+
+fn reset_env(env: &mut dyn Env, seed: Option<u64>) -> Result<Vec<f32>, AlgoError> {
+    Ok(env.reset(seed)?)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_worker<B: AutodiffBackend, G: AllReduce>(
+    worker: &mut SamWorker<B, G>,
+    env: &mut dyn Env,
+    mut eval_env: Option<Box<dyn Env>>,
+    cfg: &SamConfig,
+    iterations: usize,
+    run_dir: &Path,
+    log: &(dyn Fn(&str) + Sync),
+) -> Result<Option<SamReport>, AlgoError> {
+    let rank = worker.rank();
+    let lead = rank == 0;
+    let open = |name: &str, header: &str| -> Result<std::fs::File, AlgoError> {
+        let p = run_dir.join(name);
+        let mut f = std::fs::File::create(&p).map_err(|e| io_err(&p, e))?;
+        writeln!(f, "{header}").map_err(|e| io_err(&p, e))?;
+        Ok(f)
+    };
+    let (mut metrics, mut eval_csv) = if lead {
+        (
+            Some(open(
+                "metrics.csv",
+                "iteration,interactions,wall_seconds,critic_loss,actor_loss,disc_loss,grad_penalty,d_expert,d_policy,q_mean,reward_mean,param_noise_std,updates_per_second,env_steps_per_second",
+            )?),
+            Some(open("eval.csv", "seed,interactions,episode,return,length")?),
+        )
+    } else {
+        (None, None)
+    };
+    let start = Instant::now();
+    let mut obs = reset_env(env, Some(worker.worker_seed()))?;
+    worker.reset_noise();
+    let mut report = SamReport {
+        evaluations: Vec::new(),
+        interactions: 0,
+        seconds: 0.0,
+        run_dir: run_dir.to_path_buf(),
+    };
+    let mut eval_round = 0u64;
+    for it in 1..=iterations {
+        let mut new_obs = Vec::with_capacity(cfg.rollout_steps * obs.len());
+        for _ in 0..cfg.rollout_steps {
+            let action = worker.act_explore(&obs);
+            let step = match env.step(&action) {
+                Ok(s) => s,
+                Err(EnvError::Unstable { .. }) => {
+                    // A diverged simulation ends the episode; nothing of it is stored.
+                    obs = reset_env(env, None)?;
+                    worker.reset_noise();
+                    continue;
+                }
+                Err(e) => return Err(e.into()),
+            };
+            worker.observe(Transition {
+                obs: &obs,
+                action: &action,
+                reward: step.reward as f32,
+                next_obs: &step.obs,
+                terminated: step.terminated,
+                truncated: step.truncated,
+            })?;
+            new_obs.extend_from_slice(&obs);
+            obs = if step.done() {
+                worker.reset_noise();
+                reset_env(env, None)?
+            } else {
+                step.obs
+            };
+        }
+        worker.update_obs_stats(&new_obs);
+        let t_train = Instant::now();
+        for _ in 0..cfg.train_steps {
+            worker.train_step()?;
+        }
+        let train_secs = t_train.elapsed().as_secs_f64();
+        let interactions = it * cfg.workers * cfg.rollout_steps;
+        if let (Some(m), true) = (metrics.as_mut(), lead) {
+            let s = worker.stats();
+            let wall = start.elapsed().as_secs_f64();
+            let ups = (cfg.train_steps * (cfg.g_steps + cfg.d_steps)) as f64 / train_secs.max(1e-9);
+            writeln!(
+                m,
+                "{it},{interactions},{wall:.3},{},{},{},{},{},{},{},{},{},{ups:.1},{:.1}",
+                s.critic_loss,
+                s.actor_loss,
+                s.disc.loss,
+                s.disc.penalty,
+                s.disc.d_expert,
+                s.disc.d_policy,
+                s.q_mean,
+                s.reward_mean,
+                s.param_noise_std,
+                interactions as f64 / wall
+            )
+            .map_err(|e| io_err(run_dir, e))?;
+        }
+        if lead && (it.is_multiple_of(cfg.eval_every) || it == iterations) {
+            let eval = eval_env.as_mut().expect("worker 0 has an eval env");
+            let mut rets = Vec::with_capacity(cfg.eval_episodes);
+            for k in 0..cfg.eval_episodes {
+                let seed = (k == 0).then_some(cfg.seed.wrapping_add(10_000_000 + eval_round));
+                let mut o = reset_env(eval.as_mut(), seed)?;
+                let (mut ret, mut len) = (0.0, 0usize);
+                loop {
+                    let step = match eval.step(&worker.act_eval(&o)) {
+                        Ok(s) => s,
+                        Err(EnvError::Unstable { .. }) => break,
+                        Err(e) => return Err(e.into()),
+                    };
+                    ret += step.reward;
+                    len += 1;
+                    if step.done() {
+                        break;
+                    }
+                    o = step.obs;
+                }
+                if let Some(f) = eval_csv.as_mut() {
+                    writeln!(f, "{},{interactions},{k},{ret},{len}", cfg.seed)
+                        .map_err(|e| io_err(run_dir, e))?;
+                }
+                rets.push(ret);
+            }
+            eval_round += 1;
+            let mean = rets.iter().sum::<f64>() / rets.len() as f64;
+            report.evaluations.push((interactions, mean));
+            if let Some(f) = eval_csv.as_mut() {
+                f.flush().map_err(|e| io_err(run_dir, e))?;
+            }
+            if let Some(m) = metrics.as_mut() {
+                m.flush().map_err(|e| io_err(run_dir, e))?;
+            }
+            let wall = start.elapsed().as_secs_f64();
+            let eta = wall / it as f64 * (iterations - it) as f64;
+            log(&format!(
+                "interactions {interactions:>8}/{}  eval return {mean:9.2}  wall {wall:7.1}s  eta {eta:7.1}s",
+                iterations * cfg.workers * cfg.rollout_steps
+            ));
+        }
+    }
+    if !lead {
+        return Ok(None);
+    }
+    let (actor, norm) = worker.policy();
+    let spec = crate::ActorSpec {
+        obs_dim: norm.stats.dim(),
+        action_low: actor
+            .mid
+            .iter()
+            .zip(&actor.half_range)
+            .map(|(m, h)| m - h)
+            .collect(),
+        action_high: actor
+            .mid
+            .iter()
+            .zip(&actor.half_range)
+            .map(|(m, h)| m + h)
+            .collect(),
+        hidden: cfg.actor_hidden.clone(),
+        activation: crate::Activation::LeakyRelu(cfg.leaky_slope),
+        layer_norm: cfg.layer_norm,
+    };
+    crate::save_actor(actor, &run_dir.join("actor"), &spec)?;
+    let norm_json = serde_json::to_string(norm).map_err(|e| io_err(run_dir, e))?;
+    let tmp = run_dir.join("obs_norm.json.tmp");
+    std::fs::write(&tmp, norm_json).map_err(|e| io_err(&tmp, e))?;
+    std::fs::rename(&tmp, run_dir.join("obs_norm.json")).map_err(|e| io_err(run_dir, e))?;
+    report.interactions = iterations * cfg.workers * cfg.rollout_steps;
+    report.seconds = start.elapsed().as_secs_f64();
+    Ok(Some(report))
+}

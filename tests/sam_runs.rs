@@ -1,0 +1,132 @@
+//! SAM end to end on tiny budgets: run outputs, bit-reproducibility, config errors.
+
+use sam::algos::{AlgoError, CpuAutodiff, SamConfig, train_sam};
+use sam::data::Demonstrations;
+use std::path::{Path, PathBuf};
+
+fn demos() -> Demonstrations {
+    Demonstrations::load(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("data/demos/InvertedPendulum-v5.npz"),
+    )
+    .unwrap()
+}
+
+fn tiny(seed: u64, workers: usize) -> SamConfig {
+    SamConfig {
+        workers,
+        seed,
+        interactions: 96,
+        train_steps: 2,
+        buffer_size: 1000,
+        nstep: 5,
+        eval_every: 4,
+        eval_episodes: 2,
+        param_noise_adapt_every: 3,
+        ..SamConfig::default()
+    }
+}
+
+fn run(cfg: SamConfig, dir: &Path) -> Result<sam::algos::SamReport, AlgoError> {
+    let make = |_r: usize| -> Result<Box<dyn sam::core::Env>, AlgoError> {
+        Ok(Box::new(sam::envs::make("InvertedPendulum-v5").unwrap()))
+    };
+    train_sam::<CpuAutodiff, _>(make, &demos(), cfg, dir, &Default::default(), &|_| {})
+}
+
+fn tmp(name: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("sam-test-{name}-{}", std::process::id()))
+}
+
+#[test]
+fn same_seed_and_workers_give_identical_runs() {
+    let (a, b, c) = (tmp("a"), tmp("b"), tmp("c"));
+    run(tiny(3, 2), &a).unwrap();
+    run(tiny(3, 2), &b).unwrap();
+    run(tiny(4, 2), &c).unwrap();
+    let read = |d: &Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
+    let eval_a = read(&a, "eval.csv");
+    assert!(eval_a.starts_with("seed,interactions,episode,return,length\n"));
+    assert_eq!(
+        eval_a.lines().count(),
+        1 + 2 * 3,
+        "evaluations at iterations 4, 8, 12"
+    );
+    assert_eq!(eval_a, read(&b, "eval.csv"));
+    let strip = |m: String| {
+        m.lines()
+            .map(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                [&f[..2], &f[3..12]].concat().join(",")
+            })
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(
+        strip(read(&a, "metrics.csv")),
+        strip(read(&b, "metrics.csv")),
+        "metrics equal except timings"
+    );
+    assert_ne!(
+        strip(read(&a, "metrics.csv")),
+        strip(read(&c, "metrics.csv")),
+        "another seed differs"
+    );
+    for f in ["config.json", "actor.mpk", "actor.json", "obs_norm.json"] {
+        assert!(a.join(f).exists(), "{f} written");
+    }
+    for d in [a, b, c] {
+        std::fs::remove_dir_all(d).ok();
+    }
+}
+
+#[test]
+fn one_worker_is_reproducible() {
+    let (a, b) = (tmp("one-a"), tmp("one-b"));
+    run(tiny(3, 1), &a).unwrap();
+    run(tiny(3, 1), &b).unwrap();
+    let read = |d: &Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
+    assert_eq!(read(&a, "eval.csv"), read(&b, "eval.csv"));
+    for d in [a, b] {
+        std::fs::remove_dir_all(d).ok();
+    }
+}
+
+#[test]
+fn bad_configs_and_mismatched_demos_are_errors() {
+    let dir = tmp("bad");
+    let err = run(
+        SamConfig {
+            gamma: 1.5,
+            ..tiny(0, 1)
+        },
+        &dir,
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("gamma"), "{err}");
+    let err = run(
+        SamConfig {
+            demos: 99,
+            ..tiny(0, 1)
+        },
+        &dir,
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("99"), "{err}");
+    let make = |_r: usize| -> Result<Box<dyn sam::core::Env>, AlgoError> {
+        Ok(Box::new(sam::envs::make("Hopper-v5").unwrap()))
+    };
+    let err = train_sam::<CpuAutodiff, _>(
+        make,
+        &demos(),
+        tiny(0, 1),
+        &dir,
+        &Default::default(),
+        &|_| {},
+    )
+    .unwrap_err();
+    assert!(
+        err.to_string()
+            .contains("recorded on InvertedPendulum-v5, used with Hopper-v5"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(dir).ok();
+}
