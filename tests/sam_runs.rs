@@ -130,3 +130,32 @@ fn bad_configs_and_mismatched_demos_are_errors() {
     );
     std::fs::remove_dir_all(dir).ok();
 }
+
+/// The paper's algorithm with its defaults (only the worker count, budget and evaluation
+/// schedule changed): SAM imitates the InvertedPendulum expert from 4 shipped demonstrations
+/// within 2400 interactions. Measured: 1000 at 1440 interactions with this seed
+/// (docs/RESULTS.md).
+#[test]
+fn sam_learns_inverted_pendulum_from_four_demonstrations() {
+    let dir = tmp("ip-learn");
+    let cfg = SamConfig {
+        workers: 2,
+        interactions: 2400,
+        eval_every: 30,
+        eval_episodes: 2,
+        seed: 1,
+        ..SamConfig::default()
+    };
+    let report = run(cfg, &dir).unwrap();
+    let best = report
+        .evaluations
+        .iter()
+        .map(|e| e.1)
+        .fold(f64::NEG_INFINITY, f64::max);
+    std::fs::remove_dir_all(&dir).ok();
+    assert!(
+        best >= 900.0,
+        "best evaluation return {best} ({:?})",
+        report.evaluations
+    );
+}
