@@ -12,8 +12,8 @@ C=data/experts/configs
 $T --env InvertedPendulum-v5 --steps 30000 --seed 0 --eval-every 3000 --start-steps 1000 --config $C/td3_64_fast.json
 $T --env InvertedDoublePendulum-v5 --steps 60000 --seed 0 --eval-every 10000 --start-steps 10000 --config $C/td3_256_b100.json
 $T --env Reacher-v5 --steps 150000 --seed 0 --eval-every 10000 --start-steps 10000 --config $C/td3_256_b100.json
-$T --env Hopper-v5 --steps 1000000 --seed 0 --eval-every 10000 --config $C/td3_256_b100.json
-$T --env Walker2d-v5 --steps 1000000 --seed 0 --eval-every 10000 --config $C/td3_256_b100.json
+$T --env Hopper-v5 --steps 430000 --seed 0 --eval-every 10000 --config $C/td3_256_b100.json
+$T --env Walker2d-v5 --steps 590000 --seed 0 --eval-every 10000 --config $C/td3_256_b100.json
 
 for id in InvertedPendulum-v5 InvertedDoublePendulum-v5 Reacher-v5 Hopper-v5 Walker2d-v5; do
   mkdir -p data/experts/$id

@@ -402,12 +402,23 @@ impl Demonstrations {
             &[m, od],
             t.iter().flat_map(|t| t.obs.iter().copied()),
         )?;
-        write_array(
-            &mut npz,
-            "next_obs",
-            &[m, od],
-            t.iter().flat_map(|t| t.next_obs.iter().copied()),
-        )?;
+        let d = self.obs_dim;
+        let contiguous = t
+            .iter()
+            .all(|t| t.len() < 2 || t.next_obs[..(t.len() - 1) * d] == t.obs[d..]);
+        if contiguous {
+            let finals = t
+                .iter()
+                .flat_map(|t| t.next_obs[t.next_obs.len() - d..].iter().copied());
+            write_array(&mut npz, "final_next_obs", &[t.len() as u64, od], finals)?;
+        } else {
+            write_array(
+                &mut npz,
+                "next_obs",
+                &[m, od],
+                t.iter().flat_map(|t| t.next_obs.iter().copied()),
+            )?;
+        }
         write_array(
             &mut npz,
             "actions",
