@@ -30,7 +30,7 @@ fn run(cfg: SamConfig, dir: &Path) -> Result<sam::algos::SamReport, AlgoError> {
     let make = |_r: usize| -> Result<Box<dyn sam::core::Env>, AlgoError> {
         Ok(Box::new(sam::envs::make("InvertedPendulum-v5").unwrap()))
     };
-    train_sam::<CpuAutodiff, _>(make, &demos(), cfg, dir, &Default::default(), &|_| {})
+    train_sam::<CpuAutodiff, _>(make, Some(&demos()), cfg, dir, &Default::default(), &|_| {})
 }
 
 fn tmp(name: &str) -> PathBuf {
@@ -116,7 +116,7 @@ fn bad_configs_and_mismatched_demos_are_errors() {
     };
     let err = train_sam::<CpuAutodiff, _>(
         make,
-        &demos(),
+        Some(&demos()),
         tiny(0, 1),
         &dir,
         &Default::default(),
@@ -153,6 +153,40 @@ fn sam_learns_inverted_pendulum_from_four_demonstrations() {
         .map(|e| e.1)
         .fold(f64::NEG_INFINITY, f64::max);
     std::fs::remove_dir_all(&dir).ok();
+    assert!(
+        best >= 900.0,
+        "best evaluation return {best} ({:?})",
+        report.evaluations
+    );
+}
+
+/// The same learner without the adversarial reward (`reward_source = Environment`, no
+/// demonstrations): DDPG-style RL with SAM's critic, learns InvertedPendulum from the env reward.
+/// Measured: 1000 at 1 200 interactions with this seed.
+#[test]
+fn the_actor_critic_alone_learns_inverted_pendulum_from_the_env_reward() {
+    use sam::algos::RewardSource;
+    let dir = tmp("ip-env");
+    let cfg = SamConfig {
+        workers: 2,
+        interactions: 1600,
+        eval_every: 25,
+        eval_episodes: 2,
+        seed: 1,
+        reward_source: RewardSource::Environment,
+        ..SamConfig::default()
+    };
+    let make = |_r: usize| -> Result<Box<dyn sam::core::Env>, AlgoError> {
+        Ok(Box::new(sam::envs::make("InvertedPendulum-v5").unwrap()))
+    };
+    let report =
+        train_sam::<CpuAutodiff, _>(make, None, cfg, &dir, &Default::default(), &|_| {}).unwrap();
+    std::fs::remove_dir_all(&dir).ok();
+    let best = report
+        .evaluations
+        .iter()
+        .map(|e| e.1)
+        .fold(f64::NEG_INFINITY, f64::max);
     assert!(
         best >= 900.0,
         "best evaluation return {best} ({:?})",

@@ -86,10 +86,14 @@ pub fn run(
         })?;
         Ok(Box::new(env))
     };
-    let report =
-        train_sam::<CpuAutodiff, _>(make_env, &demos, cfg, &out, &Default::default(), &|l| {
-            println!("{l}")
-        })?;
+    let report = train_sam::<CpuAutodiff, _>(
+        make_env,
+        Some(&demos),
+        cfg,
+        &out,
+        &Default::default(),
+        &|l| println!("{l}"),
+    )?;
     println!(
         "done: {} interactions in {:.0} s; outputs in {}: config.json, metrics.csv, eval.csv, actor.mpk, obs_norm.json",
         report.interactions,

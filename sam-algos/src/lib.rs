@@ -47,7 +47,7 @@ pub use noise::{AdaptiveParamNoise, GaussianNoise, OuNoise};
 pub use normalize::{ObsNormalizer, PopArt, RunningMeanStd};
 pub use optim::{FlatGrads, adam, copy_params, polyak_update, step_clipped};
 pub use sam::{
-    DiscStats, Discriminator, RewardKind, SamConfig, SamNetworks, SamStats, SamWorker,
+    DiscStats, Discriminator, RewardKind, RewardSource, SamConfig, SamNetworks, SamStats, SamWorker,
     apply_averaged,
 };
 pub use sam_core;

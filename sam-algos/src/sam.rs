@@ -28,6 +28,16 @@ pub enum RewardKind {
     NonSaturating,
 }
 
+/// Where the actor-critic's reward comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum RewardSource {
+    /// The discriminator (adversarial imitation: SAM).
+    Discriminator,
+    /// The environment's own reward: the same learner as plain DDPG-style RL (no
+    /// discriminator, no demonstrations needed).
+    Environment,
+}
+
 /// SAM hyperparameters. `Default` is the paper's setting.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -116,6 +126,8 @@ pub struct SamConfig {
     pub label_smoothing: bool,
     /// Reward variant (saturating).
     pub reward: RewardKind,
+    /// Reward source: the discriminator (imitation, default) or the env (plain RL).
+    pub reward_source: RewardSource,
     /// Treat time-limit truncations as terminal, like the original code (false: bootstrap).
     pub truncation_as_terminal: bool,
     /// Evaluate every this many iterations (100).
@@ -169,6 +181,7 @@ impl Default for SamConfig {
             gp_norm: GpNorm::PerSample,
             label_smoothing: true,
             reward: RewardKind::Saturating,
+            reward_source: RewardSource::Discriminator,
             truncation_as_terminal: false,
             eval_every: 100,
             eval_episodes: 10,
@@ -601,7 +614,7 @@ impl<B: AutodiffBackend, G: AllReduce> SamWorker<B, G> {
         nets: SamNetworks<B>,
         obs_dim: usize,
         space: &BoxSpace,
-        expert: &Demonstrations,
+        expert: Option<&Demonstrations>,
         cfg: SamConfig,
         group: G,
         device: &B::Device,
@@ -609,7 +622,17 @@ impl<B: AutodiffBackend, G: AllReduce> SamWorker<B, G> {
         cfg.validate()?;
         let act_dim = space.dim();
         let seed = cfg.seed.wrapping_add(1_000_000 * group.rank() as u64);
-        let (expert_obs, expert_act) = expert.flat_obs_actions();
+        let (expert_obs, expert_act) = match (expert, cfg.reward_source) {
+            (Some(d), _) => d.flat_obs_actions(),
+            (None, RewardSource::Environment) => (Vec::new(), Vec::new()),
+            (None, RewardSource::Discriminator) => {
+                return Err(AlgoError::Config {
+                    field: "reward_source",
+                    value: "Discriminator".into(),
+                    expected: "expert demonstrations (or reward_source = Environment)",
+                });
+            }
+        };
         let mut disc = Discriminator::<B>::new(
             obs_dim,
             act_dim,
@@ -741,8 +764,10 @@ impl<B: AutodiffBackend, G: AllReduce> SamWorker<B, G> {
     /// # Errors
     /// [`AlgoError::Data`] when the buffer is empty, [`AlgoError::NonFinite`] on divergence.
     pub fn train_step(&mut self) -> Result<(), AlgoError> {
-        for _ in 0..self.cfg.d_steps {
-            self.disc_update()?;
+        if self.cfg.reward_source == RewardSource::Discriminator {
+            for _ in 0..self.cfg.d_steps {
+                self.disc_update()?;
+            }
         }
         for _ in 0..self.cfg.g_steps {
             self.ac_update()?;
@@ -828,12 +853,11 @@ impl<B: AutodiffBackend, G: AllReduce> SamWorker<B, G> {
         let buf = self.replay.buffer();
         let windows = buf.nstep_windows(&batch.indices, NStep::new(cfg.nstep, cfg.gamma)?)?;
         let members = buf.gather(&windows.members, None)?;
-        let r_members: Vec<f32> = self
-            .disc
-            .rewards(&members.obs, &members.actions, &dev)
-            .iter()
-            .map(|r| r * cfg.reward_scale)
-            .collect();
+        let raw = match cfg.reward_source {
+            RewardSource::Discriminator => self.disc.rewards(&members.obs, &members.actions, &dev),
+            RewardSource::Environment => members.rewards.clone(),
+        };
+        let r_members: Vec<f32> = raw.iter().map(|r| r * cfg.reward_scale).collect();
         let r1: Vec<f32> = windows.offsets[..n].iter().map(|&o| r_members[o]).collect();
         let rn = windows.discounted_sums(&r_members);
         let lasts = buf.gather(&windows.last, None)?;

@@ -30,7 +30,8 @@ fn io_err(path: &Path, e: impl std::fmt::Display) -> AlgoError {
     }
 }
 
-/// Trains SAM with `cfg.workers` worker threads. `make_env(rank)` builds each worker's env (all
+/// Trains SAM with `cfg.workers` worker threads (`demos` may be `None` only with
+/// `reward_source = Environment`). `make_env(rank)` builds each worker's env (all
 /// on the calling thread, before training); worker 0 also evaluates on `make_env(usize::MAX)`. Writes into `run_dir`: `config.json`,
 /// `metrics.csv` (one row per iteration), `eval.csv` (`seed,interactions,episode,return,length`),
 /// `actor.{mpk,json}` and `obs_norm.json` (the final noise-free actor and its observation
@@ -40,7 +41,7 @@ fn io_err(path: &Path, e: impl std::fmt::Display) -> AlgoError {
 /// [`AlgoError`] for bad configs, mismatched demonstrations, env or file failures.
 pub fn train_sam<B, F>(
     make_env: F,
-    demos: &Demonstrations,
+    demos: Option<&Demonstrations>,
     cfg: SamConfig,
     run_dir: &Path,
     device: &B::Device,
@@ -52,8 +53,13 @@ where
 {
     cfg.validate()?;
     let probe = make_env(0)?;
-    demos.check_env(probe.as_ref())?;
-    let expert = demos.first(cfg.demos)?;
+    let expert = match demos {
+        Some(d) => {
+            d.check_env(probe.as_ref())?;
+            Some(d.first(cfg.demos)?)
+        }
+        None => None,
+    };
     let obs_dim = probe.observation_space().dim();
     let space = probe.action_space().clone();
     drop(probe);
@@ -81,7 +87,7 @@ where
                 } else {
                     None
                 };
-                let (expert, cfg, space) = (&expert, cfg.clone(), space.clone());
+                let (expert, cfg, space) = (expert.as_ref(), cfg.clone(), space.clone());
                 s.spawn(move || {
                     single_threaded(|| {
                         // Each worker builds its own replica from the same seed: identical values,
