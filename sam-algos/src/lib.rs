@@ -47,8 +47,8 @@ pub use noise::{AdaptiveParamNoise, GaussianNoise, OuNoise};
 pub use normalize::{ObsNormalizer, PopArt, RunningMeanStd};
 pub use optim::{FlatGrads, adam, copy_params, polyak_update, step_clipped};
 pub use sam::{
-    DiscStats, Discriminator, RewardKind, RewardSource, SamConfig, SamNetworks, SamStats, SamWorker,
-    apply_averaged,
+    DiscStats, Discriminator, RewardKind, RewardSource, SamConfig, SamNetworks, SamStats,
+    SamWorker, apply_averaged,
 };
 pub use sam_core;
 pub use sam_run::{SamReport, train_sam};

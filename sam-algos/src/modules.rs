@@ -18,7 +18,34 @@ pub struct DeterministicActor<B: Backend> {
 }
 
 impl<B: Backend> DeterministicActor<B> {
-    /// An actor for `obs_dim` observations and the bounded `action_space`.
+    /// The network configuration of an actor (tanh output, `action_space.dim()` outputs).
+    pub fn config(
+        obs_dim: usize,
+        action_space: &BoxSpace,
+        hidden: &[usize],
+        activation: Activation,
+        layer_norm: bool,
+        init: Init,
+    ) -> MlpConfig {
+        MlpConfig::new(obs_dim, hidden.to_vec(), action_space.dim())
+            .with_activation(activation)
+            .with_layer_norm(layer_norm)
+            .with_output_activation(Activation::Tanh)
+            .with_init(init)
+    }
+
+    /// An actor around a network whose outputs lie in `[-1, 1]`, mapped onto `action_space`.
+    pub fn from_net(net: Mlp<B>, action_space: &BoxSpace) -> Self {
+        let (low, high) = (action_space.low(), action_space.high());
+        Self {
+            net,
+            mid: low.iter().zip(high).map(|(l, h)| (l + h) / 2.0).collect(),
+            half_range: low.iter().zip(high).map(|(l, h)| (h - l) / 2.0).collect(),
+        }
+    }
+
+    /// An actor for `obs_dim` observations and the bounded `action_space`, initialised with
+    /// burn's initialisers (backend seed).
     pub fn new(
         obs_dim: usize,
         action_space: &BoxSpace,
@@ -28,18 +55,8 @@ impl<B: Backend> DeterministicActor<B> {
         init: Init,
         device: &B::Device,
     ) -> Self {
-        let net = MlpConfig::new(obs_dim, hidden.to_vec(), action_space.dim())
-            .with_activation(activation)
-            .with_layer_norm(layer_norm)
-            .with_output_activation(Activation::Tanh)
-            .with_init(init)
-            .init(device);
-        let (low, high) = (action_space.low(), action_space.high());
-        Self {
-            net,
-            mid: low.iter().zip(high).map(|(l, h)| (l + h) / 2.0).collect(),
-            half_range: low.iter().zip(high).map(|(l, h)| (h - l) / 2.0).collect(),
-        }
+        let cfg = Self::config(obs_dim, action_space, hidden, activation, layer_norm, init);
+        Self::from_net(cfg.init(device), action_space)
     }
 
     /// As [`DeterministicActor::new`], with weights drawn from `rng`.
@@ -54,22 +71,8 @@ impl<B: Backend> DeterministicActor<B> {
         device: &B::Device,
         rng: &mut R,
     ) -> Self {
-        let mut actor = Self::new(
-            obs_dim,
-            action_space,
-            hidden,
-            activation,
-            layer_norm,
-            init,
-            device,
-        );
-        actor.net = MlpConfig::new(obs_dim, hidden.to_vec(), action_space.dim())
-            .with_activation(activation)
-            .with_layer_norm(layer_norm)
-            .with_output_activation(Activation::Tanh)
-            .with_init(init)
-            .init_with_rng(device, rng);
-        actor
+        let cfg = Self::config(obs_dim, action_space, hidden, activation, layer_norm, init);
+        Self::from_net(cfg.init_with_rng(device, rng), action_space)
     }
 
     fn row(&self, v: &[f32], device: &B::Device) -> Tensor<B, 2> {
@@ -118,7 +121,22 @@ pub struct QNetwork<B: Backend> {
 }
 
 impl<B: Backend> QNetwork<B> {
-    /// A Q network.
+    /// The network configuration of a Q network (input `obs_dim + act_dim`, one output).
+    pub fn config(
+        obs_dim: usize,
+        act_dim: usize,
+        hidden: &[usize],
+        activation: Activation,
+        layer_norm: bool,
+        init: Init,
+    ) -> MlpConfig {
+        MlpConfig::new(obs_dim + act_dim, hidden.to_vec(), 1)
+            .with_activation(activation)
+            .with_layer_norm(layer_norm)
+            .with_init(init)
+    }
+
+    /// A Q network initialised with burn's initialisers (backend seed).
     pub fn new(
         obs_dim: usize,
         act_dim: usize,
@@ -128,12 +146,9 @@ impl<B: Backend> QNetwork<B> {
         init: Init,
         device: &B::Device,
     ) -> Self {
-        let net = MlpConfig::new(obs_dim + act_dim, hidden.to_vec(), 1)
-            .with_activation(activation)
-            .with_layer_norm(layer_norm)
-            .with_init(init)
-            .init(device);
-        Self { net }
+        Self {
+            net: Self::config(obs_dim, act_dim, hidden, activation, layer_norm, init).init(device),
+        }
     }
 
     /// As [`QNetwork::new`], with weights drawn from `rng`.
@@ -148,12 +163,10 @@ impl<B: Backend> QNetwork<B> {
         device: &B::Device,
         rng: &mut R,
     ) -> Self {
-        let net = MlpConfig::new(obs_dim + act_dim, hidden.to_vec(), 1)
-            .with_activation(activation)
-            .with_layer_norm(layer_norm)
-            .with_init(init)
-            .init_with_rng(device, rng);
-        Self { net }
+        Self {
+            net: Self::config(obs_dim, act_dim, hidden, activation, layer_norm, init)
+                .init_with_rng(device, rng),
+        }
     }
 
     /// `Q(s, a)`.

@@ -245,24 +245,7 @@ impl MlpConfig {
             self.output_init.unwrap_or(self.init),
             device,
         ));
-        let norms = if self.layer_norm {
-            self.hidden
-                .iter()
-                .map(|&w| {
-                    LayerNormConfig::new(w)
-                        .with_epsilon(LAYER_NORM_EPS)
-                        .init(device)
-                })
-                .collect()
-        } else {
-            Vec::new()
-        };
-        Mlp {
-            layers,
-            norms,
-            activation: self.activation,
-            output_activation: self.output_activation,
-        }
+        self.assemble(layers, device)
     }
 }
 
