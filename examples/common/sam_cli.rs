@@ -1,8 +1,9 @@
 //! The command line shared by `train_sam` and `hopper_sam`.
 
 use clap::Parser;
-use sam::algos::{CpuAutodiff, SamConfig, train_sam};
+use sam::algos::{CpuAutodiff, Progress, SamConfig, train_sam};
 use sam::data::Demonstrations;
+use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 
 /// Train SAM (paper settings by default) from expert demonstrations.
@@ -86,13 +87,26 @@ pub fn run(
         })?;
         Ok(Box::new(env))
     };
+    // A live progress line on a terminal; one plain line per evaluation otherwise.
+    let tty = std::io::stdout().is_terminal();
+    let show = |p: &Progress| {
+        if tty {
+            print!("\r{p}");
+            if p.evaluated {
+                println!();
+            }
+            let _ = std::io::stdout().flush();
+        } else if p.evaluated {
+            println!("{p}");
+        }
+    };
     let report = train_sam::<CpuAutodiff, _>(
         make_env,
         Some(&demos),
         cfg,
         &out,
         &Default::default(),
-        &|l| println!("{l}"),
+        &show,
     )?;
     println!(
         "done: {} interactions in {:.0} s; outputs in {}: config.json, metrics.csv, eval.csv, actor.mpk, obs_norm.json",

@@ -51,7 +51,7 @@ pub use sam::{
     SamWorker, apply_averaged,
 };
 pub use sam_core;
-pub use sam_run::{SamReport, train_sam};
+pub use sam_run::{Progress, SamReport, train_sam};
 pub use td3::{
     ActorSpec, Td3, Td3Config, Td3Report, Td3Stats, evaluate, load_actor, save_actor, train_td3,
 };

@@ -10,6 +10,42 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+/// A progress report from worker 0, sent after every iteration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Progress {
+    /// Interactions of all workers so far.
+    pub interactions: usize,
+    /// Interactions the run will make.
+    pub total: usize,
+    /// Mean return of the latest evaluation, if any.
+    pub last_eval: Option<f64>,
+    /// Seconds since the start.
+    pub wall_seconds: f64,
+    /// Estimated seconds to the end.
+    pub eta_seconds: f64,
+    /// Whether an evaluation just finished (plain-text logs print only these).
+    pub evaluated: bool,
+}
+
+impl std::fmt::Display for Progress {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "interactions {:>8}/{}  eval return ",
+            self.interactions, self.total
+        )?;
+        match self.last_eval {
+            Some(r) => write!(f, "{r:9.2}")?,
+            None => write!(f, "{:>9}", "-")?,
+        }
+        write!(
+            f,
+            "  wall {:7.1}s  eta {:7.1}s",
+            self.wall_seconds, self.eta_seconds
+        )
+    }
+}
+
 /// What [`train_sam`] produced.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SamReport {
@@ -35,7 +71,7 @@ fn io_err(path: &Path, e: impl std::fmt::Display) -> AlgoError {
 /// on the calling thread, before training); worker 0 also evaluates on `make_env(usize::MAX)`. Writes into `run_dir`: `config.json`,
 /// `metrics.csv` (one row per iteration), `eval.csv` (`seed,interactions,episode,return,length`),
 /// `actor.{mpk,json}` and `obs_norm.json` (the final noise-free actor and its observation
-/// statistics). `log` receives progress lines from worker 0.
+/// statistics). `progress` receives a [`Progress`] from worker 0 after every iteration.
 ///
 /// # Errors
 /// [`AlgoError`] for bad configs, mismatched demonstrations, env or file failures.
@@ -45,7 +81,7 @@ pub fn train_sam<B, F>(
     cfg: SamConfig,
     run_dir: &Path,
     device: &B::Device,
-    log: &(dyn Fn(&str) + Sync),
+    progress: &(dyn Fn(&Progress) + Sync),
 ) -> Result<SamReport, AlgoError>
 where
     B: AutodiffBackend,
@@ -110,7 +146,7 @@ where
                             &cfg,
                             iterations,
                             run_dir,
-                            log,
+                            progress,
                         )
                     })?
                 })
@@ -152,7 +188,7 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
     cfg: &SamConfig,
     iterations: usize,
     run_dir: &Path,
-    log: &(dyn Fn(&str) + Sync),
+    progress: &(dyn Fn(&Progress) + Sync),
 ) -> Result<Option<SamReport>, AlgoError> {
     let rank = worker.rank();
     let lead = rank == 0;
@@ -220,6 +256,7 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
         }
         let train_secs = t_train.elapsed().as_secs_f64();
         let interactions = it * cfg.workers * cfg.rollout_steps;
+        let mut evaluated = false;
         if let (Some(m), true) = (metrics.as_mut(), lead) {
             let s = worker.stats();
             let wall = start.elapsed().as_secs_f64();
@@ -275,12 +312,18 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
             if let Some(m) = metrics.as_mut() {
                 m.flush().map_err(|e| io_err(run_dir, e))?;
             }
+            evaluated = true;
+        }
+        if lead {
             let wall = start.elapsed().as_secs_f64();
-            let eta = wall / it as f64 * (iterations - it) as f64;
-            log(&format!(
-                "interactions {interactions:>8}/{}  eval return {mean:9.2}  wall {wall:7.1}s  eta {eta:7.1}s",
-                iterations * cfg.workers * cfg.rollout_steps
-            ));
+            progress(&Progress {
+                interactions,
+                total: iterations * cfg.workers * cfg.rollout_steps,
+                last_eval: report.evaluations.last().map(|e| e.1),
+                wall_seconds: wall,
+                eta_seconds: wall / it as f64 * (iterations - it) as f64,
+                evaluated,
+            });
         }
     }
     if !lead {
