@@ -173,13 +173,20 @@ fn python() -> String {
 }
 
 /// Downloads (or takes from `SAM_MUJOCO_WHEEL`) the official wheel and extracts the library.
+/// The scratch directory is removed whatever happens.
 fn fetch_from_wheel(dir: &Path) -> Result<PathBuf, String> {
     let work = dir.join(format!(".fetch.tmp{}", std::process::id()));
     let _ = fs::remove_dir_all(&work);
     fs::create_dir_all(&work).map_err(|e| format!("cannot create {}: {e}", work.display()))?;
+    let result = extract_into(dir, &work);
+    let _ = fs::remove_dir_all(&work);
+    result
+}
+
+fn extract_into(dir: &Path, work: &Path) -> Result<PathBuf, String> {
     let wheel = match env::var_os("SAM_MUJOCO_WHEEL") {
         Some(w) => PathBuf::from(w),
-        None => download_wheel(&work)?,
+        None => download_wheel(work)?,
     };
     let out = work.join(LIB_NAME);
     let code = format!(
@@ -202,7 +209,6 @@ fn fetch_from_wheel(dir: &Path) -> Result<PathBuf, String> {
     verify(&out).map_err(|e| format!("the extracted library is not the expected one: {e}"))?;
     let dst = dir.join(format!("{LIB_NAME}.fetched{}", std::process::id()));
     fs::rename(&out, &dst).map_err(|e| e.to_string())?;
-    let _ = fs::remove_dir_all(&work);
     Ok(dst)
 }
 
