@@ -341,6 +341,17 @@ impl<B: AutodiffBackend> Discriminator<B> {
             .with_layer_norm(layer_norm)
             .with_init(Init::HeNormal)
             .init(device);
+        Self::from_net(net, obs_dim, act_dim, kind, normalize_obs)
+    }
+
+    /// A discriminator around an existing network over `obs_dim + act_dim` inputs.
+    pub fn from_net(
+        net: Mlp<B>,
+        obs_dim: usize,
+        act_dim: usize,
+        kind: RewardKind,
+        normalize_obs: bool,
+    ) -> Self {
         Self {
             net,
             obs_norm: ObsNormalizer::new(obs_dim),
@@ -352,7 +363,7 @@ impl<B: AutodiffBackend> Discriminator<B> {
         }
     }
 
-    fn inputs(&self, obs: &[f32], act: &[f32], device: &B::Device) -> Vec<f32> {
+    fn inputs(&self, obs: &[f32], act: &[f32]) -> Vec<f32> {
         let obs = if self.normalize_obs {
             self.obs_norm.normalized(obs)
         } else {
@@ -366,13 +377,12 @@ impl<B: AutodiffBackend> Discriminator<B> {
             x.extend_from_slice(o);
             x.extend_from_slice(a);
         }
-        let _ = device;
         x
     }
 
     /// Rewards for flat `(obs, act)` rows, computed without autodiff.
     pub fn rewards(&self, obs: &[f32], act: &[f32], device: &B::Device) -> Vec<f32> {
-        let x = self.inputs(obs, act, device);
+        let x = self.inputs(obs, act);
         let net = self.net.valid();
         let logits = net.forward(tensor2(&x, self.obs_dim + self.act_dim, device));
         values(reward_from_logits(logits, self.kind))
@@ -392,8 +402,8 @@ impl<B: AutodiffBackend> Discriminator<B> {
         device: &B::Device,
     ) -> DiscStats {
         let w = self.obs_dim + self.act_dim;
-        let xe = self.inputs(expert.0, expert.1, device);
-        let xp = self.inputs(policy.0, policy.1, device);
+        let xe = self.inputs(expert.0, expert.1);
+        let xp = self.inputs(policy.0, policy.1);
         let n_e = xe.len() / w;
         let n_p = xp.len() / w;
         let le = self.net.forward(tensor2::<B>(&xe, w, device));
@@ -633,17 +643,8 @@ impl<B: AutodiffBackend, G: AllReduce> SamWorker<B, G> {
                 });
             }
         };
-        let mut disc = Discriminator::<B>::new(
-            obs_dim,
-            act_dim,
-            &cfg.disc_hidden,
-            cfg.leaky_slope,
-            cfg.layer_norm,
-            cfg.reward,
-            cfg.normalize_obs,
-            device,
-        );
-        disc.net = nets.disc;
+        let disc =
+            Discriminator::from_net(nets.disc, obs_dim, act_dim, cfg.reward, cfg.normalize_obs);
         let acting = nets.actor.valid();
         Ok(Self {
             obs_dim,
