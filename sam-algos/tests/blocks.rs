@@ -29,8 +29,9 @@ fn params(m: &Mlp<B>) -> Vec<f32> {
 #[test]
 fn polyak_blends_parameters() {
     let dev = Default::default();
-    let online: Mlp<AD> = MlpConfig::new(3, vec![4], 2).init(&dev);
-    let other: Mlp<AD> = MlpConfig::new(3, vec![4], 2).init(&dev);
+    let mut rng = <rand::rngs::StdRng as rand::SeedableRng>::seed_from_u64(12);
+    let online: Mlp<AD> = MlpConfig::new(3, vec![4], 2).init_with_rng(&dev, &mut rng);
+    let other: Mlp<AD> = MlpConfig::new(3, vec![4], 2).init_with_rng(&dev, &mut rng);
     let target = other.valid();
     let before = params(&target);
     let src = params(&online.valid());
@@ -48,7 +49,8 @@ fn deterministic_policy_gradient_climbs_a_fixed_critic() {
     use sam_core::BoxSpace;
     let dev = Default::default();
     let space = BoxSpace::new(vec![-1.0], vec![1.0]).unwrap();
-    let mut actor = DeterministicActor::<AD>::new(
+    let mut init_rng = <rand::rngs::StdRng as rand::SeedableRng>::seed_from_u64(11);
+    let mut actor = DeterministicActor::<AD>::with_rng(
         2,
         &space,
         &[16, 16],
@@ -56,9 +58,10 @@ fn deterministic_policy_gradient_climbs_a_fixed_critic() {
         false,
         Init::Default,
         &dev,
+        &mut init_rng,
     );
     // Critic fitted to Q(s, a) = -(a - 0.5)^2 by regression first.
-    let mut q = QNetwork::<AD>::new(
+    let mut q = QNetwork::<AD>::with_rng(
         2,
         1,
         &[32, 32],
@@ -66,6 +69,7 @@ fn deterministic_policy_gradient_climbs_a_fixed_critic() {
         false,
         Init::Default,
         &dev,
+        &mut init_rng,
     );
     let mut qopt = adam::<AD, QNetwork<AD>>();
     let mut rng_state = 1u64;
@@ -101,13 +105,15 @@ fn deterministic_policy_gradient_climbs_a_fixed_critic() {
     }
 }
 
+/// A small layer-norm network from its own generator: burn's backend seed is process-global,
+/// and the tests of this file run in parallel threads.
 fn mlp_ln(seed: u64) -> Mlp<AD> {
-    use burn::tensor::backend::Backend;
-    AD::seed(&Default::default(), seed);
+    use rand::SeedableRng;
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
     MlpConfig::new(4, vec![6, 5], 1)
         .with_activation(Activation::LeakyRelu(0.2))
         .with_layer_norm(true)
-        .init(&Default::default())
+        .init_with_rng(&Default::default(), &mut rng)
 }
 
 #[test]
@@ -305,7 +311,9 @@ fn clipped_step_moves_by_the_clipped_gradient() {
     use burn::module::AutodiffModule;
     use burn::optim::{GradientsParams, SgdConfig};
     // No layer norm, so that `params` covers every parameter.
-    let net: Mlp<AD> = MlpConfig::new(4, vec![6, 5], 1).init(&Default::default());
+    let mut rng = <rand::rngs::StdRng as rand::SeedableRng>::seed_from_u64(13);
+    let net: Mlp<AD> =
+        MlpConfig::new(4, vec![6, 5], 1).init_with_rng(&Default::default(), &mut rng);
     let before = params(&net.valid());
     let loss = net.forward(t2::<AD>(&[1.0, 2.0, 3.0, 4.0], 4)).sum() * 100.0;
     let grads = GradientsParams::from_grads(loss.backward(), &net);
