@@ -28,6 +28,7 @@
 #![warn(missing_docs)]
 
 mod error;
+mod files;
 mod gp;
 mod modules;
 mod nn;

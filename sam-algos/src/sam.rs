@@ -484,6 +484,13 @@ fn reward_from_logits<B: burn::tensor::backend::Backend>(
     }
 }
 
+/// Rows `idx` of a row-major `[rows, dim]` array, concatenated.
+fn gather_rows(data: &[f32], dim: usize, idx: &[usize]) -> Vec<f32> {
+    idx.iter()
+        .flat_map(|&i| data[i * dim..(i + 1) * dim].iter().copied())
+        .collect()
+}
+
 fn mean(v: &[f32]) -> f64 {
     v.iter().map(|&x| f64::from(x)).sum::<f64>() / v.len().max(1) as f64
 }
@@ -789,22 +796,8 @@ impl<B: AutodiffBackend, G: AllReduce> SamWorker<B, G> {
         let batch = self.replay.buffer().sample(n, None, &mut self.rng)?;
         let rows = self.expert_act.len() / self.act_dim;
         let idx: Vec<usize> = (0..n).map(|_| self.rng.random_range(0..rows)).collect();
-        let eo: Vec<f32> = idx
-            .iter()
-            .flat_map(|&i| {
-                self.expert_obs[i * self.obs_dim..(i + 1) * self.obs_dim]
-                    .iter()
-                    .copied()
-            })
-            .collect();
-        let ea: Vec<f32> = idx
-            .iter()
-            .flat_map(|&i| {
-                self.expert_act[i * self.act_dim..(i + 1) * self.act_dim]
-                    .iter()
-                    .copied()
-            })
-            .collect();
+        let eo = gather_rows(&self.expert_obs, self.obs_dim, &idx);
+        let ea = gather_rows(&self.expert_act, self.act_dim, &idx);
         if self.cfg.normalize_obs {
             let mut both = batch.obs.clone();
             both.extend_from_slice(&eo);

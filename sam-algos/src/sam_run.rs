@@ -1,5 +1,6 @@
 //! Running SAM: worker threads, evaluation, run directory.
 
+use crate::files::{create_csv, io_err, write_atomic};
 use crate::{
     AlgoError, AllReduce, SamConfig, SamNetworks, SamWorker, ThreadGroup, single_threaded,
 };
@@ -59,13 +60,6 @@ pub struct SamReport {
     pub run_dir: PathBuf,
 }
 
-fn io_err(path: &Path, e: impl std::fmt::Display) -> AlgoError {
-    AlgoError::Io {
-        path: path.display().to_string(),
-        message: e.to_string(),
-    }
-}
-
 /// Trains SAM with `cfg.workers` worker threads (`demos` may be `None` only with
 /// `reward_source = Environment`). `make_env(rank)` builds each worker's env (all
 /// on the calling thread, before training); worker 0 also evaluates on `make_env(usize::MAX)`. Writes into `run_dir`: `config.json`,
@@ -101,7 +95,7 @@ where
     drop(probe);
     std::fs::create_dir_all(run_dir).map_err(|e| io_err(run_dir, e))?;
     let cfg_json = serde_json::to_string_pretty(&cfg).map_err(|e| io_err(run_dir, e))?;
-    std::fs::write(run_dir.join("config.json"), cfg_json).map_err(|e| io_err(run_dir, e))?;
+    write_atomic(&run_dir.join("config.json"), cfg_json.as_bytes())?;
     let groups = ThreadGroup::new(cfg.workers);
     // Environments are built here, one after another: compiling MuJoCo models concurrently from
     // several threads is not reproducible.
@@ -192,12 +186,7 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
 ) -> Result<Option<SamReport>, AlgoError> {
     let rank = worker.rank();
     let lead = rank == 0;
-    let open = |name: &str, header: &str| -> Result<std::fs::File, AlgoError> {
-        let p = run_dir.join(name);
-        let mut f = std::fs::File::create(&p).map_err(|e| io_err(&p, e))?;
-        writeln!(f, "{header}").map_err(|e| io_err(&p, e))?;
-        Ok(f)
-    };
+    let open = |name: &str, header: &str| create_csv(run_dir, name, header);
     let (mut metrics, mut eval_csv) = if lead {
         (
             Some(open(
@@ -350,9 +339,7 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
     };
     crate::save_actor(actor, &run_dir.join("actor"), &spec)?;
     let norm_json = serde_json::to_string(norm).map_err(|e| io_err(run_dir, e))?;
-    let tmp = run_dir.join("obs_norm.json.tmp");
-    std::fs::write(&tmp, norm_json).map_err(|e| io_err(&tmp, e))?;
-    std::fs::rename(&tmp, run_dir.join("obs_norm.json")).map_err(|e| io_err(run_dir, e))?;
+    write_atomic(&run_dir.join("obs_norm.json"), norm_json.as_bytes())?;
     report.interactions = iterations * cfg.workers * cfg.rollout_steps;
     report.seconds = start.elapsed().as_secs_f64();
     Ok(Some(report))

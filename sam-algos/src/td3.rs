@@ -6,6 +6,7 @@
 //! the paper's), has no entropy temperature to tune, reaches Hopper ~3300 and Walker2d ~4000+ in
 //! 1M steps with the published defaults, and shares SAM's deterministic-actor machinery.
 
+use crate::files::{create_csv, io_err, temp_beside, write_atomic};
 use crate::modules::{DeterministicActor, QNetwork, TwinQ, tensor2, values};
 use crate::{Activation, AlgoError, FlatGrads, Init, adam, polyak_update};
 use burn::module::{AutodiffModule, Module};
@@ -388,13 +389,6 @@ pub struct ActorSpec {
     pub layer_norm: bool,
 }
 
-fn io_err(path: &Path, e: impl std::fmt::Display) -> AlgoError {
-    AlgoError::Io {
-        path: path.display().to_string(),
-        message: e.to_string(),
-    }
-}
-
 /// Saves an actor as `<stem>.mpk` + `<stem>.json`, atomically (temporary names, then renames).
 ///
 /// # Errors
@@ -405,26 +399,18 @@ pub fn save_actor<B: burn::tensor::backend::Backend>(
     spec: &ActorSpec,
 ) -> Result<(), AlgoError> {
     let recorder = NamedMpkFileRecorder::<FullPrecisionSettings>::new();
-    let tmp = stem.with_extension(format!("tmp{}", std::process::id()));
+    // burn's recorders replace the extension of the path they are given, so the temporary
+    // name must carry a throwaway extension: `.<stem>.mpk.tmpPID.x` -> `.<stem>.mpk.tmpPID.mpk`.
+    let mpk = stem.with_extension("mpk");
+    let tmp = PathBuf::from(format!("{}.x", temp_beside(&mpk).display()));
     actor
         .clone()
         .save_file(&tmp, &recorder)
         .map_err(|e| io_err(&tmp, e))?;
-    let mpk = stem.with_extension("mpk");
-    std::fs::rename(
-        tmp.with_extension(format!("tmp{}.mpk", std::process::id())),
-        &mpk,
-    )
-    .or_else(|_| std::fs::rename(tmp.with_extension("mpk"), &mpk))
-    .map_err(|e| io_err(&mpk, e))?;
+    std::fs::rename(tmp.with_extension("mpk"), &mpk).map_err(|e| io_err(&mpk, e))?;
     let json = stem.with_extension("json");
-    let tmp_json = stem.with_extension(format!("json.tmp{}", std::process::id()));
-    std::fs::write(
-        &tmp_json,
-        serde_json::to_string_pretty(spec).map_err(|e| io_err(&json, e))?,
-    )
-    .map_err(|e| io_err(&tmp_json, e))?;
-    std::fs::rename(&tmp_json, &json).map_err(|e| io_err(&json, e))
+    let text = serde_json::to_string_pretty(spec).map_err(|e| io_err(&json, e))?;
+    write_atomic(&json, text.as_bytes())
 }
 
 /// Loads an actor saved by [`save_actor`]; `path` may name the `.mpk`, the `.json` or the stem.
@@ -535,17 +521,13 @@ pub fn train_td3<B: AutodiffBackend, E: Env + ?Sized, F: Env + ?Sized>(
     let space = env.action_space().clone();
     let obs_dim = env.observation_space().dim();
     let mut agent = Td3::<B>::new(obs_dim, &space, cfg.clone(), device)?;
-    std::fs::write(
-        run_dir.join("config.json"),
-        serde_json::to_string_pretty(&cfg).unwrap_or_default(),
-    )
-    .map_err(|e| io_err(run_dir, e))?;
-    let open = |name: &str, header: &str| -> Result<std::fs::File, AlgoError> {
-        let p = run_dir.join(name);
-        let mut f = std::fs::File::create(&p).map_err(|e| io_err(&p, e))?;
-        writeln!(f, "{header}").map_err(|e| io_err(&p, e))?;
-        Ok(f)
-    };
+    write_atomic(
+        &run_dir.join("config.json"),
+        serde_json::to_string_pretty(&cfg)
+            .unwrap_or_default()
+            .as_bytes(),
+    )?;
+    let open = |name: &str, header: &str| create_csv(run_dir, name, header);
     let mut metrics = open(
         "metrics.csv",
         "steps,updates,episodes,critic_loss,actor_loss,q_mean,eval_return_mean,eval_return_std,wall_seconds,steps_per_second",
