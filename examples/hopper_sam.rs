@@ -5,6 +5,8 @@
 //! cargo run --release --example hopper_sam
 //! ```
 
+#[path = "common/cli.rs"]
+mod cli;
 #[path = "common/sam_cli.rs"]
 mod sam_cli;
 

@@ -4,6 +4,8 @@
 //! cargo run --release --example train_sam -- --env InvertedPendulum-v5 --interactions 10000
 //! ```
 
+#[path = "common/cli.rs"]
+mod cli;
 #[path = "common/sam_cli.rs"]
 mod sam_cli;
 

@@ -16,6 +16,16 @@ pub enum AlgoError {
         /// What is required.
         expected: &'static str,
     },
+    /// A config file does not parse or has unknown fields.
+    #[error(
+        "config file {path}: {message} (fields and defaults: SamConfig / GailConfig / BcConfig docs)"
+    )]
+    ConfigFile {
+        /// File path.
+        path: String,
+        /// What is wrong, with the field and position.
+        message: String,
+    },
     /// The environment failed.
     #[error(transparent)]
     Env(#[from] sam_core::EnvError),

@@ -35,3 +35,44 @@ pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), AlgoError> {
     std::fs::write(&tmp, bytes).map_err(|e| io_err(&tmp, e))?;
     std::fs::rename(&tmp, path).map_err(|e| io_err(path, e))
 }
+
+/// Saves a module as `<stem>.mpk` (burn's named MessagePack record, full precision) through a
+/// temporary name and a rename.
+pub(crate) fn save_record<B: burn::tensor::backend::Backend, M: burn::module::Module<B>>(
+    module: &M,
+    stem: &Path,
+) -> Result<(), AlgoError> {
+    use burn::record::{FullPrecisionSettings, NamedMpkFileRecorder};
+    let recorder = NamedMpkFileRecorder::<FullPrecisionSettings>::new();
+    // burn's recorders replace the extension of the path they are given, so the temporary
+    // name must carry a throwaway extension: `.<stem>.mpk.tmpPID.x` -> `.<stem>.mpk.tmpPID.mpk`.
+    let mpk = stem.with_extension("mpk");
+    let tmp = PathBuf::from(format!("{}.x", temp_beside(&mpk).display()));
+    module
+        .clone()
+        .save_file(&tmp, &recorder)
+        .map_err(|e| io_err(&tmp, e))?;
+    std::fs::rename(tmp.with_extension("mpk"), &mpk).map_err(|e| io_err(&mpk, e))
+}
+
+/// Reads a config of type `T` from a JSON (`.json`) or TOML (any other extension, typically
+/// `.toml`) file. Missing fields take their defaults; unknown fields are refused.
+///
+/// # Errors
+/// [`AlgoError::Io`] if the file cannot be read, [`AlgoError::ConfigFile`] if it does not parse
+/// (the message names the offending field and line).
+pub fn load_config<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, AlgoError> {
+    let text = std::fs::read_to_string(path).map_err(|e| io_err(path, e))?;
+    let parsed = if path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("json"))
+    {
+        serde_json::from_str(&text).map_err(|e| e.to_string())
+    } else {
+        toml::from_str(&text).map_err(|e| e.to_string())
+    };
+    parsed.map_err(|message| AlgoError::ConfigFile {
+        path: path.display().to_string(),
+        message,
+    })
+}

@@ -27,34 +27,52 @@
 //! ```
 #![warn(missing_docs)]
 
+mod bc;
 mod error;
 mod files;
+mod gail;
+mod gail_run;
+mod gaussian;
 mod gp;
 mod modules;
 mod nn;
 mod noise;
 mod normalize;
 mod optim;
+mod runner;
 mod sam;
 mod sam_run;
 mod td3;
+mod trpo;
 mod workers;
 
+pub use bc::{BcConfig, BcReport, behavioural_cloning, train_bc};
 pub use error::AlgoError;
+pub use files::load_config;
+pub use gail::{GailConfig, GailStats, GailWorker, PolicyOptimizer, SampledAction};
+pub use gail_run::{GailReport, train_gail};
+pub use gaussian::{GaussianPolicy, PolicySpec, ValueNet, load_policy, save_policy};
 pub use gp::{GpNorm, gradient_penalty};
 pub use modules::{DeterministicActor, QNetwork, TwinQ, tensor2, values};
 pub use nn::{Activation, Init, LAYER_NORM_EPS, Mlp, MlpConfig, MlpTrace};
 pub use noise::{AdaptiveParamNoise, GaussianNoise, OuNoise};
 pub use normalize::{ObsNormalizer, PopArt, RunningMeanStd};
-pub use optim::{FlatGrads, adam, copy_params, polyak_update, step_clipped};
+pub use optim::{
+    FlatGrads, ParamLayout, adam, copy_params, flat_params, polyak_update, set_flat_params,
+    step_clipped,
+};
 pub use sam::{
-    DiscStats, Discriminator, RewardKind, RewardSource, SamConfig, SamNetworks, SamStats,
-    SamWorker, apply_averaged,
+    DiscStats, DiscTraining, Discriminator, RewardKind, RewardSource, SamConfig, SamNetworks,
+    SamStats, SamWorker, apply_averaged,
 };
 pub use sam_core;
 pub use sam_run::{Progress, SamReport, train_sam};
 pub use td3::{
     ActorSpec, Td3, Td3Config, Td3Report, Td3Stats, evaluate, load_actor, save_actor, train_td3,
+};
+pub use trpo::{
+    LineSearch, backtracking_line_search, conjugate_gradient, fisher_vector_product,
+    trust_region_step,
 };
 pub use workers::{AllReduce, Single, ThreadGroup};
 

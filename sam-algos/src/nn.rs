@@ -378,6 +378,71 @@ impl<B: Backend> Mlp<B> {
         g
     }
 
+    /// Forward-mode derivative: the output and its directional derivative `J v` with respect to
+    /// the parameters, where the tangent `v` is a flat vector laid out by `layout` (a
+    /// [`ParamLayout`](crate::ParamLayout) of this network or of a module containing it;
+    /// parameters it does not list get a zero tangent). burn's autodiff is reverse-mode and
+    /// first-order only, so TRPO's Fisher-vector products `J^T M J v` take `J v` from here and
+    /// `J^T (.)` from one backward pass.
+    ///
+    /// # Shapes
+    /// - `x`: `[batch, input]`; both outputs `[batch, output]`
+    pub fn jvp(
+        &self,
+        x: Tensor<B, 2>,
+        layout: &crate::ParamLayout,
+        v: &[f32],
+    ) -> (Tensor<B, 2>, Tensor<B, 2>) {
+        let device = x.device();
+        let tangent_affine = |layer: &Linear<B>, h: Tensor<B, 2>, dh: Option<Tensor<B, 2>>| {
+            let [i, o] = layer.weight.val().dims();
+            let dw: Tensor<B, 2> = layout.tensor(layer.weight.id, v, [i, o], &device);
+            let mut dz = h.matmul(dw);
+            if let Some(dh) = dh {
+                dz = dz + dh.matmul(layer.weight.val());
+            }
+            if let Some(b) = &layer.bias {
+                let db: Tensor<B, 1> = layout.tensor(b.id, v, [o], &device);
+                dz = dz + db.unsqueeze_dim(0);
+            }
+            dz
+        };
+        let mut h = x;
+        let mut dh: Option<Tensor<B, 2>> = None;
+        for k in 0..self.depth() {
+            let layer = &self.layers[k];
+            let dz = tangent_affine(layer, h.clone(), dh.take());
+            let z = Self::affine(layer, h);
+            let mut a = self.activation.apply(z.clone());
+            let mut da = self.activation.derivative(z) * dz;
+            if !self.norms.is_empty() {
+                let ln = &self.norms[k];
+                let width = ln.gamma.val().dims()[0];
+                let (y, inv_std, xhat) = self.norm(k, a);
+                // d xhat = inv_std * (da - mean(da) - xhat * mean(xhat * da)).
+                let m1 = da.clone().mean_dim(1);
+                let m2 = (da.clone() * xhat.clone()).mean_dim(1);
+                let dxhat = (da - m1 - xhat.clone() * m2) * inv_std;
+                let dgamma: Tensor<B, 1> = layout.tensor(ln.gamma.id, v, [width], &device);
+                let mut dy =
+                    xhat * dgamma.unsqueeze_dim(0) + dxhat * ln.gamma.val().unsqueeze_dim(0);
+                if let Some(beta) = &ln.beta {
+                    let dbeta: Tensor<B, 1> = layout.tensor(beta.id, v, [width], &device);
+                    dy = dy + dbeta.unsqueeze_dim(0);
+                }
+                a = y;
+                da = dy;
+            }
+            h = a;
+            dh = Some(da);
+        }
+        let out = &self.layers[self.depth()];
+        let dz = tangent_affine(out, h.clone(), dh);
+        let z = Self::affine(out, h);
+        let dy = self.output_activation.derivative(z.clone()) * dz;
+        (self.output_activation.apply(z), dy)
+    }
+
     /// `0.5 * sum of squares` of the hidden layers' weight matrices (not biases, not the output
     /// layer, not layer norms). Add `weight_decay * mlp.hidden_weight_l2()` to a loss for
     /// TensorFlow-style L2 regularisation restricted to hidden weights, as SAM's critic: its

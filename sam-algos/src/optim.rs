@@ -178,3 +178,126 @@ pub fn step_clipped<B: AutodiffBackend, M: AutodiffModule<B>, O: Optimizer<M, B>
     let grads = flat.to_params::<B>(device);
     (optim.step(lr, module, grads), norm)
 }
+
+/// Where each parameter of a module sits in a flat vector (the module's fixed visiting order,
+/// the same as [`FlatGrads`]'s).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParamLayout {
+    entries: Vec<(ParamId, Vec<usize>, usize)>,
+    len: usize,
+}
+
+struct LayoutVisitor {
+    out: ParamLayout,
+}
+
+impl<B: Backend> ModuleVisitor<B> for LayoutVisitor {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<B, D>>) {
+        let shape = param.val().dims().to_vec();
+        let n: usize = shape.iter().product();
+        self.out.entries.push((param.id, shape, self.out.len));
+        self.out.len += n;
+    }
+}
+
+impl ParamLayout {
+    /// The layout of `module`'s parameters.
+    pub fn of<B: Backend, M: Module<B>>(module: &M) -> Self {
+        let mut v = LayoutVisitor {
+            out: ParamLayout {
+                entries: Vec::new(),
+                len: 0,
+            },
+        };
+        module.visit(&mut v);
+        v.out
+    }
+
+    /// Total number of scalars.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether the module has no parameters.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// The offset range of parameter `id` in a flat vector, if it belongs to the module.
+    pub fn range(&self, id: ParamId) -> Option<std::ops::Range<usize>> {
+        self.entries
+            .iter()
+            .find(|e| e.0 == id)
+            .map(|(_, shape, off)| *off..*off + shape.iter().product::<usize>())
+    }
+
+    /// Parameter `id`'s slice of `flat` as a tensor of its shape (zeros if `id` is absent).
+    ///
+    /// # Panics
+    /// If `flat` is shorter than the layout (an internal invariant of the callers).
+    pub fn tensor<B: Backend, const D: usize>(
+        &self,
+        id: ParamId,
+        flat: &[f32],
+        zeros_like: [usize; D],
+        device: &B::Device,
+    ) -> Tensor<B, D> {
+        match self.entries.iter().find(|e| e.0 == id) {
+            Some((_, shape, off)) => {
+                let n: usize = shape.iter().product();
+                Tensor::from_data(
+                    TensorData::new(flat[*off..*off + n].to_vec(), shape.clone()),
+                    device,
+                )
+            }
+            None => Tensor::zeros(zeros_like, device),
+        }
+    }
+}
+
+/// A module's parameter values as one flat vector, in [`ParamLayout`] order.
+pub fn flat_params<B: Backend, M: Module<B>>(module: &M) -> Vec<f32> {
+    let mut f = Flatten::<B> { out: Vec::new() };
+    module.visit(&mut f);
+    f.out
+        .into_iter()
+        .flat_map(|t| t.into_data().into_vec::<f32>().expect("f32 parameters"))
+        .collect()
+}
+
+struct SetFlat<'a> {
+    flat: &'a [f32],
+    offset: usize,
+}
+
+impl<B: Backend> ModuleMapper<B> for SetFlat<'_> {
+    fn map_float<const D: usize>(&mut self, param: Param<Tensor<B, D>>) -> Param<Tensor<B, D>> {
+        param.map(|t| {
+            let dims = t.dims();
+            let n: usize = dims.iter().product();
+            let require_grad = t.is_require_grad();
+            let data = TensorData::new(self.flat[self.offset..self.offset + n].to_vec(), dims);
+            self.offset += n;
+            let fresh = Tensor::from_data(data, &t.device());
+            if require_grad {
+                fresh.require_grad()
+            } else {
+                fresh
+            }
+        })
+    }
+}
+
+/// The module with its parameter values replaced by `flat` (in [`ParamLayout`] order). Ids are
+/// kept, and parameters that required gradients are fresh autodiff leaves again.
+///
+/// # Panics
+/// If `flat` does not have [`ParamLayout::len`] values (an internal invariant of the callers).
+pub fn set_flat_params<B: Backend, M: Module<B>>(module: M, flat: &[f32]) -> M {
+    assert_eq!(
+        flat.len(),
+        ParamLayout::of::<B, M>(&module).len(),
+        "flat parameter vector of the wrong length"
+    );
+    module.map(&mut SetFlat { flat, offset: 0 })
+}

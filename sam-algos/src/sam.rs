@@ -130,6 +130,11 @@ pub struct SamConfig {
     pub reward_source: RewardSource,
     /// Treat time-limit truncations as terminal, like the original code (false: bootstrap).
     pub truncation_as_terminal: bool,
+    /// Behavioural-cloning epochs of the actor over the demonstrations before training (0; the
+    /// seed found no consistent benefit for SAM).
+    pub bc_epochs: usize,
+    /// Behavioural-cloning learning rate (1e-3).
+    pub bc_lr: f64,
     /// Evaluate every this many iterations (100).
     pub eval_every: usize,
     /// Evaluation episodes of the noise-free actor (10).
@@ -183,6 +188,8 @@ impl Default for SamConfig {
             reward: RewardKind::Saturating,
             reward_source: RewardSource::Discriminator,
             truncation_as_terminal: false,
+            bc_epochs: 0,
+            bc_lr: 1e-3,
             eval_every: 100,
             eval_episodes: 10,
         }
@@ -190,10 +197,21 @@ impl Default for SamConfig {
 }
 
 impl SamConfig {
-    /// Checks every field.
+    /// The discriminator's training settings from this config.
+    pub fn disc_training(&self) -> DiscTraining {
+        DiscTraining {
+            lr: self.disc_lr,
+            label_smoothing: self.label_smoothing,
+            gp_coef: self.gp_coef,
+            gp_norm: self.gp_norm,
+            clip_norm: self.clip_norm,
+        }
+    }
+
+    /// Checks every field; the error names the first bad one.
     ///
     /// # Errors
-    /// [`AlgoError::Config`] naming the first bad field.
+    /// [`AlgoError::Config`] naming the field.
     pub fn validate(&self) -> Result<(), AlgoError> {
         let bad = |field, value: String, expected| {
             Err(AlgoError::Config {
@@ -202,6 +220,9 @@ impl SamConfig {
                 expected,
             })
         };
+        if !(self.bc_lr.is_finite() && self.bc_lr > 0.0) {
+            return bad("bc_lr", self.bc_lr.to_string(), "a finite value > 0");
+        }
         for (field, v) in [
             ("workers", self.workers),
             ("interactions", self.interactions),
@@ -292,6 +313,21 @@ impl SamConfig {
         }
         Ok(())
     }
+}
+
+/// How a [`Discriminator`] is trained (SAM and GAIL fill it from their configs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DiscTraining {
+    /// Adam learning rate.
+    pub lr: f64,
+    /// One-sided label smoothing: expert labels drawn from `U(0.7, 1.2)`.
+    pub label_smoothing: bool,
+    /// Gradient penalty coefficient (0 disables).
+    pub gp_coef: f64,
+    /// Which gradient norm the penalty pulls towards 1.
+    pub gp_norm: GpNorm,
+    /// Global gradient-norm clip after averaging over workers.
+    pub clip_norm: f64,
 }
 
 /// The adversarial reward model: an [`Mlp`] discriminator over normalised `(s, a)`, trained with
@@ -390,13 +426,11 @@ impl<B: AutodiffBackend> Discriminator<B> {
 
     /// One update from an expert and a policy batch (flat rows), with gradients averaged over
     /// `group` before clipping and Adam.
-    #[allow(clippy::too_many_arguments)]
     pub fn update<G: AllReduce + ?Sized, R: Rng + ?Sized>(
         &mut self,
         expert: (&[f32], &[f32]),
         policy: (&[f32], &[f32]),
-        cfg: &SamConfig,
-        lr: f64,
+        cfg: &DiscTraining,
         group: &G,
         rng: &mut R,
         device: &B::Device,
@@ -450,7 +484,7 @@ impl<B: AutodiffBackend> Discriminator<B> {
         let grads = GradientsParams::from_grads(total.backward(), &self.net);
         self.net = apply_averaged(
             &mut self.opt,
-            lr,
+            cfg.lr,
             self.net.clone(),
             &grads,
             cfg.clip_norm,
@@ -485,7 +519,7 @@ fn reward_from_logits<B: burn::tensor::backend::Backend>(
 }
 
 /// Rows `idx` of a row-major `[rows, dim]` array, concatenated.
-fn gather_rows(data: &[f32], dim: usize, idx: &[usize]) -> Vec<f32> {
+pub(crate) fn gather_rows(data: &[f32], dim: usize, idx: &[usize]) -> Vec<f32> {
     idx.iter()
         .flat_map(|&i| data[i * dim..(i + 1) * dim].iter().copied())
         .collect()
@@ -765,6 +799,55 @@ impl<B: AutodiffBackend, G: AllReduce> SamWorker<B, G> {
         }
     }
 
+    /// Behavioural cloning of the actor onto the expert actions (`bc_epochs` epochs of
+    /// minibatch Adam on the squared error, batch 128), after the observation statistics absorb
+    /// the expert observations. The actor's target and acting copies are reset to the result.
+    /// Returns each epoch's mean loss.
+    ///
+    /// # Errors
+    /// [`AlgoError::Config`] without demonstrations; [`AlgoError::NonFinite`] on divergence.
+    pub fn behavioural_cloning(&mut self, epochs: usize) -> Result<Vec<f64>, AlgoError> {
+        if epochs == 0 {
+            return Ok(Vec::new());
+        }
+        if self.expert_act.is_empty() {
+            return Err(AlgoError::Config {
+                field: "bc_epochs",
+                value: epochs.to_string(),
+                expected: "expert demonstrations to clone",
+            });
+        }
+        if self.cfg.normalize_obs {
+            let obs = if self.group.rank() == 0 {
+                self.expert_obs.clone()
+            } else {
+                Vec::new()
+            };
+            for rows in self.group.gather(&obs) {
+                self.obs_norm.stats.update(&rows);
+            }
+        }
+        let obs = self.norm_obs(&self.expert_obs.clone());
+        let (actor, losses) = crate::bc::behavioural_cloning(
+            self.actor.clone(),
+            |a: &DeterministicActor<B>, o| a.forward(o),
+            &obs,
+            &self.expert_act,
+            (self.obs_dim, self.act_dim),
+            epochs,
+            self.cfg.bc_lr,
+            128,
+            self.cfg.seed,
+            &self.group,
+            &self.device,
+        )?;
+        self.actor = actor;
+        self.acting = self.actor.valid();
+        self.actor_target = self.actor.valid();
+        self.perturbed = self.actor.valid();
+        Ok(losses)
+    }
+
     /// One training step: `d_steps` discriminator updates, then `g_steps` actor-critic updates
     /// (each followed by the target updates), and parameter-noise adaptation every
     /// `param_noise_adapt_every` steps.
@@ -805,12 +888,11 @@ impl<B: AutodiffBackend, G: AllReduce> SamWorker<B, G> {
                 self.disc.obs_norm.stats.update(&rows);
             }
         }
-        let cfg = self.cfg.clone();
+        let training = self.cfg.disc_training();
         self.last.disc = self.disc.update(
             (&eo, &ea),
             (&batch.obs, &batch.actions),
-            &cfg,
-            cfg.disc_lr,
+            &training,
             &self.group,
             &mut self.rng,
             &self.device,

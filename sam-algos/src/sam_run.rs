@@ -1,9 +1,7 @@
 //! Running SAM: worker threads, evaluation, run directory.
 
 use crate::files::{create_csv, io_err, write_atomic};
-use crate::{
-    AlgoError, AllReduce, SamConfig, SamNetworks, SamWorker, ThreadGroup, single_threaded,
-};
+use crate::{AlgoError, AllReduce, SamConfig, SamNetworks, SamWorker};
 use burn::tensor::backend::AutodiffBackend;
 use sam_core::{Env, EnvError};
 use sam_data::{Demonstrations, Transition};
@@ -96,78 +94,32 @@ where
     std::fs::create_dir_all(run_dir).map_err(|e| io_err(run_dir, e))?;
     let cfg_json = serde_json::to_string_pretty(&cfg).map_err(|e| io_err(run_dir, e))?;
     write_atomic(&run_dir.join("config.json"), cfg_json.as_bytes())?;
-    let groups = ThreadGroup::new(cfg.workers);
-    // Environments are built here, one after another: compiling MuJoCo models concurrently from
-    // several threads is not reproducible.
-    let mut envs = Vec::with_capacity(cfg.workers);
-    for rank in 0..cfg.workers {
-        envs.push(Some(make_env(rank)?));
-    }
-    let mut eval_env = Some(make_env(usize::MAX)?);
     let per_iter = cfg.workers * cfg.rollout_steps;
     let iterations = cfg.interactions.div_ceil(per_iter);
-    let results: Vec<Result<Option<SamReport>, AlgoError>> = std::thread::scope(|s| {
-        let handles: Vec<_> = groups
-            .into_iter()
-            .zip(envs.iter_mut())
-            .map(|(group, env)| {
-                let mut env = env.take().expect("one env per worker");
-                let eval_env = if group.rank() == 0 {
-                    eval_env.take()
-                } else {
-                    None
-                };
-                let (expert, cfg, space) = (expert.as_ref(), cfg.clone(), space.clone());
-                s.spawn(move || {
-                    single_threaded(|| {
-                        // Each worker builds its own replica from the same seed: identical values,
-                        // but separate autodiff leaves (shared leaves would join the workers'
-                        // autodiff graphs across threads).
-                        let nets = SamNetworks::<B>::new(obs_dim, &space, &cfg, device);
-                        let mut worker = SamWorker::<B, _>::new(
-                            nets,
-                            obs_dim,
-                            &space,
-                            expert,
-                            cfg.clone(),
-                            group,
-                            device,
-                        )?;
-                        run_worker(
-                            &mut worker,
-                            env.as_mut(),
-                            eval_env,
-                            &cfg,
-                            iterations,
-                            run_dir,
-                            progress,
-                        )
-                    })?
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| {
-                h.join().unwrap_or_else(|_| {
-                    Err(AlgoError::Io {
-                        path: "worker thread".into(),
-                        message: "panicked".into(),
-                    })
-                })
-            })
-            .collect()
-    });
-    let mut report = None;
-    for r in results {
-        if let Some(rep) = r? {
-            report = Some(rep);
-        }
-    }
-    report.ok_or_else(|| AlgoError::Io {
-        path: run_dir.display().to_string(),
-        message: "worker 0 produced no report".into(),
-    })
+    let report = crate::runner::run_workers(cfg.workers, make_env, |group, mut env, eval_env| {
+        // Each worker builds its own replica from the same seed: identical values, but separate
+        // autodiff leaves (shared leaves would join the workers' autodiff graphs across threads).
+        let nets = SamNetworks::<B>::new(obs_dim, &space, &cfg, device);
+        let mut worker = SamWorker::<B, _>::new(
+            nets,
+            obs_dim,
+            &space,
+            expert.as_ref(),
+            cfg.clone(),
+            group,
+            device,
+        )?;
+        run_worker(
+            &mut worker,
+            env.as_mut(),
+            eval_env,
+            &cfg,
+            iterations,
+            run_dir,
+            progress,
+        )
+    })?;
+    Ok(report)
 }
 
 fn reset_env(env: &mut dyn Env, seed: Option<u64>) -> Result<Vec<f32>, AlgoError> {
@@ -199,6 +151,7 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
         (None, None)
     };
     let start = Instant::now();
+    worker.behavioural_cloning(cfg.bc_epochs)?;
     let mut obs = reset_env(env, Some(worker.worker_seed()))?;
     worker.reset_noise();
     let mut report = SamReport {
@@ -268,24 +221,15 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
         }
         if lead && (it.is_multiple_of(cfg.eval_every) || it == iterations) {
             let eval = eval_env.as_mut().expect("worker 0 has an eval env");
-            let mut rets = Vec::with_capacity(cfg.eval_episodes);
-            for k in 0..cfg.eval_episodes {
-                let seed = (k == 0).then_some(cfg.seed.wrapping_add(10_000_000 + eval_round));
-                let mut o = reset_env(eval.as_mut(), seed)?;
-                let (mut ret, mut len) = (0.0, 0usize);
-                loop {
-                    let step = match eval.step(&worker.act_eval(&o)) {
-                        Ok(s) => s,
-                        Err(EnvError::Unstable { .. }) => break,
-                        Err(e) => return Err(e.into()),
-                    };
-                    ret += step.reward;
-                    len += 1;
-                    if step.done() {
-                        break;
-                    }
-                    o = step.obs;
-                }
+            let seed = cfg.seed.wrapping_add(10_000_000 + eval_round);
+            let episodes = crate::runner::eval_episodes(
+                eval.as_mut(),
+                &mut |o| worker.act_eval(o),
+                cfg.eval_episodes,
+                seed,
+            )?;
+            let mut rets = Vec::with_capacity(episodes.len());
+            for (k, (ret, len)) in episodes.into_iter().enumerate() {
                 if let Some(f) = eval_csv.as_mut() {
                     writeln!(f, "{},{interactions},{k},{ret},{len}", cfg.seed)
                         .map_err(|e| io_err(run_dir, e))?;

@@ -6,7 +6,7 @@
 //! the paper's), has no entropy temperature to tune, reaches Hopper ~3300 and Walker2d ~4000+ in
 //! 1M steps with the published defaults, and shares SAM's deterministic-actor machinery.
 
-use crate::files::{create_csv, io_err, temp_beside, write_atomic};
+use crate::files::{create_csv, io_err, write_atomic};
 use crate::modules::{DeterministicActor, QNetwork, TwinQ, tensor2, values};
 use crate::{Activation, AlgoError, FlatGrads, Init, adam, polyak_update};
 use burn::module::{AutodiffModule, Module};
@@ -398,16 +398,7 @@ pub fn save_actor<B: burn::tensor::backend::Backend>(
     stem: &Path,
     spec: &ActorSpec,
 ) -> Result<(), AlgoError> {
-    let recorder = NamedMpkFileRecorder::<FullPrecisionSettings>::new();
-    // burn's recorders replace the extension of the path they are given, so the temporary
-    // name must carry a throwaway extension: `.<stem>.mpk.tmpPID.x` -> `.<stem>.mpk.tmpPID.mpk`.
-    let mpk = stem.with_extension("mpk");
-    let tmp = PathBuf::from(format!("{}.x", temp_beside(&mpk).display()));
-    actor
-        .clone()
-        .save_file(&tmp, &recorder)
-        .map_err(|e| io_err(&tmp, e))?;
-    std::fs::rename(tmp.with_extension("mpk"), &mpk).map_err(|e| io_err(&mpk, e))?;
+    crate::files::save_record(actor, stem)?;
     let json = stem.with_extension("json");
     let text = serde_json::to_string_pretty(spec).map_err(|e| io_err(&json, e))?;
     write_atomic(&json, text.as_bytes())

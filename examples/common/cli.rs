@@ -1,0 +1,90 @@
+//! Flags and helpers shared by the training examples.
+
+use clap::Args;
+use sam::algos::{AlgoError, Progress};
+use std::io::{IsTerminal, Write};
+use std::path::PathBuf;
+
+/// The flags every trainer takes.
+#[derive(Args, Debug)]
+pub struct CommonArgs {
+    /// Task id (InvertedPendulum-v5, InvertedDoublePendulum-v5, Reacher-v5, Hopper-v5, Walker2d-v5).
+    #[arg(long)]
+    pub env: Option<String>,
+    /// Number of expert trajectories (the first N of the file).
+    #[arg(long)]
+    pub demos: Option<usize>,
+    /// Seed.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Worker threads.
+    #[arg(long)]
+    pub workers: Option<usize>,
+    /// Total environment interactions over all workers.
+    #[arg(long)]
+    pub interactions: Option<usize>,
+    /// Run directory (default runs/<algo>/<env>-s<seed>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Config file, TOML (`.toml`) or JSON (`.json`), with any subset of the config's fields;
+    /// flags override it.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Demonstration file (default data/demos/<env>.npz).
+    #[arg(long)]
+    pub demo_file: Option<PathBuf>,
+    /// Behavioural-cloning epochs before training (0: none).
+    #[arg(long)]
+    pub bc_epochs: Option<usize>,
+}
+
+impl CommonArgs {
+    /// The task id, or `default`.
+    pub fn env_id(&self, default: &str) -> String {
+        self.env.clone().unwrap_or_else(|| default.to_string())
+    }
+
+    /// The demonstration file for `env_id`.
+    pub fn demo_path(&self, env_id: &str) -> PathBuf {
+        self.demo_file
+            .clone()
+            .unwrap_or_else(|| PathBuf::from(format!("data/demos/{env_id}.npz")))
+    }
+
+    /// The run directory.
+    pub fn out_dir(&self, algo: &str, env_id: &str, seed: u64) -> PathBuf {
+        self.out
+            .clone()
+            .unwrap_or_else(|| PathBuf::from(format!("runs/{algo}/{env_id}-s{seed}")))
+    }
+}
+
+/// A factory of `env_id` environments for the trainers.
+#[allow(dead_code)] // not every example uses it
+pub fn env_factory(
+    env_id: &str,
+) -> impl Fn(usize) -> Result<Box<dyn sam::core::Env>, AlgoError> + '_ {
+    move |_rank| {
+        let env = sam::envs::make(env_id).map_err(|e| AlgoError::Io {
+            path: env_id.to_string(),
+            message: e.to_string(),
+        })?;
+        Ok(Box::new(env) as Box<dyn sam::core::Env>)
+    }
+}
+
+/// A live progress line on a terminal; one plain line per evaluation otherwise.
+pub fn progress_printer() -> impl Fn(&Progress) + Sync {
+    let tty = std::io::stdout().is_terminal();
+    move |p: &Progress| {
+        if tty {
+            print!("\r{p}");
+            if p.evaluated {
+                println!();
+            }
+            let _ = std::io::stdout().flush();
+        } else if p.evaluated {
+            println!("{p}");
+        }
+    }
+}

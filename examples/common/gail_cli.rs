@@ -1,0 +1,86 @@
+//! The command line shared by `train_gail` and `hopper_gail`.
+
+use crate::cli::{CommonArgs, env_factory, progress_printer};
+use clap::Parser;
+use sam::algos::{CpuAutodiff, GailConfig, PolicyOptimizer, load_config, train_gail};
+use sam::data::Demonstrations;
+
+/// Train GAIL (the seed paper's baseline settings by default) from expert demonstrations.
+#[derive(Parser)]
+pub struct Args {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Policy optimiser: trpo or ppo.
+    #[arg(long)]
+    optimizer: Option<PolicyOptimizer>,
+}
+
+/// Parses the flags and trains.
+pub fn run(
+    default_env: &str,
+    default_interactions: usize,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let Args {
+        common: args,
+        optimizer,
+    } = Args::parse();
+    let mut cfg: GailConfig = match &args.config {
+        Some(p) => load_config(p)?,
+        None => GailConfig {
+            interactions: default_interactions,
+            ..GailConfig::default()
+        },
+    };
+    let env_id = args.env_id(default_env);
+    if let Some(v) = args.demos {
+        cfg.demos = v;
+    }
+    if let Some(v) = args.seed {
+        cfg.seed = v;
+    }
+    if let Some(v) = args.workers {
+        cfg.workers = v;
+    }
+    if let Some(v) = args.interactions {
+        cfg.interactions = v;
+    }
+    if let Some(v) = args.bc_epochs {
+        cfg.bc_epochs = v;
+    }
+    if let Some(v) = optimizer {
+        cfg.optimizer = v;
+    }
+    cfg.validate()?;
+    let demos = Demonstrations::load(args.demo_path(&env_id))?;
+    let algo = match cfg.optimizer {
+        PolicyOptimizer::Trpo => "gail-trpo",
+        PolicyOptimizer::Ppo => "gail-ppo",
+    };
+    let out = args.out_dir(algo, &env_id, cfg.seed);
+    let stats = demos.first(cfg.demos)?.stats()?;
+    println!(
+        "GAIL ({:?}) on {env_id}: {} workers, {} interactions, {} expert trajectories (return {:.1} +- {:.1}) -> {}",
+        cfg.optimizer,
+        cfg.workers,
+        cfg.interactions,
+        cfg.demos,
+        stats.return_mean,
+        stats.return_std,
+        out.display()
+    );
+    let report = train_gail::<CpuAutodiff, _>(
+        env_factory(&env_id),
+        Some(&demos),
+        cfg,
+        &out,
+        &Default::default(),
+        &progress_printer(),
+    )?;
+    println!(
+        "done: {} interactions in {:.0} s; outputs in {}: config.json, metrics.csv, eval.csv, policy.mpk, obs_norm.json",
+        report.interactions,
+        report.seconds,
+        out.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,69 @@
+//! The behavioural-cloning baseline on any task: GAIL's policy mean regressed onto the shipped
+//! expert demonstrations, evaluated every `eval_every` epochs. It never interacts while
+//! learning (`interactions` is 0 in eval.csv). `--bc-epochs` sets the number of epochs.
+//!
+//! ```text
+//! cargo run --release --example train_bc -- --env Hopper-v5 --demos 4 --bc-epochs 200
+//! ```
+
+#[path = "common/cli.rs"]
+mod cli;
+
+use clap::Parser;
+use cli::{CommonArgs, progress_printer};
+use sam::algos::{BcConfig, CpuAutodiff, load_config, train_bc};
+use sam::data::Demonstrations;
+
+/// Train the behavioural-cloning baseline from expert demonstrations.
+#[derive(Parser)]
+struct Args {
+    #[command(flatten)]
+    common: CommonArgs,
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let Args { common: args } = Args::parse();
+    let mut cfg: BcConfig = match &args.config {
+        Some(p) => load_config(p)?,
+        None => BcConfig::default(),
+    };
+    let env_id = args.env_id("InvertedPendulum-v5");
+    if let Some(v) = args.demos {
+        cfg.demos = v;
+    }
+    if let Some(v) = args.seed {
+        cfg.seed = v;
+    }
+    if let Some(v) = args.bc_epochs {
+        cfg.epochs = v;
+    }
+    if args.workers.is_some() || args.interactions.is_some() {
+        eprintln!(
+            "note: BC trains on one thread and never interacts; --workers/--interactions are ignored"
+        );
+    }
+    cfg.validate()?;
+    let demos = Demonstrations::load(args.demo_path(&env_id))?;
+    let out = args.out_dir("bc", &env_id, cfg.seed);
+    println!(
+        "BC on {env_id}: {} expert trajectories, {} epochs -> {}",
+        cfg.demos,
+        cfg.epochs,
+        out.display()
+    );
+    let mut env = sam::envs::make(&env_id)?;
+    let report = train_bc::<CpuAutodiff>(
+        &mut env,
+        &demos,
+        cfg,
+        &out,
+        &Default::default(),
+        &progress_printer(),
+    )?;
+    println!(
+        "done in {:.0} s; outputs in {}: config.json, metrics.csv, eval.csv, policy.mpk, obs_norm.json",
+        report.seconds,
+        out.display()
+    );
+    Ok(())
+}

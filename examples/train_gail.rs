@@ -1,0 +1,14 @@
+//! Train GAIL (TRPO or PPO) on any task from its shipped expert demonstrations.
+//!
+//! ```text
+//! cargo run --release --example train_gail -- --env InvertedPendulum-v5 --optimizer ppo
+//! ```
+
+#[path = "common/cli.rs"]
+mod cli;
+#[path = "common/gail_cli.rs"]
+mod gail_cli;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    gail_cli::run("InvertedPendulum-v5", 200_000)
+}

@@ -1,0 +1,931 @@
+//! GAIL (Ho & Ermon 2016) as the seed paper's baseline: an on-policy Gaussian policy optimised by
+//! TRPO or PPO on the reward of the same [`Discriminator`] SAM uses.
+//!
+//! Defaults are the seed's figure 2 and OpenAI baselines' GAIL (`sam-reference-defaults.md`);
+//! see [`GailConfig`]. Each iteration runs `g_steps` times "collect `rollout_steps` per worker,
+//! update the policy, fit the value function", then `d_steps` passes of discriminator minibatch
+//! updates over the last rollout.
+
+use crate::gaussian::{GaussianPolicy, ValueNet};
+use crate::modules::{tensor2, values};
+use crate::optim::{flat_params, set_flat_params};
+use crate::sam::{
+    DiscStats, DiscTraining, Discriminator, RewardKind, RewardSource, apply_averaged,
+};
+use crate::trpo::{
+    LineSearch, backtracking_line_search, conjugate_gradient, fisher_vector_product,
+    trust_region_step,
+};
+use crate::{Activation, AlgoError, AllReduce, FlatGrads, GpNorm, ObsNormalizer, adam};
+use burn::module::AutodiffModule;
+use burn::optim::{Adam, GradientsParams, adaptor::OptimizerAdaptor};
+use burn::tensor::{Tensor, backend::AutodiffBackend};
+use rand::seq::SliceRandom;
+use rand::{Rng, SeedableRng, rngs::StdRng};
+use rand_distr::StandardNormal;
+use sam_core::{BoxSpace, DiagGaussian, StochasticPolicy};
+use sam_data::RolloutBuffer;
+use serde::{Deserialize, Serialize};
+
+/// Which policy optimiser GAIL's generator uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PolicyOptimizer {
+    /// Trust-region policy optimisation (the original GAIL): natural gradient by conjugate
+    /// gradient on exact Fisher-vector products, max-KL step, backtracking line search.
+    Trpo,
+    /// Proximal policy optimisation: clipped surrogate, minibatch Adam epochs, optional KL
+    /// early stop.
+    Ppo,
+}
+
+impl std::str::FromStr for PolicyOptimizer {
+    type Err = AlgoError;
+    fn from_str(s: &str) -> Result<Self, AlgoError> {
+        match s.to_ascii_lowercase().as_str() {
+            "trpo" => Ok(Self::Trpo),
+            "ppo" => Ok(Self::Ppo),
+            _ => Err(AlgoError::Config {
+                field: "optimizer",
+                value: s.to_string(),
+                expected: "trpo or ppo",
+            }),
+        }
+    }
+}
+
+/// GAIL hyperparameters. `Default` is the seed's figure 2 with OpenAI baselines' GAIL values
+/// where the paper is silent (noted per field).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GailConfig {
+    /// Parallel workers with averaged gradients (4).
+    pub workers: usize,
+    /// Seed; worker `k` uses `seed + 1_000_000 * k`.
+    pub seed: u64,
+    /// Total environment interactions over all workers.
+    pub interactions: usize,
+    /// Expert trajectories used (the first N of the demonstration file) (4).
+    pub demos: usize,
+    /// Env steps per worker per rollout (1024).
+    pub rollout_steps: usize,
+    /// Generator (policy) steps per iteration, each on a fresh rollout (3).
+    pub g_steps: usize,
+    /// Discriminator passes over the last rollout per iteration (1).
+    pub d_steps: usize,
+    /// Policy hidden widths (100, 100).
+    pub policy_hidden: Vec<usize>,
+    /// Value-function hidden widths (100, 100, as the policy).
+    pub value_hidden: Vec<usize>,
+    /// Hidden activation of policy and value function (tanh).
+    pub activation: Activation,
+    /// Initial log-std of the policy (0).
+    pub init_log_std: f32,
+    /// Discriminator hidden widths (100, 100).
+    pub disc_hidden: Vec<usize>,
+    /// Discriminator leaky ReLU slope (0.2, as SAM's).
+    pub disc_leaky_slope: f64,
+    /// Layer norm in the discriminator (true: the same network as SAM's).
+    pub disc_layer_norm: bool,
+    /// Discount (0.995).
+    pub gamma: f32,
+    /// GAE lambda (0.97, baselines' GAIL).
+    pub gae_lambda: f32,
+    /// Minibatch size of PPO, value fitting and discriminator updates (128).
+    pub minibatch: usize,
+    /// Entropy bonus coefficient (0).
+    pub entropy_coef: f64,
+    /// Standardise advantages over the whole batch of all workers (true).
+    pub normalize_advantages: bool,
+    /// Observation normalisation with running statistics shared by the workers (true).
+    pub normalize_obs: bool,
+    /// The policy optimiser (TRPO).
+    pub optimizer: PolicyOptimizer,
+    /// TRPO: KL radius of the trust region (0.01).
+    pub max_kl: f64,
+    /// TRPO: conjugate-gradient iterations (10).
+    pub cg_iters: usize,
+    /// TRPO: damping added to the Fisher matrix (0.1).
+    pub cg_damping: f64,
+    /// TRPO: line-search candidates, each `backtrack_ratio` times the previous (10).
+    pub line_search_steps: usize,
+    /// TRPO: step shrink factor of the line search (0.5).
+    pub backtrack_ratio: f64,
+    /// TRPO: accepted candidates have `KL <= kl_tolerance * max_kl` (1.5, baselines).
+    pub kl_tolerance: f64,
+    /// PPO: learning rate (3e-4).
+    pub ppo_lr: f64,
+    /// PPO: epochs over each rollout (10).
+    pub ppo_epochs: usize,
+    /// PPO: ratio clip range (0.2).
+    pub ppo_clip: f64,
+    /// PPO: global gradient-norm clip (0.5).
+    pub ppo_max_grad_norm: f64,
+    /// PPO: stop the epochs once the approximate KL exceeds `1.5 * target_kl` (none).
+    pub ppo_target_kl: Option<f64>,
+    /// Value function: Adam learning rate (1e-3, baselines' GAIL).
+    pub vf_lr: f64,
+    /// Value function: epochs over each rollout (5, baselines' GAIL).
+    pub vf_epochs: usize,
+    /// Discriminator learning rate (3e-4).
+    pub disc_lr: f64,
+    /// Gradient penalty coefficient (10).
+    pub gp_coef: f64,
+    /// Gradient norm of the penalty (per sample).
+    pub gp_norm: GpNorm,
+    /// One-sided label smoothing (true).
+    pub label_smoothing: bool,
+    /// Reward variant (saturating).
+    pub reward: RewardKind,
+    /// Reward source: the discriminator (imitation) or the environment (plain TRPO/PPO).
+    pub reward_source: RewardSource,
+    /// Discriminator gradient-norm clip after averaging (5, as SAM).
+    pub disc_clip_norm: f64,
+    /// Behavioural-cloning epochs over the demonstrations before training (0: none).
+    pub bc_epochs: usize,
+    /// Behavioural-cloning learning rate (1e-3).
+    pub bc_lr: f64,
+    /// Evaluate every this many iterations (1).
+    pub eval_every: usize,
+    /// Evaluation episodes of the mean action (10).
+    pub eval_episodes: usize,
+}
+
+impl Default for GailConfig {
+    fn default() -> Self {
+        Self {
+            workers: 4,
+            seed: 0,
+            interactions: 1_000_000,
+            demos: 4,
+            rollout_steps: 1024,
+            g_steps: 3,
+            d_steps: 1,
+            policy_hidden: vec![100, 100],
+            value_hidden: vec![100, 100],
+            activation: Activation::Tanh,
+            init_log_std: 0.0,
+            disc_hidden: vec![100, 100],
+            disc_leaky_slope: 0.2,
+            disc_layer_norm: true,
+            gamma: 0.995,
+            gae_lambda: 0.97,
+            minibatch: 128,
+            entropy_coef: 0.0,
+            normalize_advantages: true,
+            normalize_obs: true,
+            optimizer: PolicyOptimizer::Trpo,
+            max_kl: 0.01,
+            cg_iters: 10,
+            cg_damping: 0.1,
+            line_search_steps: 10,
+            backtrack_ratio: 0.5,
+            kl_tolerance: 1.5,
+            ppo_lr: 3e-4,
+            ppo_epochs: 10,
+            ppo_clip: 0.2,
+            ppo_max_grad_norm: 0.5,
+            ppo_target_kl: None,
+            vf_lr: 1e-3,
+            vf_epochs: 5,
+            disc_lr: 3e-4,
+            gp_coef: 10.0,
+            gp_norm: GpNorm::PerSample,
+            label_smoothing: true,
+            reward: RewardKind::Saturating,
+            reward_source: RewardSource::Discriminator,
+            disc_clip_norm: 5.0,
+            bc_epochs: 0,
+            bc_lr: 1e-3,
+            eval_every: 1,
+            eval_episodes: 10,
+        }
+    }
+}
+
+impl GailConfig {
+    /// Interactions of one iteration over all workers.
+    pub fn interactions_per_iteration(&self) -> usize {
+        self.workers * self.rollout_steps * self.g_steps
+    }
+
+    /// The discriminator's training settings from this config.
+    pub fn disc_training(&self) -> DiscTraining {
+        DiscTraining {
+            lr: self.disc_lr,
+            label_smoothing: self.label_smoothing,
+            gp_coef: self.gp_coef,
+            gp_norm: self.gp_norm,
+            clip_norm: self.disc_clip_norm,
+        }
+    }
+
+    /// Checks every field; the error names the first bad one.
+    ///
+    /// # Errors
+    /// [`AlgoError::Config`] naming the field.
+    pub fn validate(&self) -> Result<(), AlgoError> {
+        let bad = |field, value: String, expected| {
+            Err(AlgoError::Config {
+                field,
+                value,
+                expected,
+            })
+        };
+        let counts = [
+            ("workers", self.workers),
+            ("demos", self.demos),
+            ("rollout_steps", self.rollout_steps),
+            ("g_steps", self.g_steps),
+            ("minibatch", self.minibatch),
+            ("eval_every", self.eval_every),
+            ("eval_episodes", self.eval_episodes),
+            ("cg_iters", self.cg_iters),
+            ("line_search_steps", self.line_search_steps),
+            ("ppo_epochs", self.ppo_epochs),
+        ];
+        for (field, v) in counts {
+            if v == 0 {
+                return bad(field, v.to_string(), "at least 1");
+            }
+        }
+        if self.workers > 64 {
+            return bad("workers", self.workers.to_string(), "at most 64");
+        }
+        if self.interactions < self.interactions_per_iteration() {
+            return bad(
+                "interactions",
+                self.interactions.to_string(),
+                "at least one iteration: workers * rollout_steps * g_steps",
+            );
+        }
+        for (field, h) in [
+            ("policy_hidden", &self.policy_hidden),
+            ("value_hidden", &self.value_hidden),
+            ("disc_hidden", &self.disc_hidden),
+        ] {
+            if h.contains(&0) {
+                return bad(field, format!("{h:?}"), "widths of at least 1");
+            }
+        }
+        let unit = [
+            ("gamma", f64::from(self.gamma)),
+            ("gae_lambda", f64::from(self.gae_lambda)),
+            ("backtrack_ratio", self.backtrack_ratio),
+            ("disc_leaky_slope", self.disc_leaky_slope),
+        ];
+        for (field, v) in unit {
+            if !(0.0..=1.0).contains(&v) {
+                return bad(field, v.to_string(), "a value in [0, 1]");
+            }
+        }
+        if !(self.backtrack_ratio > 0.0 && self.backtrack_ratio < 1.0) {
+            return bad(
+                "backtrack_ratio",
+                self.backtrack_ratio.to_string(),
+                "a value in (0, 1)",
+            );
+        }
+        let positive = [
+            ("max_kl", self.max_kl),
+            ("kl_tolerance", self.kl_tolerance),
+            ("ppo_lr", self.ppo_lr),
+            ("ppo_clip", self.ppo_clip),
+            ("ppo_max_grad_norm", self.ppo_max_grad_norm),
+            ("vf_lr", self.vf_lr),
+            ("disc_lr", self.disc_lr),
+            ("disc_clip_norm", self.disc_clip_norm),
+            ("bc_lr", self.bc_lr),
+        ];
+        for (field, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(field, v.to_string(), "a finite value > 0");
+            }
+        }
+        let non_negative = [
+            ("cg_damping", self.cg_damping),
+            ("entropy_coef", self.entropy_coef),
+            ("gp_coef", self.gp_coef),
+        ];
+        for (field, v) in non_negative {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(field, v.to_string(), "a finite value >= 0");
+            }
+        }
+        if let Some(kl) = self.ppo_target_kl
+            && !(kl.is_finite() && kl > 0.0)
+        {
+            return bad(
+                "ppo_target_kl",
+                kl.to_string(),
+                "a finite value > 0, or null",
+            );
+        }
+        if !self.init_log_std.is_finite() {
+            return bad(
+                "init_log_std",
+                self.init_log_std.to_string(),
+                "a finite value",
+            );
+        }
+        Ok(())
+    }
+}
+
+/// One sampled action.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SampledAction {
+    /// The Gaussian sample (unclipped; its log-probability is `log_prob`).
+    pub action: Vec<f32>,
+    /// The sample clipped to the action space: what the env and the discriminator see.
+    pub env_action: Vec<f32>,
+    /// `log pi(action | s)`.
+    pub log_prob: f32,
+    /// `V(s)`.
+    pub value: f32,
+}
+
+/// Statistics of the last policy, value and discriminator updates (worker 0's view).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct GailStats {
+    /// Surrogate objective gain of the policy step (TRPO: line-search improvement; PPO: last
+    /// epoch's mean clipped surrogate).
+    pub surrogate: f64,
+    /// Mean KL(old || new) after the policy step.
+    pub kl: f64,
+    /// TRPO: accepted step fraction (0 if rejected). PPO: epochs run.
+    pub step_info: f64,
+    /// PPO: fraction of ratios outside the clip range in the last epoch.
+    pub clip_fraction: f64,
+    /// Last value-function loss.
+    pub value_loss: f64,
+    /// Policy entropy (per sample).
+    pub entropy: f64,
+    /// Mean std of the policy.
+    pub policy_std: f64,
+    /// Mean reward of the last rollout (discriminator or env, whichever trains).
+    pub reward_mean: f64,
+    /// Last discriminator statistics.
+    pub disc: DiscStats,
+}
+
+/// One GAIL worker: replicas of the policy, value function and discriminator (identical across
+/// workers through averaged gradients), its own generator and observation statistics merged
+/// across workers.
+pub struct GailWorker<B: AutodiffBackend, G: AllReduce> {
+    cfg: GailConfig,
+    group: G,
+    device: B::Device,
+    obs_dim: usize,
+    space: BoxSpace,
+    /// The policy.
+    policy: GaussianPolicy<B>,
+    acting: GaussianPolicy<B::InnerBackend>,
+    value: ValueNet<B>,
+    value_acting: ValueNet<B::InnerBackend>,
+    pi_opt: OptimizerAdaptor<Adam, GaussianPolicy<B>, B>,
+    v_opt: OptimizerAdaptor<Adam, ValueNet<B>, B>,
+    disc: Option<Discriminator<B>>,
+    obs_norm: ObsNormalizer,
+    expert_obs: Vec<f32>,
+    expert_act: Vec<f32>,
+    rng: StdRng,
+    updates: usize,
+    last: GailStats,
+}
+
+impl<B: AutodiffBackend, G: AllReduce> GailWorker<B, G> {
+    /// A worker. `expert` (flat observations and actions) is required with
+    /// `reward_source = Discriminator` and used by behavioural cloning. All networks are built
+    /// from a generator seeded by `cfg.seed` alone, so every worker starts from identical values.
+    ///
+    /// # Errors
+    /// [`AlgoError::Config`] for a bad config or a missing expert.
+    pub fn new(
+        cfg: GailConfig,
+        obs_dim: usize,
+        space: &BoxSpace,
+        expert: Option<(Vec<f32>, Vec<f32>)>,
+        group: G,
+        device: &B::Device,
+    ) -> Result<Self, AlgoError> {
+        cfg.validate()?;
+        let act_dim = space.dim();
+        let (expert_obs, expert_act) = expert.unwrap_or_default();
+        if cfg.reward_source == RewardSource::Discriminator && expert_act.is_empty() {
+            return Err(AlgoError::Config {
+                field: "reward_source",
+                value: "Discriminator".into(),
+                expected: "expert demonstrations (or reward_source = Environment)",
+            });
+        }
+        if expert_obs.len() / obs_dim.max(1) != expert_act.len() / act_dim.max(1) {
+            return Err(AlgoError::Config {
+                field: "demos",
+                value: format!("{} obs / {} actions", expert_obs.len(), expert_act.len()),
+                expected: "as many expert observations as actions",
+            });
+        }
+        let mut init_rng = StdRng::seed_from_u64(cfg.seed ^ 0x6a11_6a11);
+        let policy = GaussianPolicy::<B>::with_rng(
+            &GaussianPolicy::<B>::config(obs_dim, act_dim, &cfg.policy_hidden, cfg.activation),
+            cfg.init_log_std,
+            device,
+            &mut init_rng,
+        );
+        let value = ValueNet::<B>::with_rng(
+            &ValueNet::<B>::config(obs_dim, &cfg.value_hidden, cfg.activation),
+            device,
+            &mut init_rng,
+        );
+        let disc = (cfg.reward_source == RewardSource::Discriminator).then(|| {
+            let net = crate::MlpConfig::new(obs_dim + act_dim, cfg.disc_hidden.clone(), 1)
+                .with_activation(Activation::LeakyRelu(cfg.disc_leaky_slope))
+                .with_layer_norm(cfg.disc_layer_norm)
+                .with_init(crate::Init::HeNormal)
+                .init_with_rng(device, &mut init_rng);
+            Discriminator::from_net(net, obs_dim, act_dim, cfg.reward, cfg.normalize_obs)
+        });
+        let rank = group.rank();
+        Ok(Self {
+            rng: StdRng::seed_from_u64(cfg.seed.wrapping_add(1_000_000 * rank as u64)),
+            acting: policy.valid(),
+            value_acting: value.valid(),
+            policy,
+            value,
+            pi_opt: adam(),
+            v_opt: adam(),
+            disc,
+            obs_norm: ObsNormalizer::new(obs_dim),
+            expert_obs,
+            expert_act,
+            obs_dim,
+            space: space.clone(),
+            group,
+            device: device.clone(),
+            cfg,
+            updates: 0,
+            last: GailStats::default(),
+        })
+    }
+
+    /// This worker's rank.
+    pub fn rank(&self) -> usize {
+        self.group.rank()
+    }
+
+    /// This worker's env seed: `seed + 1_000_000 * rank`.
+    pub fn worker_seed(&self) -> u64 {
+        self.cfg.seed.wrapping_add(1_000_000 * self.rank() as u64)
+    }
+
+    /// The last update statistics.
+    pub fn stats(&self) -> GailStats {
+        self.last
+    }
+
+    /// The policy (non-autodiff copy) and its observation normaliser.
+    pub fn policy(&self) -> (&GaussianPolicy<B::InnerBackend>, &ObsNormalizer) {
+        (&self.acting, &self.obs_norm)
+    }
+
+    fn norm(&self, obs: &[f32]) -> Vec<f32> {
+        if self.cfg.normalize_obs {
+            self.obs_norm.normalized(obs)
+        } else {
+            obs.to_vec()
+        }
+    }
+
+    fn obs_tensor(&self, obs: &[f32]) -> Tensor<B::InnerBackend, 2> {
+        tensor2(&self.norm(obs), self.obs_dim, &self.device)
+    }
+
+    /// Samples an action for one observation.
+    pub fn sample(&mut self, obs: &[f32]) -> SampledAction {
+        let x = self.obs_tensor(obs);
+        let dist = self.acting.distribution(x.clone());
+        let mean = values(dist.mean.clone());
+        let std: Vec<f32> = values(dist.std());
+        let action: Vec<f32> = mean
+            .iter()
+            .zip(&std)
+            .map(|(m, s)| m + s * self.rng.sample::<f32, _>(StandardNormal))
+            .collect();
+        let a = tensor2(&action, action.len(), &self.device);
+        let log_prob = values(dist.log_prob(a))[0];
+        let value = values(self.value_acting.net.forward(x))[0];
+        let mut env_action = action.clone();
+        self.space.clip(&mut env_action);
+        SampledAction {
+            action,
+            env_action,
+            log_prob,
+            value,
+        }
+    }
+
+    /// `V(s)` for one observation (for bootstrapping truncated episodes and the rollout's end).
+    pub fn value(&self, obs: &[f32]) -> f32 {
+        values(self.value_acting.net.forward(self.obs_tensor(obs)))[0]
+    }
+
+    /// The noise-free action (the mean, clipped) for evaluation.
+    pub fn act_eval(&self, obs: &[f32]) -> Vec<f32> {
+        let mut a = values(self.acting.mean(self.obs_tensor(obs)));
+        self.space.clip(&mut a);
+        a
+    }
+
+    /// The training rewards of a rollout: the discriminator's for `(obs, env_actions)`, or
+    /// `env_rewards` with `reward_source = Environment`.
+    pub fn rewards(&self, obs: &[f32], env_actions: &[f32], env_rewards: &[f32]) -> Vec<f32> {
+        match &self.disc {
+            Some(d) => d.rewards(obs, env_actions, &self.device),
+            None => env_rewards.to_vec(),
+        }
+    }
+
+    /// Merges every worker's new observations into the shared normaliser (rank order).
+    pub fn update_obs_stats(&mut self, new_obs: &[f32]) {
+        if !self.cfg.normalize_obs {
+            return;
+        }
+        for rows in self.group.gather(new_obs) {
+            self.obs_norm.stats.update(&rows);
+        }
+    }
+
+    fn global_mean_std(&self, x: &[f32]) -> (f32, f32) {
+        let n = x.len() as f64;
+        let s: f64 = x.iter().map(|&v| f64::from(v)).sum();
+        let ss: f64 = x.iter().map(|&v| f64::from(v) * f64::from(v)).sum();
+        let mut v = vec![s as f32, ss as f32, n as f32];
+        self.group.mean(&mut v);
+        let (s, ss, n) = (f64::from(v[0]), f64::from(v[1]), f64::from(v[2]).max(1.0));
+        let mean = s / n;
+        let var = (ss / n - mean * mean).max(0.0);
+        (mean as f32, var.sqrt() as f32)
+    }
+
+    /// One generator step on a rollout whose GAE has been computed: the policy update (TRPO or
+    /// PPO) and the value-function fit. `sampled` holds the unclipped actions of the rollout
+    /// (the buffer's actions).
+    ///
+    /// # Errors
+    /// [`AlgoError::NonFinite`] if a loss diverges; [`AlgoError::Data`] for an empty rollout.
+    pub fn policy_step(&mut self, buf: &RolloutBuffer) -> Result<(), AlgoError> {
+        if buf.is_empty() {
+            return Err(sam_data::DataError::Empty.into());
+        }
+        let n = buf.len();
+        let obs = self.norm(buf.obs());
+        let mut adv = buf.advantages().to_vec();
+        if self.cfg.normalize_advantages {
+            let (m, s) = self.global_mean_std(&adv);
+            adv.iter_mut().for_each(|a| *a = (*a - m) / (s + 1e-8));
+        }
+        let x = tensor2::<B::InnerBackend>(&obs, self.obs_dim, &self.device);
+        let acts = tensor2::<B::InnerBackend>(buf.actions(), self.space.dim(), &self.device);
+        let old = self.acting.distribution(x.clone());
+        let old_logp = old.log_prob(acts.clone());
+        match self.cfg.optimizer {
+            PolicyOptimizer::Trpo => self.trpo_step(x, acts, &old, old_logp, &adv)?,
+            PolicyOptimizer::Ppo => self.ppo_step(&obs, buf.actions(), &old, old_logp, &adv, n)?,
+        }
+        self.acting = self.policy.valid();
+        let new = self
+            .acting
+            .distribution(tensor2(&obs, self.obs_dim, &self.device));
+        let mut kl_ent = vec![
+            mean_f(&values(old.kl(&new))) as f32,
+            mean_f(&values(new.entropy())) as f32,
+            mean_f(&values(new.std())) as f32,
+        ];
+        self.group.mean(&mut kl_ent);
+        self.last.kl = f64::from(kl_ent[0]);
+        self.last.entropy = f64::from(kl_ent[1]);
+        self.last.policy_std = f64::from(kl_ent[2]);
+        self.fit_value(&obs, buf.returns())?;
+        let mut r = vec![mean_f(buf.rewards()) as f32];
+        self.group.mean(&mut r);
+        self.last.reward_mean = f64::from(r[0]);
+        self.updates += 1;
+        Ok(())
+    }
+
+    fn trpo_step(
+        &mut self,
+        x: Tensor<B::InnerBackend, 2>,
+        acts: Tensor<B::InnerBackend, 2>,
+        old: &DiagGaussian<B::InnerBackend>,
+        old_logp: Tensor<B::InnerBackend, 2>,
+        adv: &[f32],
+    ) -> Result<(), AlgoError> {
+        let device = self.device.clone();
+        let adv_t = tensor2::<B::InnerBackend>(adv, 1, &device);
+        let ent = self.cfg.entropy_coef;
+        // Surrogate L = mean(exp(logp - logp_old) * A) + c * entropy, its gradient at theta_old.
+        let dist = self.policy.distribution(Tensor::from_inner(x.clone()));
+        let ratio = (dist.log_prob(Tensor::from_inner(acts.clone()))
+            - Tensor::from_inner(old_logp.clone()))
+        .exp();
+        let surr = (ratio * Tensor::from_inner(adv_t.clone())).mean() + dist.entropy().mean() * ent;
+        let grads = GradientsParams::from_grads(surr.backward(), &self.policy);
+        let mut g = FlatGrads::from_grads::<B, _>(&self.policy, &grads).values;
+        self.group.mean(&mut g);
+        check_finite("policy gradient", &g, self.updates)?;
+        let damping = self.cfg.cg_damping;
+        let fvp = |v: &[f32]| {
+            let mut fv = fisher_vector_product(&self.policy, x.clone(), v, damping);
+            self.group.mean(&mut fv);
+            fv
+        };
+        let s = conjugate_gradient(fvp, &g, self.cfg.cg_iters, 1e-10);
+        let mut fs = fisher_vector_product(&self.policy, x.clone(), &s, damping);
+        self.group.mean(&mut fs);
+        let (step, _expected) = trust_region_step(&s, &fs, &g, self.cfg.max_kl);
+        let theta = flat_params(&self.acting);
+        let base = surrogate_and_kl(&self.acting, &x, &acts, old, &old_logp, &adv_t, ent).0;
+        let candidate = |fraction: f64| -> Vec<f32> {
+            theta
+                .iter()
+                .zip(&step)
+                .map(|(t, s)| t + (fraction as f32) * s)
+                .collect()
+        };
+        let search: LineSearch = backtracking_line_search(
+            |fraction| {
+                let p = set_flat_params(self.acting.clone(), &candidate(fraction));
+                let (surr, kl) = surrogate_and_kl(&p, &x, &acts, old, &old_logp, &adv_t, ent);
+                let mut v = vec![(surr - base) as f32, kl as f32];
+                self.group.mean(&mut v);
+                (f64::from(v[0]), f64::from(v[1]))
+            },
+            self.cfg.max_kl,
+            self.cfg.kl_tolerance,
+            self.cfg.line_search_steps,
+            self.cfg.backtrack_ratio,
+        );
+        self.last.surrogate = search.improvement;
+        self.last.step_info = search.accepted.unwrap_or(0.0);
+        self.last.clip_fraction = 0.0;
+        if let Some(fraction) = search.accepted {
+            self.policy = set_flat_params(self.policy.clone(), &candidate(fraction));
+        }
+        Ok(())
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn ppo_step(
+        &mut self,
+        obs: &[f32],
+        acts: &[f32],
+        _old: &DiagGaussian<B::InnerBackend>,
+        old_logp: Tensor<B::InnerBackend, 2>,
+        adv: &[f32],
+        n: usize,
+    ) -> Result<(), AlgoError> {
+        let old_logp = values(old_logp);
+        let act_dim = self.space.dim();
+        let clip = self.cfg.ppo_clip;
+        let mut order: Vec<usize> = (0..n).collect();
+        let mut epochs = 0;
+        for _ in 0..self.cfg.ppo_epochs {
+            order.shuffle(&mut self.rng);
+            let (mut kl_sum, mut clip_sum, mut surr_sum, mut batches) = (0.0, 0.0, 0.0, 0usize);
+            for mb in order.chunks(self.cfg.minibatch) {
+                let xo = crate::sam::gather_rows(obs, self.obs_dim, mb);
+                let xa = crate::sam::gather_rows(acts, act_dim, mb);
+                let lp_old: Vec<f32> = mb.iter().map(|&i| old_logp[i]).collect();
+                let a: Vec<f32> = mb.iter().map(|&i| adv[i]).collect();
+                let dist = self
+                    .policy
+                    .distribution(tensor2::<B>(&xo, self.obs_dim, &self.device));
+                let logp = dist.log_prob(tensor2::<B>(&xa, act_dim, &self.device));
+                let log_ratio = logp - tensor2::<B>(&lp_old, 1, &self.device);
+                let ratio = log_ratio.clone().exp();
+                let a_t = tensor2::<B>(&a, 1, &self.device);
+                let s1 = ratio.clone() * a_t.clone();
+                let s2 = ratio.clone().clamp(1.0 - clip, 1.0 + clip) * a_t;
+                let surr = s1.min_pair(s2).mean();
+                let loss = -surr.clone() - dist.entropy().mean() * self.cfg.entropy_coef;
+                let r = values(ratio.inner());
+                let lr = values(log_ratio.inner());
+                // Approximate KL (Schulman's k3 estimator): mean((r - 1) - log r).
+                kl_sum += mean_f(
+                    &r.iter()
+                        .zip(&lr)
+                        .map(|(r, l)| (r - 1.0) - l)
+                        .collect::<Vec<_>>(),
+                );
+                clip_sum += r
+                    .iter()
+                    .filter(|&&r| (f64::from(r) - 1.0).abs() > clip)
+                    .count() as f64
+                    / r.len() as f64;
+                let surr_v = f64::from(values(surr.inner().unsqueeze_dim::<2>(0))[0]);
+                check_finite("PPO surrogate", &[surr_v as f32], self.updates)?;
+                surr_sum += surr_v;
+                batches += 1;
+                let grads = GradientsParams::from_grads(loss.backward(), &self.policy);
+                self.policy = apply_averaged(
+                    &mut self.pi_opt,
+                    self.cfg.ppo_lr,
+                    self.policy.clone(),
+                    &grads,
+                    self.cfg.ppo_max_grad_norm,
+                    &self.group,
+                    &self.device,
+                );
+            }
+            epochs += 1;
+            let mut v = vec![
+                (kl_sum / batches as f64) as f32,
+                (clip_sum / batches as f64) as f32,
+                (surr_sum / batches as f64) as f32,
+            ];
+            self.group.mean(&mut v);
+            self.last.clip_fraction = f64::from(v[1]);
+            self.last.surrogate = f64::from(v[2]);
+            if let Some(target) = self.cfg.ppo_target_kl
+                && f64::from(v[0]) > 1.5 * target
+            {
+                break;
+            }
+        }
+        self.last.step_info = epochs as f64;
+        Ok(())
+    }
+
+    fn fit_value(&mut self, obs: &[f32], returns: &[f32]) -> Result<(), AlgoError> {
+        let n = returns.len();
+        let mut order: Vec<usize> = (0..n).collect();
+        let mut loss_v = 0.0;
+        for _ in 0..self.cfg.vf_epochs {
+            order.shuffle(&mut self.rng);
+            for mb in order.chunks(self.cfg.minibatch) {
+                let xo = crate::sam::gather_rows(obs, self.obs_dim, mb);
+                let y: Vec<f32> = mb.iter().map(|&i| returns[i]).collect();
+                let v = self
+                    .value
+                    .net
+                    .forward(tensor2::<B>(&xo, self.obs_dim, &self.device));
+                let loss = (v - tensor2::<B>(&y, 1, &self.device))
+                    .powi_scalar(2)
+                    .mean();
+                loss_v = f64::from(values(loss.clone().inner().unsqueeze_dim::<2>(0))[0]);
+                check_finite("value loss", &[loss_v as f32], self.updates)?;
+                let grads = GradientsParams::from_grads(loss.backward(), &self.value);
+                self.value = apply_averaged(
+                    &mut self.v_opt,
+                    self.cfg.vf_lr,
+                    self.value.clone(),
+                    &grads,
+                    f64::INFINITY,
+                    &self.group,
+                    &self.device,
+                );
+            }
+        }
+        self.value_acting = self.value.valid();
+        self.last.value_loss = loss_v;
+        Ok(())
+    }
+
+    /// `d_steps` passes of discriminator minibatch updates over a rollout's `(obs, env_actions)`,
+    /// each minibatch against as many expert rows drawn uniformly. No-op with the env reward.
+    ///
+    /// # Errors
+    /// [`AlgoError::NonFinite`] if the discriminator loss diverges.
+    pub fn disc_step(&mut self, obs: &[f32], env_actions: &[f32]) -> Result<(), AlgoError> {
+        let Some(mut disc) = self.disc.take() else {
+            return Ok(());
+        };
+        let act_dim = self.space.dim();
+        let n = env_actions.len() / act_dim;
+        let rows = self.expert_act.len() / act_dim;
+        let training = self.cfg.disc_training();
+        let mut order: Vec<usize> = (0..n).collect();
+        let mut result = Ok(());
+        'passes: for _ in 0..self.cfg.d_steps {
+            order.shuffle(&mut self.rng);
+            for mb in order.chunks(self.cfg.minibatch) {
+                let po = crate::sam::gather_rows(obs, self.obs_dim, mb);
+                let pa = crate::sam::gather_rows(env_actions, act_dim, mb);
+                let idx: Vec<usize> = (0..mb.len())
+                    .map(|_| self.rng.random_range(0..rows))
+                    .collect();
+                let eo = crate::sam::gather_rows(&self.expert_obs, self.obs_dim, &idx);
+                let ea = crate::sam::gather_rows(&self.expert_act, act_dim, &idx);
+                if self.cfg.normalize_obs {
+                    let mut both = po.clone();
+                    both.extend_from_slice(&eo);
+                    for rows in self.group.gather(&both) {
+                        disc.obs_norm.stats.update(&rows);
+                    }
+                }
+                let s = disc.update(
+                    (&eo, &ea),
+                    (&po, &pa),
+                    &training,
+                    &self.group,
+                    &mut self.rng,
+                    &self.device,
+                );
+                self.last.disc = s;
+                if !(s.loss.is_finite() && s.penalty.is_finite()) {
+                    result = Err(AlgoError::NonFinite {
+                        what: "discriminator loss",
+                        value: s.loss,
+                        update: self.updates,
+                    });
+                    break 'passes;
+                }
+            }
+        }
+        self.disc = Some(disc);
+        result
+    }
+
+    /// Behavioural cloning of the expert onto the policy mean: `bc_epochs` epochs of minibatch
+    /// Adam on the mean squared error between the policy's mean and the expert action
+    /// (log-std untouched, so that exploration is kept). The observation statistics first absorb
+    /// the expert observations, so that the cloned policy sees normalised inputs. Returns each
+    /// epoch's mean loss.
+    ///
+    /// # Errors
+    /// [`AlgoError::Config`] without demonstrations; [`AlgoError::NonFinite`] on divergence.
+    pub fn behavioural_cloning(&mut self, epochs: usize) -> Result<Vec<f64>, AlgoError> {
+        if epochs == 0 {
+            return Ok(Vec::new());
+        }
+        if self.expert_act.is_empty() {
+            return Err(AlgoError::Config {
+                field: "bc_epochs",
+                value: epochs.to_string(),
+                expected: "expert demonstrations to clone",
+            });
+        }
+        if self.cfg.normalize_obs {
+            // Every worker holds the same demonstrations: merge them once.
+            let obs = if self.rank() == 0 {
+                self.expert_obs.clone()
+            } else {
+                Vec::new()
+            };
+            for rows in self.group.gather(&obs) {
+                self.obs_norm.stats.update(&rows);
+            }
+        }
+        let obs = self.norm(&self.expert_obs.clone());
+        let (policy, losses) = crate::bc::behavioural_cloning(
+            self.policy.clone(),
+            |p: &GaussianPolicy<B>, o| p.mean(o),
+            &obs,
+            &self.expert_act,
+            (self.obs_dim, self.space.dim()),
+            epochs,
+            self.cfg.bc_lr,
+            self.cfg.minibatch,
+            self.cfg.seed,
+            &self.group,
+            &self.device,
+        )?;
+        self.policy = policy;
+        self.acting = self.policy.valid();
+        Ok(losses)
+    }
+}
+
+fn surrogate_and_kl<B: burn::tensor::backend::Backend>(
+    policy: &GaussianPolicy<B>,
+    x: &Tensor<B, 2>,
+    acts: &Tensor<B, 2>,
+    old: &DiagGaussian<B>,
+    old_logp: &Tensor<B, 2>,
+    adv: &Tensor<B, 2>,
+    entropy_coef: f64,
+) -> (f64, f64) {
+    let dist = policy.distribution(x.clone());
+    let ratio = (dist.log_prob(acts.clone()) - old_logp.clone()).exp();
+    let surr =
+        mean_f(&values(ratio * adv.clone())) + entropy_coef * mean_f(&values(dist.entropy()));
+    let kl = mean_f(&values(old.kl(&dist)));
+    (surr, kl)
+}
+
+fn mean_f(v: &[f32]) -> f64 {
+    v.iter().map(|&x| f64::from(x)).sum::<f64>() / v.len().max(1) as f64
+}
+
+fn check_finite(what: &'static str, v: &[f32], update: usize) -> Result<(), AlgoError> {
+    match v.iter().find(|x| !x.is_finite()) {
+        Some(&x) => Err(AlgoError::NonFinite {
+            what,
+            value: f64::from(x),
+            update,
+        }),
+        None => Ok(()),
+    }
+}

@@ -1,0 +1,291 @@
+//! Running GAIL: worker threads, rollouts with GAE, evaluation, run directory.
+
+use crate::files::{create_csv, io_err, write_atomic};
+use crate::gail::{GailConfig, GailWorker};
+use crate::sam::RewardSource;
+use crate::sam_run::Progress;
+use crate::{AlgoError, AllReduce};
+use burn::tensor::backend::AutodiffBackend;
+use sam_core::{Env, EnvError};
+use sam_data::{Demonstrations, RolloutBuffer, RolloutStep};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// What [`train_gail`] produced.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GailReport {
+    /// `(interactions, mean eval return)` per evaluation.
+    pub evaluations: Vec<(usize, f64)>,
+    /// Interactions of all workers at the end.
+    pub interactions: usize,
+    /// Wall-clock seconds.
+    pub seconds: f64,
+    /// The run directory.
+    pub run_dir: PathBuf,
+}
+
+/// Trains GAIL (or, with `reward_source = Environment`, plain TRPO/PPO) with `cfg.workers`
+/// worker threads. `make_env(rank)` builds each worker's env on the calling thread; worker 0
+/// also evaluates the mean action on `make_env(usize::MAX)`. With `bc_epochs > 0` the policy is
+/// first cloned from the demonstrations (evaluated once before any interaction, at
+/// `interactions = 0`).
+///
+/// Writes into `run_dir`: `config.json`, `metrics.csv` (one row per generator step),
+/// `eval.csv` (`seed,interactions,episode,return,length`), `policy.{mpk,json}` and
+/// `obs_norm.json`.
+///
+/// # Errors
+/// [`AlgoError`] for bad configs, mismatched demonstrations, env or file failures.
+pub fn train_gail<B, F>(
+    make_env: F,
+    demos: Option<&Demonstrations>,
+    cfg: GailConfig,
+    run_dir: &Path,
+    device: &B::Device,
+    progress: &(dyn Fn(&Progress) + Sync),
+) -> Result<GailReport, AlgoError>
+where
+    B: AutodiffBackend,
+    F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
+{
+    cfg.validate()?;
+    let probe = make_env(0)?;
+    let expert = match demos {
+        Some(d) => {
+            d.check_env(probe.as_ref())?;
+            Some(d.first(cfg.demos)?.flat_obs_actions())
+        }
+        None => None,
+    };
+    let obs_dim = probe.observation_space().dim();
+    let space = probe.action_space().clone();
+    drop(probe);
+    std::fs::create_dir_all(run_dir).map_err(|e| io_err(run_dir, e))?;
+    let cfg_json = serde_json::to_string_pretty(&cfg).map_err(|e| io_err(run_dir, e))?;
+    write_atomic(&run_dir.join("config.json"), cfg_json.as_bytes())?;
+    let per_iter = cfg.interactions_per_iteration();
+    let iterations = cfg.interactions.div_ceil(per_iter);
+    crate::runner::run_workers(cfg.workers, make_env, |group, mut env, eval_env| {
+        let mut worker =
+            GailWorker::<B, _>::new(cfg.clone(), obs_dim, &space, expert.clone(), group, device)?;
+        run_worker(
+            &mut worker,
+            env.as_mut(),
+            eval_env,
+            &cfg,
+            iterations,
+            run_dir,
+            progress,
+        )
+    })
+}
+
+struct Rollout {
+    buf: RolloutBuffer,
+    env_actions: Vec<f32>,
+    env_rewards: Vec<f32>,
+}
+
+/// Collects exactly `cfg.rollout_steps` stored steps (a diverged simulation ends its episode and
+/// stores nothing of the failing step), so that every worker makes the same collective calls.
+fn collect<B: AutodiffBackend, G: AllReduce>(
+    worker: &mut GailWorker<B, G>,
+    env: &mut dyn Env,
+    obs: &mut Vec<f32>,
+    cfg: &GailConfig,
+) -> Result<Rollout, AlgoError> {
+    let space = env.action_space().clone();
+    let obs_dim = obs.len();
+    let n = cfg.rollout_steps;
+    let mut steps_obs = Vec::with_capacity(n * obs_dim);
+    let mut acts = Vec::with_capacity(n * space.dim());
+    let mut env_actions = Vec::with_capacity(n * space.dim());
+    let mut env_rewards = Vec::with_capacity(n);
+    let mut meta: Vec<(f32, f32, bool, bool, Option<f32>)> = Vec::with_capacity(n);
+    while meta.len() < n {
+        let s = worker.sample(obs);
+        let step = match env.step(&s.env_action) {
+            Ok(step) => step,
+            Err(EnvError::Unstable { .. }) => {
+                *obs = env.reset(None)?;
+                continue;
+            }
+            Err(e) => return Err(e.into()),
+        };
+        steps_obs.extend_from_slice(obs);
+        acts.extend_from_slice(&s.action);
+        env_actions.extend_from_slice(&s.env_action);
+        env_rewards.push(step.reward as f32);
+        let final_value = (step.truncated && !step.terminated).then(|| worker.value(&step.obs));
+        meta.push((
+            s.value,
+            s.log_prob,
+            step.terminated,
+            step.truncated,
+            final_value,
+        ));
+        *obs = if step.done() {
+            env.reset(None)?
+        } else {
+            step.obs
+        };
+    }
+    let rewards = worker.rewards(&steps_obs, &env_actions, &env_rewards);
+    let mut buf = RolloutBuffer::new(obs_dim, space.dim())?;
+    let act_dim = space.dim();
+    for (t, (value, log_prob, terminated, truncated, final_value)) in meta.into_iter().enumerate() {
+        buf.push(RolloutStep {
+            obs: &steps_obs[t * obs_dim..(t + 1) * obs_dim],
+            action: &acts[t * act_dim..(t + 1) * act_dim],
+            reward: rewards[t],
+            value,
+            log_prob,
+            terminated,
+            truncated,
+            final_value,
+        })?;
+    }
+    Ok(Rollout {
+        buf,
+        env_actions,
+        env_rewards,
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_worker<B: AutodiffBackend, G: AllReduce>(
+    worker: &mut GailWorker<B, G>,
+    env: &mut dyn Env,
+    mut eval_env: Option<Box<dyn Env>>,
+    cfg: &GailConfig,
+    iterations: usize,
+    run_dir: &Path,
+    progress: &(dyn Fn(&Progress) + Sync),
+) -> Result<Option<GailReport>, AlgoError> {
+    let lead = worker.rank() == 0;
+    let open = |name: &str, header: &str| create_csv(run_dir, name, header);
+    let (mut metrics, mut eval_csv) = if lead {
+        (
+            Some(open(
+                "metrics.csv",
+                "iteration,g_step,interactions,wall_seconds,surrogate,kl,step_info,clip_fraction,value_loss,entropy,policy_std,reward_mean,env_reward_mean,disc_loss,grad_penalty,d_expert,d_policy,env_steps_per_second",
+            )?),
+            Some(open("eval.csv", "seed,interactions,episode,return,length")?),
+        )
+    } else {
+        (None, None)
+    };
+    let start = Instant::now();
+    let mut report = GailReport {
+        evaluations: Vec::new(),
+        interactions: 0,
+        seconds: 0.0,
+        run_dir: run_dir.to_path_buf(),
+    };
+    let mut eval_round = 0u64;
+    let mut evaluate = |worker: &GailWorker<B, G>,
+                        interactions: usize,
+                        report: &mut GailReport|
+     -> Result<(), AlgoError> {
+        let Some(eval) = eval_env.as_mut() else {
+            return Ok(());
+        };
+        let seed = cfg.seed.wrapping_add(10_000_000 + eval_round);
+        eval_round += 1;
+        let episodes = crate::runner::eval_episodes(
+            eval.as_mut(),
+            &mut |o| worker.act_eval(o),
+            cfg.eval_episodes,
+            seed,
+        )?;
+        if let Some(f) = eval_csv.as_mut() {
+            for (k, (ret, len)) in episodes.iter().enumerate() {
+                writeln!(f, "{},{interactions},{k},{ret},{len}", cfg.seed)
+                    .map_err(|e| io_err(run_dir, e))?;
+            }
+            f.flush().map_err(|e| io_err(run_dir, e))?;
+        }
+        let mean = episodes.iter().map(|e| e.0).sum::<f64>() / episodes.len().max(1) as f64;
+        report.evaluations.push((interactions, mean));
+        Ok(())
+    };
+    if cfg.bc_epochs > 0 {
+        worker.behavioural_cloning(cfg.bc_epochs)?;
+        evaluate(worker, 0, &mut report)?;
+    }
+    let mut obs = env.reset(Some(worker.worker_seed()))?;
+    let mut interactions = 0;
+    for it in 1..=iterations {
+        let mut last = None;
+        for g in 0..cfg.g_steps {
+            let mut r = collect(worker, env, &mut obs, cfg)?;
+            interactions += cfg.workers * cfg.rollout_steps;
+            worker.update_obs_stats(r.buf.obs());
+            let last_value = worker.value(&obs);
+            r.buf.compute_gae(last_value, cfg.gamma, cfg.gae_lambda)?;
+            worker.policy_step(&r.buf)?;
+            if g + 1 == cfg.g_steps {
+                // The discriminator trains on the last rollout, after the generator steps.
+                if cfg.reward_source == RewardSource::Discriminator {
+                    worker.disc_step(r.buf.obs(), &r.env_actions)?;
+                }
+            }
+            if let Some(m) = metrics.as_mut() {
+                let s = worker.stats();
+                let wall = start.elapsed().as_secs_f64();
+                let env_mean = r.env_rewards.iter().map(|&x| f64::from(x)).sum::<f64>()
+                    / r.env_rewards.len() as f64;
+                writeln!(
+                    m,
+                    "{it},{g},{interactions},{wall:.3},{},{},{},{},{},{},{},{},{env_mean},{},{},{},{},{:.1}",
+                    s.surrogate,
+                    s.kl,
+                    s.step_info,
+                    s.clip_fraction,
+                    s.value_loss,
+                    s.entropy,
+                    s.policy_std,
+                    s.reward_mean,
+                    s.disc.loss,
+                    s.disc.penalty,
+                    s.disc.d_expert,
+                    s.disc.d_policy,
+                    interactions as f64 / wall.max(1e-9)
+                )
+                .map_err(|e| io_err(run_dir, e))?;
+            }
+            last = Some(r);
+        }
+        drop(last);
+        let mut evaluated = false;
+        if lead && (it.is_multiple_of(cfg.eval_every) || it == iterations) {
+            evaluate(worker, interactions, &mut report)?;
+            if let Some(m) = metrics.as_mut() {
+                m.flush().map_err(|e| io_err(run_dir, e))?;
+            }
+            evaluated = true;
+        }
+        if lead {
+            let wall = start.elapsed().as_secs_f64();
+            progress(&Progress {
+                interactions,
+                total: iterations * cfg.interactions_per_iteration(),
+                last_eval: report.evaluations.last().map(|e| e.1),
+                wall_seconds: wall,
+                eta_seconds: wall / it as f64 * (iterations - it) as f64,
+                evaluated,
+            });
+        }
+    }
+    if !lead {
+        return Ok(None);
+    }
+    let (policy, norm) = worker.policy();
+    crate::gaussian::save_policy(policy, &run_dir.join("policy"), cfg)?;
+    let norm_json = serde_json::to_string(norm).map_err(|e| io_err(run_dir, e))?;
+    write_atomic(&run_dir.join("obs_norm.json"), norm_json.as_bytes())?;
+    report.interactions = interactions;
+    report.seconds = start.elapsed().as_secs_f64();
+    Ok(Some(report))
+}

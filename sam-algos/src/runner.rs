@@ -1,0 +1,89 @@
+//! What every learner's run shares: worker threads with their envs, evaluation episodes.
+
+use crate::{AlgoError, AllReduce, ThreadGroup, single_threaded};
+use sam_core::{Env, EnvError};
+
+/// Builds `workers` envs with `make_env(rank)` and an evaluation env `make_env(usize::MAX)` on
+/// the calling thread (compiling MuJoCo models concurrently is not reproducible), then runs
+/// `body(group, env, eval_env)` on one thread per worker, each inside a one-thread rayon pool.
+/// Worker 0 gets the evaluation env; its `Some` result is returned.
+pub(crate) fn run_workers<R, F, B>(workers: usize, make_env: F, body: B) -> Result<R, AlgoError>
+where
+    R: Send,
+    F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
+    B: Fn(ThreadGroup, Box<dyn Env>, Option<Box<dyn Env>>) -> Result<Option<R>, AlgoError> + Sync,
+{
+    let groups = ThreadGroup::new(workers);
+    let mut envs = Vec::with_capacity(workers);
+    for rank in 0..workers {
+        envs.push(make_env(rank)?);
+    }
+    let mut eval_env = Some(make_env(usize::MAX)?);
+    let results: Vec<Result<Option<R>, AlgoError>> = std::thread::scope(|s| {
+        let body = &body;
+        let handles: Vec<_> = groups
+            .into_iter()
+            .zip(envs)
+            .map(|(group, env)| {
+                let eval = if group.rank() == 0 {
+                    eval_env.take()
+                } else {
+                    None
+                };
+                s.spawn(move || single_threaded(|| body(group, env, eval))?)
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| {
+                h.join().unwrap_or_else(|_| {
+                    Err(AlgoError::Io {
+                        path: "worker thread".into(),
+                        message: "panicked".into(),
+                    })
+                })
+            })
+            .collect()
+    });
+    let mut out = None;
+    for r in results {
+        if let Some(rep) = r? {
+            out = Some(rep);
+        }
+    }
+    out.ok_or_else(|| AlgoError::Io {
+        path: "worker 0".into(),
+        message: "produced no report".into(),
+    })
+}
+
+/// Runs `episodes` evaluation episodes of `act` (the first reset seeded with `seed`), returning
+/// `(return, length)` for each. A simulation that becomes unstable ends its episode (counted
+/// with the return so far); other env errors are returned.
+pub(crate) fn eval_episodes(
+    env: &mut dyn Env,
+    act: &mut dyn FnMut(&[f32]) -> Vec<f32>,
+    episodes: usize,
+    seed: u64,
+) -> Result<Vec<(f64, usize)>, AlgoError> {
+    let mut out = Vec::with_capacity(episodes);
+    for k in 0..episodes {
+        let mut o = env.reset((k == 0).then_some(seed))?;
+        let (mut ret, mut len) = (0.0, 0usize);
+        loop {
+            let step = match env.step(&act(&o)) {
+                Ok(s) => s,
+                Err(EnvError::Unstable { .. }) => break,
+                Err(e) => return Err(e.into()),
+            };
+            ret += step.reward;
+            len += 1;
+            if step.done() {
+                break;
+            }
+            o = step.obs;
+        }
+        out.push((ret, len));
+    }
+    Ok(out)
+}

@@ -1,0 +1,212 @@
+//! GAIL, TRPO, PPO and BC end to end: learning on InvertedPendulum from the env reward and from
+//! demonstrations, bit-reproducibility, config errors.
+
+use sam::algos::{
+    AlgoError, BcConfig, CpuAutodiff, GailConfig, GailReport, PolicyOptimizer, RewardSource,
+    load_config, train_bc, train_gail,
+};
+use sam::data::Demonstrations;
+use std::path::{Path, PathBuf};
+
+fn demos() -> Demonstrations {
+    Demonstrations::load(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("data/demos/InvertedPendulum-v5.npz"),
+    )
+    .unwrap()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("sam-gail-test-{name}-{}", std::process::id()))
+}
+
+fn run(cfg: GailConfig, dir: &Path, with_demos: bool) -> Result<GailReport, AlgoError> {
+    let make = |_r: usize| -> Result<Box<dyn sam::core::Env>, AlgoError> {
+        Ok(Box::new(sam::envs::make("InvertedPendulum-v5").unwrap()))
+    };
+    let d = demos();
+    train_gail::<CpuAutodiff, _>(
+        make,
+        with_demos.then_some(&d),
+        cfg,
+        dir,
+        &Default::default(),
+        &|_| {},
+    )
+}
+
+fn best(r: &GailReport) -> f64 {
+    r.evaluations.iter().map(|e| e.1).fold(f64::MIN, f64::max)
+}
+
+fn learner(optimizer: PolicyOptimizer, source: RewardSource, interactions: usize) -> GailConfig {
+    GailConfig {
+        workers: 2,
+        seed: 1,
+        interactions,
+        optimizer,
+        reward_source: source,
+        eval_episodes: 3,
+        ..GailConfig::default()
+    }
+}
+
+#[test]
+fn trpo_learns_inverted_pendulum_from_the_env_reward() {
+    let dir = tmp("trpo-env");
+    let cfg = learner(PolicyOptimizer::Trpo, RewardSource::Environment, 61_440);
+    let r = run(cfg, &dir, false).unwrap();
+    assert!(best(&r) >= 900.0, "TRPO evaluations {:?}", r.evaluations);
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn ppo_learns_inverted_pendulum_from_the_env_reward() {
+    let dir = tmp("ppo-env");
+    let cfg = learner(PolicyOptimizer::Ppo, RewardSource::Environment, 61_440);
+    let r = run(cfg, &dir, false).unwrap();
+    assert!(best(&r) >= 900.0, "PPO evaluations {:?}", r.evaluations);
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn gail_ppo_imitates_inverted_pendulum_from_four_demonstrations() {
+    let dir = tmp("gail-ppo");
+    let cfg = learner(PolicyOptimizer::Ppo, RewardSource::Discriminator, 61_440);
+    let r = run(cfg, &dir, true).unwrap();
+    assert!(
+        best(&r) >= 900.0,
+        "GAIL-PPO evaluations {:?}",
+        r.evaluations
+    );
+    let eval = std::fs::read_to_string(dir.join("eval.csv")).unwrap();
+    assert!(eval.starts_with("seed,interactions,episode,return,length\n"));
+    for f in [
+        "config.json",
+        "metrics.csv",
+        "policy.mpk",
+        "policy.json",
+        "obs_norm.json",
+    ] {
+        assert!(dir.join(f).exists(), "{f} written");
+    }
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn same_seed_and_workers_give_identical_gail_runs() {
+    let tiny = |seed| GailConfig {
+        workers: 2,
+        seed,
+        interactions: 2 * 256 * 2 * 2,
+        rollout_steps: 256,
+        g_steps: 2,
+        eval_episodes: 2,
+        bc_epochs: 2,
+        ..GailConfig::default()
+    };
+    let (a, b, c) = (tmp("det-a"), tmp("det-b"), tmp("det-c"));
+    run(tiny(5), &a, true).unwrap();
+    run(tiny(5), &b, true).unwrap();
+    run(tiny(6), &c, true).unwrap();
+    let read = |d: &Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
+    // BC evaluation at 0, then iterations 1 and 2.
+    assert_eq!(read(&a, "eval.csv").lines().count(), 1 + 3 * 2);
+    assert_eq!(read(&a, "eval.csv"), read(&b, "eval.csv"));
+    let strip = |m: String| {
+        m.lines()
+            .map(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                [&f[..3], &f[4..17]].concat().join(",")
+            })
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(
+        strip(read(&a, "metrics.csv")),
+        strip(read(&b, "metrics.csv"))
+    );
+    assert_ne!(
+        strip(read(&a, "metrics.csv")),
+        strip(read(&c, "metrics.csv"))
+    );
+    for d in [a, b, c] {
+        std::fs::remove_dir_all(d).ok();
+    }
+}
+
+#[test]
+fn bad_gail_configs_name_the_field() {
+    let dir = tmp("bad");
+    let cfg = GailConfig {
+        max_kl: -1.0,
+        ..GailConfig::default()
+    };
+    match run(cfg, &dir, true) {
+        Err(AlgoError::Config { field, .. }) => assert_eq!(field, "max_kl"),
+        other => panic!("expected a config error, got {other:?}"),
+    }
+    let cfg = GailConfig {
+        interactions: 10,
+        ..GailConfig::default()
+    };
+    match run(cfg, &dir, true) {
+        Err(AlgoError::Config { field, .. }) => assert_eq!(field, "interactions"),
+        other => panic!("expected a config error, got {other:?}"),
+    }
+    // Imitation without demonstrations is refused.
+    assert!(matches!(
+        run(GailConfig::default(), &dir, false),
+        Err(AlgoError::Config {
+            field: "reward_source",
+            ..
+        })
+    ));
+}
+
+#[test]
+fn config_files_in_toml_and_json_with_unknown_fields_refused() {
+    let dir = tmp("cfg");
+    std::fs::create_dir_all(&dir).unwrap();
+    let toml = dir.join("gail.toml");
+    std::fs::write(&toml, "optimizer = \"ppo\"\nmax_kl = 0.02\n").unwrap();
+    let cfg: GailConfig = load_config(&toml).unwrap();
+    assert_eq!(cfg.optimizer, PolicyOptimizer::Ppo);
+    assert_eq!(cfg.max_kl, 0.02);
+    assert_eq!(cfg.rollout_steps, 1024, "other fields keep their defaults");
+    let json = dir.join("sam.json");
+    std::fs::write(&json, "{\"nstep\": 10}").unwrap();
+    let sam: sam::algos::SamConfig = load_config(&json).unwrap();
+    assert_eq!(sam.nstep, 10);
+    std::fs::write(&toml, "max_kll = 0.02\n").unwrap();
+    match load_config::<GailConfig>(&toml) {
+        Err(AlgoError::ConfigFile { message, .. }) => {
+            assert!(message.contains("max_kll"), "{message}")
+        }
+        other => panic!("expected a config-file error, got {other:?}"),
+    }
+    std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn behavioural_cloning_clones_inverted_pendulum() {
+    let dir = tmp("bc");
+    let mut env = sam::envs::make("InvertedPendulum-v5").unwrap();
+    let cfg = BcConfig {
+        epochs: 60,
+        eval_every: 30,
+        eval_episodes: 3,
+        ..BcConfig::default()
+    };
+    let r = train_bc::<CpuAutodiff>(&mut env, &demos(), cfg, &dir, &Default::default(), &|_| {})
+        .unwrap();
+    assert!(
+        r.losses.first() > r.losses.last(),
+        "loss falls: {:?}",
+        r.losses
+    );
+    assert!(
+        r.evaluations.last().unwrap().1 >= 900.0,
+        "BC evaluations {:?}",
+        r.evaluations
+    );
+    std::fs::remove_dir_all(dir).ok();
+}
