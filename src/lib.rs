@@ -7,7 +7,8 @@
 //! | [`core`] | `sam-core` | `Env`, spaces, `TimeLimit`, `Policy`/`Critic`/`RewardModel` traits, `check_env` |
 //! | [`envs`] | `sam-envs` | MuJoCo tasks with Gymnasium v5 semantics, `make(id)` |
 //! | [`data`] | `sam-data` | demonstrations, replay and rollout buffers |
-//! | [`algos`] | `sam-algos` | SAM and GAIL learners |
+//! | [`algos`] | `sam-algos` | SAM, GAIL (TRPO/PPO) and BC learners |
+//! | [`plot`] | (this crate, feature `plot`) | paper-style learning curves from run directories |
 //!
 //! # Example
 //! ```
@@ -24,3 +25,6 @@ pub use sam_algos as algos;
 pub use sam_core as core;
 pub use sam_data as data;
 pub use sam_envs as envs;
+
+#[cfg(feature = "plot")]
+pub mod plot;

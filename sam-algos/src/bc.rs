@@ -206,7 +206,8 @@ pub fn train_bc<B: AutodiffBackend>(
     let obs_dim = env.observation_space().dim();
     let space = env.action_space().clone();
     let act_dim = space.dim();
-    let (obs, acts) = demos.first(cfg.demos)?.flat_obs_actions();
+    let used = demos.first(cfg.demos)?;
+    let (obs, acts) = used.flat_obs_actions();
     let mut norm = ObsNormalizer::new(obs_dim);
     if cfg.normalize_obs {
         norm.stats.update(&obs);
@@ -219,6 +220,8 @@ pub fn train_bc<B: AutodiffBackend>(
     std::fs::create_dir_all(run_dir).map_err(|e| io_err(run_dir, e))?;
     let cfg_json = serde_json::to_string_pretty(&cfg).map_err(|e| io_err(run_dir, e))?;
     write_atomic(&run_dir.join("config.json"), cfg_json.as_bytes())?;
+    crate::RunInfo::new("bc", &env.spec().id.clone(), cfg.seed, 1, 0, Some(&used))?
+        .save(run_dir)?;
     let mut metrics = create_csv(
         run_dir,
         "metrics.csv",

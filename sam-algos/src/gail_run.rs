@@ -54,16 +54,33 @@ where
     let expert = match demos {
         Some(d) => {
             d.check_env(probe.as_ref())?;
-            Some(d.first(cfg.demos)?.flat_obs_actions())
+            Some(d.first(cfg.demos)?)
         }
         None => None,
     };
     let obs_dim = probe.observation_space().dim();
+    let env_id = probe.spec().id.clone();
     let space = probe.action_space().clone();
     drop(probe);
     std::fs::create_dir_all(run_dir).map_err(|e| io_err(run_dir, e))?;
     let cfg_json = serde_json::to_string_pretty(&cfg).map_err(|e| io_err(run_dir, e))?;
     write_atomic(&run_dir.join("config.json"), cfg_json.as_bytes())?;
+    let algorithm = match (cfg.reward_source, cfg.optimizer) {
+        (RewardSource::Discriminator, crate::PolicyOptimizer::Trpo) => "gail-trpo",
+        (RewardSource::Discriminator, crate::PolicyOptimizer::Ppo) => "gail-ppo",
+        (RewardSource::Environment, crate::PolicyOptimizer::Trpo) => "trpo",
+        (RewardSource::Environment, crate::PolicyOptimizer::Ppo) => "ppo",
+    };
+    crate::RunInfo::new(
+        algorithm,
+        &env_id,
+        cfg.seed,
+        cfg.workers,
+        cfg.interactions,
+        expert.as_ref(),
+    )?
+    .save(run_dir)?;
+    let expert = expert.map(|d| d.flat_obs_actions());
     let per_iter = cfg.interactions_per_iteration();
     let iterations = cfg.interactions.div_ceil(per_iter);
     crate::runner::run_workers(cfg.workers, make_env, |group, mut env, eval_env| {

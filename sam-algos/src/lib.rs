@@ -39,6 +39,7 @@ mod nn;
 mod noise;
 mod normalize;
 mod optim;
+mod run_info;
 mod runner;
 mod sam;
 mod sam_run;
@@ -61,6 +62,7 @@ pub use optim::{
     FlatGrads, ParamLayout, adam, copy_params, flat_params, polyak_update, set_flat_params,
     step_clipped,
 };
+pub use run_info::{ExpertInfo, RunInfo};
 pub use sam::{
     DiscStats, DiscTraining, Discriminator, RewardKind, RewardSource, SamConfig, SamNetworks,
     SamStats, SamWorker, apply_averaged,

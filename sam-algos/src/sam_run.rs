@@ -89,11 +89,25 @@ where
         None => None,
     };
     let obs_dim = probe.observation_space().dim();
+    let env_id = probe.spec().id.clone();
     let space = probe.action_space().clone();
     drop(probe);
     std::fs::create_dir_all(run_dir).map_err(|e| io_err(run_dir, e))?;
     let cfg_json = serde_json::to_string_pretty(&cfg).map_err(|e| io_err(run_dir, e))?;
     write_atomic(&run_dir.join("config.json"), cfg_json.as_bytes())?;
+    let algorithm = match cfg.reward_source {
+        crate::RewardSource::Discriminator => "sam",
+        crate::RewardSource::Environment => "ddpg",
+    };
+    crate::RunInfo::new(
+        algorithm,
+        &env_id,
+        cfg.seed,
+        cfg.workers,
+        cfg.interactions,
+        expert.as_ref(),
+    )?
+    .save(run_dir)?;
     let per_iter = cfg.workers * cfg.rollout_steps;
     let iterations = cfg.interactions.div_ceil(per_iter);
     let report = crate::runner::run_workers(cfg.workers, make_env, |group, mut env, eval_env| {

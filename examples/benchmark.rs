@@ -1,0 +1,350 @@
+//! The benchmark grid: tasks x algorithms x seeds, run in parallel, then a summary table (CSV and
+//! markdown: interactions to 90% of the expert's return, final return) and the figures.
+//!
+//! ```text
+//! cargo run --release --example benchmark -- --envs InvertedPendulum-v5 \
+//!     --algos sam,gail-trpo,gail-ppo,bc --seeds 3 --interactions 10000 --gail-interactions 100000
+//! ```
+//!
+//! Every run goes to `<out>/<algo>/<env>-s<seed>` (a complete run directory is reused, not
+//! re-run, so an interrupted grid continues where it stopped); the summary goes to
+//! `<out>/summary.{csv,md}` and the figures to `<out>/figures/`.
+
+use clap::Parser;
+use sam::algos::{
+    AlgoError, BcConfig, CpuAutodiff, GailConfig, PolicyOptimizer, SamConfig, train_bc, train_gail,
+    train_sam,
+};
+use sam::data::Demonstrations;
+use sam::plot::{PlotOptions, RunData, plot_grid, plot_task};
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+/// Run a grid of tasks x algorithms x seeds and summarise it.
+#[derive(Parser)]
+struct Args {
+    /// Comma-separated task ids.
+    #[arg(long, value_delimiter = ',', default_value = "InvertedPendulum-v5")]
+    envs: Vec<String>,
+    /// Comma-separated algorithms: sam, gail-trpo, gail-ppo, bc.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "sam,gail-trpo,gail-ppo,bc"
+    )]
+    algos: Vec<String>,
+    /// Seeds 0..N.
+    #[arg(long, default_value_t = 3)]
+    seeds: u64,
+    /// First seed.
+    #[arg(long, default_value_t = 0)]
+    first_seed: u64,
+    /// SAM's interaction budget (and GAIL's unless --gail-interactions is given).
+    #[arg(long, default_value_t = 10_000)]
+    interactions: usize,
+    /// GAIL's interaction budget (on-policy learners need far more).
+    #[arg(long)]
+    gail_interactions: Option<usize>,
+    /// Number of expert trajectories.
+    #[arg(long, default_value_t = 4)]
+    demos: usize,
+    /// Worker threads per SAM/GAIL run.
+    #[arg(long, default_value_t = 4)]
+    workers: usize,
+    /// Runs in parallel (default: available cores / 2, at least 1).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Behavioural-cloning epochs of the BC baseline.
+    #[arg(long, default_value_t = 200)]
+    bc_epochs: usize,
+    /// Output folder.
+    #[arg(long, default_value = "runs/benchmark")]
+    out: PathBuf,
+}
+
+#[derive(Debug, Clone)]
+struct Job {
+    env: String,
+    algo: String,
+    seed: u64,
+    dir: PathBuf,
+}
+
+/// Compiling MuJoCo models concurrently is not reproducible: one at a time.
+static ENV_LOCK: Mutex<()> = Mutex::new(());
+
+fn make_env(id: &str) -> Result<Box<dyn sam::core::Env>, AlgoError> {
+    let _guard = ENV_LOCK.lock().unwrap_or_else(|p| p.into_inner());
+    let env = sam::envs::make(id).map_err(|e| AlgoError::Io {
+        path: id.to_string(),
+        message: e.to_string(),
+    })?;
+    Ok(Box::new(env))
+}
+
+fn complete(dir: &Path) -> bool {
+    dir.join("run.json").is_file()
+        && dir.join("eval.csv").is_file()
+        && (dir.join("actor.mpk").is_file() || dir.join("policy.mpk").is_file())
+}
+
+fn run_job(job: &Job, args: &Args) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+    let demos = Demonstrations::load(format!("data/demos/{}.npz", job.env))?;
+    let device = Default::default();
+    let quiet = |_: &sam::algos::Progress| {};
+    let gail_budget = args.gail_interactions.unwrap_or(args.interactions);
+    match job.algo.as_str() {
+        "sam" => {
+            let cfg = SamConfig {
+                seed: job.seed,
+                workers: args.workers,
+                interactions: args.interactions,
+                demos: args.demos,
+                ..SamConfig::default()
+            };
+            train_sam::<CpuAutodiff, _>(
+                |_| make_env(&job.env),
+                Some(&demos),
+                cfg,
+                &job.dir,
+                &device,
+                &quiet,
+            )?;
+        }
+        "gail-trpo" | "gail-ppo" => {
+            let cfg = GailConfig {
+                seed: job.seed,
+                workers: args.workers,
+                interactions: gail_budget,
+                demos: args.demos,
+                optimizer: if job.algo == "gail-trpo" {
+                    PolicyOptimizer::Trpo
+                } else {
+                    PolicyOptimizer::Ppo
+                },
+                ..GailConfig::default()
+            };
+            train_gail::<CpuAutodiff, _>(
+                |_| make_env(&job.env),
+                Some(&demos),
+                cfg,
+                &job.dir,
+                &device,
+                &quiet,
+            )?;
+        }
+        "bc" => {
+            let cfg = BcConfig {
+                seed: job.seed,
+                demos: args.demos,
+                epochs: args.bc_epochs,
+                ..BcConfig::default()
+            };
+            let mut env = make_env(&job.env)?;
+            train_bc::<CpuAutodiff>(env.as_mut(), &demos, cfg, &job.dir, &device, &quiet)?;
+        }
+        other => {
+            return Err(
+                format!("unknown algorithm `{other}`: use sam, gail-trpo, gail-ppo or bc").into(),
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Per seed: the first evaluation whose mean return reaches 90% of the expert's, and the final
+/// evaluation's mean.
+fn seed_summary(run: &RunData) -> (Option<usize>, f64) {
+    let curve = run.curve();
+    let target = run
+        .info
+        .expert
+        .as_ref()
+        .map(|e| 0.9 * e.return_mean)
+        .unwrap_or(f64::INFINITY);
+    let reached = curve.iter().find(|(_, m)| *m >= target).map(|(x, _)| *x);
+    // BC evaluates at interactions 0 only: its final evaluation is the last line.
+    let last = if run.info.algorithm == "bc" {
+        let n = run.evals.iter().filter(|e| e.episode == 0).count().max(1);
+        let per = run.evals.len() / n;
+        let tail = &run.evals[run.evals.len() - per..];
+        tail.iter().map(|e| e.ret).sum::<f64>() / per.max(1) as f64
+    } else {
+        curve.last().map(|c| c.1).unwrap_or(f64::NAN)
+    };
+    (reached, last)
+}
+
+fn mean_std(v: &[f64]) -> (f64, f64) {
+    let m = v.iter().sum::<f64>() / v.len().max(1) as f64;
+    let s = (v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / v.len().max(1) as f64).sqrt();
+    (m, s)
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args = Args::parse();
+    for a in &args.algos {
+        if !["sam", "gail-trpo", "gail-ppo", "bc"].contains(&a.as_str()) {
+            return Err(
+                format!("unknown algorithm `{a}`: use sam, gail-trpo, gail-ppo or bc").into(),
+            );
+        }
+    }
+    for e in &args.envs {
+        if !sam::envs::ENV_IDS.contains(&e.as_str()) {
+            return Err(format!("unknown task `{e}`: one of {:?}", sam::envs::ENV_IDS).into());
+        }
+    }
+    let mut jobs = Vec::new();
+    for env in &args.envs {
+        for algo in &args.algos {
+            for seed in args.first_seed..args.first_seed + args.seeds {
+                jobs.push(Job {
+                    env: env.clone(),
+                    algo: algo.clone(),
+                    seed,
+                    dir: args.out.join(algo).join(format!("{env}-s{seed}")),
+                });
+            }
+        }
+    }
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let parallel = args.jobs.unwrap_or((cores / 2).max(1)).max(1);
+    let todo: Vec<Job> = jobs.iter().filter(|j| !complete(&j.dir)).cloned().collect();
+    println!(
+        "{} runs ({} already complete), {parallel} at a time -> {}",
+        jobs.len(),
+        jobs.len() - todo.len(),
+        args.out.display()
+    );
+    let queue = Mutex::new(todo.into_iter());
+    let failures = Mutex::new(Vec::new());
+    let started = std::time::Instant::now();
+    std::thread::scope(|s| {
+        for _ in 0..parallel {
+            s.spawn(|| {
+                loop {
+                    let next = queue.lock().unwrap_or_else(|p| p.into_inner()).next();
+                    let Some(job) = next else { break };
+                    let t = std::time::Instant::now();
+                    match run_job(&job, &args) {
+                        Ok(()) => println!(
+                            "[{:7.0}s] {} {} seed {}: done in {:.0} s",
+                            started.elapsed().as_secs_f64(),
+                            job.env,
+                            job.algo,
+                            job.seed,
+                            t.elapsed().as_secs_f64()
+                        ),
+                        Err(e) => {
+                            eprintln!("{} {} seed {}: {e}", job.env, job.algo, job.seed);
+                            failures
+                                .lock()
+                                .unwrap_or_else(|p| p.into_inner())
+                                .push(format!("{} {} seed {}: {e}", job.env, job.algo, job.seed));
+                        }
+                    }
+                }
+            });
+        }
+    });
+    let runs: Vec<RunData> = jobs
+        .iter()
+        .filter(|j| complete(&j.dir))
+        .map(|j| RunData::load(&j.dir))
+        .collect::<Result<_, _>>()?;
+    let command = format!(
+        "cargo run --release --example benchmark -- {}",
+        std::env::args().skip(1).collect::<Vec<_>>().join(" ")
+    );
+    let mut csv = String::from(
+        "env,algorithm,seeds,reached_90,interactions_to_90_median,interactions_to_90_per_seed,final_mean,final_std,expert_mean,wall_seconds_mean\n",
+    );
+    let mut md = format!(
+        "Produced by `{command}` (working directory: the repository root).\n\n| task | algorithm | seeds | reached 90% of expert | interactions to 90% (median; per seed) | final return (mean +- sd over seeds) | expert | wall time per run |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n"
+    );
+    for env in &args.envs {
+        for algo in &args.algos {
+            let mine: Vec<&RunData> = runs
+                .iter()
+                .filter(|r| &r.info.env == env && &r.info.algorithm == algo)
+                .collect();
+            if mine.is_empty() {
+                continue;
+            }
+            let per: Vec<(Option<usize>, f64)> = mine.iter().map(|r| seed_summary(r)).collect();
+            let mut reached: Vec<usize> = per.iter().filter_map(|p| p.0).collect();
+            reached.sort_unstable();
+            let median = reached.get(reached.len() / 2).copied();
+            let per_seed: Vec<String> = per
+                .iter()
+                .map(|p| p.0.map_or("never".to_string(), |x| x.to_string()))
+                .collect();
+            let finals: Vec<f64> = per.iter().map(|p| p.1).collect();
+            let (fm, fs) = mean_std(&finals);
+            let expert = mine[0]
+                .info
+                .expert
+                .as_ref()
+                .map_or(f64::NAN, |e| e.return_mean);
+            let walls: Vec<f64> = mine.iter().filter_map(|r| wall_seconds(&r.dir)).collect();
+            let (wm, _) = mean_std(&walls);
+            csv.push_str(&format!(
+                "{env},{algo},{},{},{},{},{fm:.1},{fs:.1},{expert:.1},{wm:.0}\n",
+                mine.len(),
+                reached.len(),
+                median.map_or(String::new(), |m| m.to_string()),
+                per_seed.join(" "),
+            ));
+            md.push_str(&format!(
+                "| {env} | {algo} | {} | {}/{} | {} ({}) | {fm:.1} +- {fs:.1} | {expert:.1} | {wm:.0} s |\n",
+                mine.len(),
+                reached.len(),
+                mine.len(),
+                median.map_or("-".to_string(), |m| m.to_string()),
+                per_seed.join(", "),
+            ));
+        }
+    }
+    std::fs::create_dir_all(&args.out)?;
+    std::fs::write(args.out.join("summary.csv"), csv)?;
+    std::fs::write(args.out.join("summary.md"), &md)?;
+    println!("{md}");
+    let figures = args.out.join("figures");
+    let opts = PlotOptions::default();
+    for env in &args.envs {
+        let mine: Vec<RunData> = runs
+            .iter()
+            .filter(|r| &r.info.env == env)
+            .cloned()
+            .collect();
+        if mine.is_empty() {
+            continue;
+        }
+        for ext in ["svg", "png"] {
+            plot_task(&mine, &figures.join(format!("{env}.{ext}")), &opts)?;
+        }
+    }
+    if args.envs.len() > 1 && !runs.is_empty() {
+        for ext in ["svg", "png"] {
+            plot_grid(&runs, &figures.join(format!("all-tasks.{ext}")), &opts)?;
+        }
+    }
+    println!("summary and figures in {}", args.out.display());
+    let failures = failures.into_inner().unwrap_or_else(|p| p.into_inner());
+    if !failures.is_empty() {
+        return Err(format!("{} run(s) failed:\n{}", failures.len(), failures.join("\n")).into());
+    }
+    Ok(())
+}
+
+/// The wall time of a run: the last `wall_seconds` of its metrics.csv.
+fn wall_seconds(dir: &Path) -> Option<f64> {
+    let text = std::fs::read_to_string(dir.join("metrics.csv")).ok()?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next()?.split(',').collect();
+    let col = header.iter().position(|h| *h == "wall_seconds")?;
+    lines
+        .filter_map(|l| l.split(',').nth(col).and_then(|v| v.parse().ok()))
+        .next_back()
+}

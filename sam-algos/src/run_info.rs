@@ -1,0 +1,98 @@
+//! `run.json`: what a run directory holds, for plots and summaries.
+
+use crate::AlgoError;
+use crate::files::{io_err, write_atomic};
+use sam_data::Demonstrations;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Returns of the demonstrations a run imitated.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ExpertInfo {
+    /// Trajectories used.
+    pub trajectories: usize,
+    /// Mean return.
+    pub return_mean: f64,
+    /// Standard deviation of the returns.
+    pub return_std: f64,
+    /// Smallest return.
+    pub return_min: f64,
+    /// Largest return.
+    pub return_max: f64,
+}
+
+/// The description every trainer writes to `<run_dir>/run.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunInfo {
+    /// `sam`, `gail-trpo`, `gail-ppo`, `bc`, or `ddpg` / `trpo` / `ppo` for the learners run on
+    /// the env reward.
+    pub algorithm: String,
+    /// Task id (`Env::spec().id`).
+    pub env: String,
+    /// Seed.
+    pub seed: u64,
+    /// Worker threads.
+    pub workers: usize,
+    /// The interaction budget.
+    pub interactions: usize,
+    /// The demonstrations imitated, if any.
+    pub expert: Option<ExpertInfo>,
+    /// The `sam` version that wrote the run.
+    pub version: String,
+}
+
+impl RunInfo {
+    /// A description; `expert` holds the demonstrations actually used (already cut to N).
+    ///
+    /// # Errors
+    /// [`AlgoError::Demo`] if the demonstrations' statistics cannot be computed.
+    pub fn new(
+        algorithm: &str,
+        env: &str,
+        seed: u64,
+        workers: usize,
+        interactions: usize,
+        expert: Option<&Demonstrations>,
+    ) -> Result<Self, AlgoError> {
+        let expert = match expert {
+            Some(d) => {
+                let s = d.stats()?;
+                Some(ExpertInfo {
+                    trajectories: s.trajectories,
+                    return_mean: s.return_mean,
+                    return_std: s.return_std,
+                    return_min: s.return_min,
+                    return_max: s.return_max,
+                })
+            }
+            None => None,
+        };
+        Ok(Self {
+            algorithm: algorithm.to_string(),
+            env: env.to_string(),
+            seed,
+            workers,
+            interactions,
+            expert,
+            version: env!("CARGO_PKG_VERSION").to_string(),
+        })
+    }
+
+    /// Writes `run_dir/run.json` atomically.
+    ///
+    /// # Errors
+    /// [`AlgoError::Io`].
+    pub fn save(&self, run_dir: &Path) -> Result<(), AlgoError> {
+        let p = run_dir.join("run.json");
+        let text = serde_json::to_string_pretty(self).map_err(|e| io_err(&p, e))?;
+        write_atomic(&p, text.as_bytes())
+    }
+
+    /// Reads `run_dir/run.json`.
+    ///
+    /// # Errors
+    /// [`AlgoError::Io`] if missing, [`AlgoError::ConfigFile`] if malformed.
+    pub fn load(run_dir: &Path) -> Result<Self, AlgoError> {
+        crate::files::load_config(&run_dir.join("run.json"))
+    }
+}
