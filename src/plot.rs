@@ -349,7 +349,7 @@ where
     let seeds = all.iter().map(|s| s.seeds).max().unwrap_or(0);
     let mut chart = ChartBuilder::on(area)
         .caption(
-            format!("{env}: episodic return ({seeds} seed(s) per algorithm)"),
+            format!("{env}: evaluation return, up to {seeds} seed(s) per algorithm"),
             ("sans-serif", 22),
         )
         .margin(12)
@@ -362,6 +362,7 @@ where
         .x_desc("interactions with the environment (log scale)")
         .y_desc("episodic return")
         .x_label_formatter(&|x| format_count(*x))
+        .y_label_formatter(&|y| format!("{y:.0}"))
         .label_style(("sans-serif", 14))
         .axis_desc_style(("sans-serif", 16))
         .draw()

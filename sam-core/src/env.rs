@@ -55,9 +55,51 @@ pub trait Env: Send {
     /// infinite actions, [`EnvError::NeedsReset`] before the first reset,
     /// [`EnvError::Unstable`] when the simulation diverges.
     fn step(&mut self, action: &[f32]) -> Result<Step, EnvError>;
+    /// The complete dynamic state (physics, generator, counters), such that
+    /// [`Env::restore`] on an env of the same kind continues bit-identically. Used by
+    /// checkpoints.
+    ///
+    /// # Errors
+    /// [`EnvError::Unsupported`] unless the environment implements it (the default).
+    fn snapshot(&self) -> Result<EnvSnapshot, EnvError> {
+        Err(EnvError::Unsupported {
+            env: self.spec().id.clone(),
+            what: "snapshot",
+        })
+    }
+    /// Restores a state taken by [`Env::snapshot`].
+    ///
+    /// # Errors
+    /// [`EnvError::Snapshot`] for a snapshot of another environment, [`EnvError::Unsupported`]
+    /// unless the environment implements it (the default).
+    fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<(), EnvError> {
+        let _ = snapshot;
+        Err(EnvError::Unsupported {
+            env: self.spec().id.clone(),
+            what: "restore",
+        })
+    }
+}
+
+/// An environment's dynamic state: the env id, real-valued state and integer state (generator
+/// words, counters, flags), each wrapper appending its own.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EnvSnapshot {
+    /// Id of the environment that took it.
+    pub env: String,
+    /// Real-valued state (for MuJoCo: time, qpos, qvel, act, qacc_warmstart).
+    pub reals: Vec<f64>,
+    /// Integer state (generator, flags, step counters).
+    pub words: Vec<u64>,
 }
 
 impl<E: Env + ?Sized> Env for Box<E> {
+    fn snapshot(&self) -> Result<EnvSnapshot, EnvError> {
+        (**self).snapshot()
+    }
+    fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<(), EnvError> {
+        (**self).restore(snapshot)
+    }
     fn spec(&self) -> &EnvSpec {
         (**self).spec()
     }
@@ -162,6 +204,21 @@ impl<E: Env> Env for TimeLimit<E> {
     fn reset(&mut self, seed: Option<u64>) -> Result<Vec<f32>, EnvError> {
         self.elapsed = 0;
         self.inner.reset(seed)
+    }
+    fn snapshot(&self) -> Result<EnvSnapshot, EnvError> {
+        let mut s = self.inner.snapshot()?;
+        s.words.push(self.elapsed as u64);
+        Ok(s)
+    }
+    fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<(), EnvError> {
+        let mut inner = snapshot.clone();
+        let elapsed = inner.words.pop().ok_or_else(|| EnvError::Snapshot {
+            env: self.spec.id.clone(),
+            detail: "no TimeLimit step counter".into(),
+        })?;
+        self.inner.restore(&inner)?;
+        self.elapsed = elapsed as usize;
+        Ok(())
     }
     fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
         let mut step = self.inner.step(action)?;

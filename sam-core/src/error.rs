@@ -67,6 +67,22 @@ pub enum EnvError {
     /// The environment could not be built or configured.
     #[error("invalid environment: {0}")]
     Invalid(String),
+    /// The environment cannot save or restore its state (checkpoints need both).
+    #[error("{env} does not support {what}: implement Env::snapshot and Env::restore")]
+    Unsupported {
+        /// Environment id.
+        env: String,
+        /// The missing capability.
+        what: &'static str,
+    },
+    /// A snapshot does not belong to this environment.
+    #[error("snapshot does not fit {env}: {detail}")]
+    Snapshot {
+        /// Environment id.
+        env: String,
+        /// What does not fit.
+        detail: String,
+    },
 }
 
 /// Errors of spaces and of the core numerical helpers.

@@ -48,7 +48,7 @@ pub mod testing;
 
 pub use actor::Actor;
 pub use checker::{CheckReport, check_env};
-pub use env::{Env, Step, TimeLimit, validate_action};
+pub use env::{Env, EnvSnapshot, Step, TimeLimit, validate_action};
 pub use error::{CheckError, CoreError, EnvError};
 pub use policy::{
     Critic, DiagGaussian, Policy, RewardModel, StochasticPolicy, ValueFunction, act_flat,

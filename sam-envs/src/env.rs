@@ -2,7 +2,7 @@
 
 use crate::{EnvsError, MujocoSim};
 use rand::{Rng, SeedableRng, rngs::StdRng};
-use sam_core::{BoxSpace, Env, EnvError, EnvSpec, Step, TimeLimit, validate_action};
+use sam_core::{BoxSpace, Env, EnvError, EnvSnapshot, EnvSpec, Step, TimeLimit, validate_action};
 
 /// The task-specific part of a MuJoCo environment: observation, reward, termination, reset
 /// distribution. [`MujocoEnv`] supplies everything else (seeding, validation, state injection,
@@ -89,7 +89,25 @@ pub struct MujocoEnv<T> {
     obs_space: BoxSpace,
     rng: StdRng,
     ready: bool,
+    // For snapshots: the generator is replayed from its last seed, and the physics from the
+    // state before the last operation (see `Env::snapshot`).
+    seed: u64,
+    resets_since_seed: u64,
+    last: LastOp,
 }
+
+/// How the current physics state was produced, so that a snapshot can reproduce it exactly
+/// (derived quantities included).
+#[derive(Debug, Clone)]
+enum LastOp {
+    /// `mj_forward` on this raw state (after a reset or `set_state`).
+    Forwarded(Vec<f64>),
+    /// `simulate(action)` from this raw state.
+    Stepped(Vec<f64>, Vec<f32>),
+}
+
+const SNAPSHOT_FORWARDED: u64 = 1;
+const SNAPSHOT_STEPPED: u64 = 2;
 
 impl<T: Task> MujocoEnv<T> {
     /// Joins a simulation and a task.
@@ -115,6 +133,9 @@ impl<T: Task> MujocoEnv<T> {
             spec,
             rng: StdRng::seed_from_u64(0),
             ready: false,
+            seed: 0,
+            resets_since_seed: 0,
+            last: LastOp::Forwarded(Vec::new()),
         })
     }
 
@@ -159,10 +180,91 @@ impl<T: Task> Env for MujocoEnv<T> {
     fn reset(&mut self, seed: Option<u64>) -> Result<Vec<f32>, EnvError> {
         if let Some(seed) = seed {
             self.rng = StdRng::seed_from_u64(seed);
+            self.seed = seed;
+            self.resets_since_seed = 0;
         }
+        self.resets_since_seed += 1;
         self.sim.reset_data();
         let (qpos, qvel) = self.task.initial_state(&self.sim, &mut self.rng);
         self.set_state(&qpos, &qvel)
+    }
+
+    /// `[time, qpos, qvel, act, qacc_warmstart]` before the last operation and the operation
+    /// (a forward pass, or a step with its action), plus the generator's seed and the number of
+    /// resets since: restoring replays them, so derived quantities (body positions computed
+    /// inside the last step, which rewards read) are reproduced bit for bit.
+    fn snapshot(&self) -> Result<EnvSnapshot, EnvError> {
+        let (kind, mut reals) = match &self.last {
+            LastOp::Forwarded(raw) => (SNAPSHOT_FORWARDED, raw.clone()),
+            LastOp::Stepped(raw, action) => {
+                let mut r = raw.clone();
+                r.extend(action.iter().map(|&a| f64::from(a)));
+                (SNAPSHOT_STEPPED, r)
+            }
+        };
+        if !self.ready {
+            reals.clear();
+        }
+        Ok(EnvSnapshot {
+            env: self.spec.id.clone(),
+            reals,
+            words: vec![
+                u64::from(self.ready),
+                self.seed,
+                self.resets_since_seed,
+                kind,
+            ],
+        })
+    }
+
+    fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<(), EnvError> {
+        let bad = |detail: String| EnvError::Snapshot {
+            env: self.spec.id.clone(),
+            detail,
+        };
+        if snapshot.env != self.spec.id {
+            return Err(bad(format!("it was taken from {}", snapshot.env)));
+        }
+        let [ready, seed, resets, kind] = snapshot.words[..] else {
+            return Err(bad(format!(
+                "{} integer words, expected 4",
+                snapshot.words.len()
+            )));
+        };
+        // The generator: reseed and replay the resets since.
+        self.rng = StdRng::seed_from_u64(seed);
+        for _ in 0..resets {
+            let _ = self.task.initial_state(&self.sim, &mut self.rng);
+        }
+        self.seed = seed;
+        self.resets_since_seed = resets;
+        if ready == 0 {
+            self.ready = false;
+            return Ok(());
+        }
+        let n = self.sim.raw_state_len();
+        match kind {
+            SNAPSHOT_FORWARDED if snapshot.reals.len() == n => {
+                self.sim.set_raw_state(&snapshot.reals)?;
+                self.sim.forward();
+                self.last = LastOp::Forwarded(snapshot.reals.clone());
+            }
+            SNAPSHOT_STEPPED if snapshot.reals.len() == n + self.sim.action_space().dim() => {
+                let (raw, action) = snapshot.reals.split_at(n);
+                let action: Vec<f32> = action.iter().map(|&a| a as f32).collect();
+                self.sim.set_raw_state(raw)?;
+                self.sim.simulate(&self.spec.id, &action)?;
+                self.last = LastOp::Stepped(raw.to_vec(), action);
+            }
+            _ => {
+                return Err(bad(format!(
+                    "kind {kind} with {} reals does not fit this model ({n} state values)",
+                    snapshot.reals.len()
+                )));
+            }
+        }
+        self.ready = true;
+        Ok(())
     }
 
     fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
@@ -170,6 +272,8 @@ impl<T: Task> Env for MujocoEnv<T> {
             return Err(EnvError::NeedsReset(self.spec.id.clone()));
         }
         validate_action(&self.spec.id, self.sim.action_space(), action)?;
+        let pre = self.sim.raw_state();
+        self.last = LastOp::Stepped(pre, action.to_vec());
         match self.task.step(&mut self.sim, &self.spec.id, action) {
             Ok((reward, terminated)) => Ok(Step {
                 obs: self.observation(),
@@ -197,6 +301,7 @@ impl<T: Task> PhysicsEnv for MujocoEnv<T> {
 
     fn set_state(&mut self, qpos: &[f64], qvel: &[f64]) -> Result<Vec<f32>, EnvError> {
         self.sim.set_state(qpos, qvel)?;
+        self.last = LastOp::Forwarded(self.sim.raw_state());
         self.ready = true;
         Ok(self.observation())
     }

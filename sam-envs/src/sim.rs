@@ -199,6 +199,56 @@ impl MujocoSim {
         Ok(())
     }
 
+    /// The raw dynamic state: `[time, qpos.., qvel.., act.., qacc_warmstart..]` — everything
+    /// `mj_step` reads besides the control.
+    pub fn raw_state(&self) -> Vec<f64> {
+        let mut v = Vec::with_capacity(1 + 2 * self.init_qvel.len() + self.init_qpos.len());
+        v.push(self.data.time());
+        v.extend_from_slice(self.data.qpos());
+        v.extend_from_slice(self.data.qvel());
+        v.extend_from_slice(self.data.act());
+        v.extend_from_slice(self.data.qacc_warmstart());
+        v
+    }
+
+    /// Length of [`MujocoSim::raw_state`].
+    pub fn raw_state_len(&self) -> usize {
+        1 + self.data.qpos().len()
+            + self.data.qvel().len()
+            + self.data.act().len()
+            + self.data.qacc_warmstart().len()
+    }
+
+    /// Writes a [`MujocoSim::raw_state`] back, without recomputing anything.
+    ///
+    /// # Errors
+    /// [`EnvError::StateDim`] for a wrong length.
+    pub fn set_raw_state(&mut self, raw: &[f64]) -> Result<(), EnvError> {
+        check_state("raw state", raw, self.raw_state_len())?;
+        let (nq, nv, na) = (
+            self.data.qpos().len(),
+            self.data.qvel().len(),
+            self.data.act().len(),
+        );
+        self.data.set_time(raw[0]);
+        let mut o = 1;
+        self.data.qpos_mut().copy_from_slice(&raw[o..o + nq]);
+        o += nq;
+        self.data.qvel_mut().copy_from_slice(&raw[o..o + nv]);
+        o += nv;
+        self.data.act_mut().copy_from_slice(&raw[o..o + na]);
+        o += na;
+        self.data
+            .qacc_warmstart_mut()
+            .copy_from_slice(&raw[o..o + nv]);
+        Ok(())
+    }
+
+    /// Recomputes derived quantities from the current state (`mj_forward`).
+    pub fn forward(&mut self) {
+        self.data.forward();
+    }
+
     /// Applies `action` as the control and advances `frame_skip` physics steps.
     ///
     /// The caller validates the action (length, finiteness); MuJoCo clamps it to `ctrlrange`.
