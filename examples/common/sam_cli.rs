@@ -2,7 +2,7 @@
 
 use crate::cli::{CommonArgs, env_factory, progress_printer};
 use clap::Parser;
-use sam::algos::{CpuAutodiff, SamConfig, load_config, train_sam};
+use sam::algos::{CpuAutodiff, RunInfo, SamConfig, load_config, resume_sam, train_sam};
 use sam::data::Demonstrations;
 
 /// Train SAM (paper settings by default) from expert demonstrations.
@@ -10,6 +10,10 @@ use sam::data::Demonstrations;
 pub struct Args {
     #[command(flatten)]
     common: CommonArgs,
+    /// Continue the run in this directory from its newest checkpoint (its config, task and
+    /// demonstrations; `--interactions` may extend the budget).
+    #[arg(long)]
+    resume: Option<std::path::PathBuf>,
 }
 
 /// Parses the flags and trains.
@@ -17,7 +21,34 @@ pub fn run(
     default_env: &str,
     default_interactions: usize,
 ) -> Result<(), Box<dyn std::error::Error>> {
-    let Args { common: args } = Args::parse();
+    let Args {
+        common: args,
+        resume,
+    } = Args::parse();
+    if let Some(dir) = resume {
+        let info = RunInfo::load(&dir)?;
+        let demos = Demonstrations::load(args.demo_path(&info.env))?;
+        println!(
+            "resuming SAM on {} from {} (newest checkpoint)",
+            info.env,
+            dir.display()
+        );
+        let report = resume_sam::<CpuAutodiff, _>(
+            env_factory(&info.env),
+            Some(&demos),
+            &dir,
+            args.interactions,
+            &Default::default(),
+            &progress_printer(),
+        )?;
+        println!(
+            "done: {} interactions in {:.0} s (both sessions); outputs in {}",
+            report.interactions,
+            report.seconds,
+            dir.display()
+        );
+        return Ok(());
+    }
     let mut cfg: SamConfig = match &args.config {
         Some(p) => load_config(p)?,
         None => SamConfig {

@@ -28,6 +28,7 @@
 #![warn(missing_docs)]
 
 mod bc;
+mod checkpoint;
 mod error;
 mod files;
 mod gail;
@@ -68,7 +69,7 @@ pub use sam::{
     SamStats, SamWorker, apply_averaged,
 };
 pub use sam_core;
-pub use sam_run::{Progress, SamReport, train_sam};
+pub use sam_run::{Progress, SamReport, resume_sam, train_sam};
 pub use td3::{
     ActorSpec, Td3, Td3Config, Td3Report, Td3Stats, evaluate, load_actor, save_actor, train_td3,
 };

@@ -30,19 +30,31 @@ where
                 } else {
                     None
                 };
-                s.spawn(move || single_threaded(|| body(group, env, eval))?)
+                s.spawn(move || {
+                    let handle = group.clone();
+                    let r = single_threaded(|| body(group, env, eval)).and_then(|r| r);
+                    if r.is_err() {
+                        // The others would wait for this worker forever.
+                        handle.abort();
+                    }
+                    r
+                })
             })
             .collect();
         handles
             .into_iter()
-            .map(|h| {
-                h.join().unwrap_or_else(|_| {
-                    Err(AlgoError::Io {
-                        path: "worker thread".into(),
-                        message: "panicked".into(),
-                    })
-                })
+            .map(|h| match h.join() {
+                Ok(r) => Some(r),
+                // Unwound because another worker failed: that worker's error is reported.
+                Err(p) if p.is::<crate::workers::GroupAborted>() => None,
+                Err(_) => Some(Err(AlgoError::Io {
+                    path: "worker thread".into(),
+                    message: "panicked".into(),
+                })),
             })
+            .collect::<Vec<_>>()
+            .into_iter()
+            .flatten()
             .collect()
     });
     let mut out = None;

@@ -15,9 +15,11 @@ use burn::module::AutodiffModule;
 use burn::optim::{Adam, GradientsParams, Optimizer, adaptor::OptimizerAdaptor};
 use burn::tensor::{Tensor, activation, backend::AutodiffBackend};
 use rand::{Rng, SeedableRng, rngs::StdRng};
+use rand_chacha::ChaCha12Rng;
 use sam_core::{BoxSpace, RewardModel};
 use sam_data::{Demonstrations, NStep, PrioritizedReplay, Transition};
 use serde::{Deserialize, Serialize};
+use std::path::Path;
 
 /// Which function of the discriminator's output is the reward (seed, section 2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -139,6 +141,14 @@ pub struct SamConfig {
     pub eval_every: usize,
     /// Evaluation episodes of the noise-free actor (10).
     pub eval_episodes: usize,
+    /// Write a checkpoint every this many iterations, and at the end (2500 iterations = 40 000
+    /// interactions with 4 workers; 0: only at the end).
+    pub checkpoint_every: usize,
+    /// Complete checkpoints kept; older ones are deleted (2).
+    pub keep_checkpoints: usize,
+    /// Include the replay memories in checkpoints (true; without them a resumed run refills
+    /// its buffers and is no longer bit-identical to an uninterrupted one).
+    pub checkpoint_replay: bool,
 }
 
 impl Default for SamConfig {
@@ -192,6 +202,9 @@ impl Default for SamConfig {
             bc_lr: 1e-3,
             eval_every: 100,
             eval_episodes: 10,
+            checkpoint_every: 2500,
+            keep_checkpoints: 2,
+            checkpoint_replay: true,
         }
     }
 }
@@ -235,6 +248,7 @@ impl SamConfig {
             ("nstep", self.nstep),
             ("param_noise_adapt_every", self.param_noise_adapt_every),
             ("eval_every", self.eval_every),
+            ("keep_checkpoints", self.keep_checkpoints),
             ("eval_episodes", self.eval_episodes),
         ] {
             if v == 0 {
@@ -347,7 +361,7 @@ pub struct Discriminator<B: AutodiffBackend> {
 }
 
 /// Losses of one discriminator update.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct DiscStats {
     /// Logistic loss.
     pub loss: f64,
@@ -552,7 +566,7 @@ pub fn apply_averaged<
 }
 
 /// Statistics of one iteration (worker 0's view; parameters are identical on all workers).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct SamStats {
     /// Last critic loss.
     pub critic_loss: f64,
@@ -591,9 +605,26 @@ pub struct SamWorker<B: AutodiffBackend, G: AllReduce> {
     replay: PrioritizedReplay,
     param_noise: AdaptiveParamNoise,
     ou: OuNoise,
-    rng: StdRng,
+    // ChaCha12 is StdRng's algorithm (same stream from the same seed) with an exposed position,
+    // so that checkpoints can save it.
+    rng: ChaCha12Rng,
     expert_obs: Vec<f32>,
     expert_act: Vec<f32>,
+    train_steps: usize,
+    last: SamStats,
+}
+
+/// A worker's serde state in a checkpoint (networks and optimisers are burn records beside it).
+#[derive(Serialize, Deserialize)]
+struct WorkerState {
+    rank: usize,
+    obs_norm: ObsNormalizer,
+    disc_obs_norm: ObsNormalizer,
+    popart: PopArt,
+    replay: Option<PrioritizedReplay>,
+    param_noise: AdaptiveParamNoise,
+    ou: OuNoise,
+    rng: crate::checkpoint::RngState,
     train_steps: usize,
     last: SamStats,
 }
@@ -705,7 +736,7 @@ impl<B: AutodiffBackend, G: AllReduce> SamWorker<B, G> {
             replay: PrioritizedReplay::new(cfg.buffer_size, obs_dim, act_dim, cfg.per_alpha)?,
             param_noise: AdaptiveParamNoise::new(cfg.param_noise_std, cfg.param_noise_std),
             ou: OuNoise::new(act_dim, cfg.ou_sigma, cfg.ou_theta, cfg.ou_dt),
-            rng: StdRng::seed_from_u64(seed),
+            rng: ChaCha12Rng::seed_from_u64(seed),
             expert_obs,
             expert_act,
             train_steps: 0,
@@ -714,6 +745,163 @@ impl<B: AutodiffBackend, G: AllReduce> SamWorker<B, G> {
             device: device.clone(),
             cfg,
         })
+    }
+
+    /// Writes this worker's complete state into a checkpoint directory: every network (online,
+    /// target, acting, perturbed, discriminator), the three Adam states, normalisers, Pop-Art
+    /// statistics, noise states, the generator's exact position, counters and (with
+    /// `with_replay`) the replay memory. Returns the files written.
+    ///
+    /// # Errors
+    /// [`AlgoError::Io`] / [`AlgoError::Checkpoint`].
+    pub(crate) fn save_state(
+        &self,
+        dir: &Path,
+        with_replay: bool,
+    ) -> Result<Vec<crate::checkpoint::FileEntry>, AlgoError> {
+        use crate::checkpoint::{module_bytes, optim_bytes, to_msgpack, write_file};
+        let r = self.rank();
+        let state = WorkerState {
+            rank: r,
+            obs_norm: self.obs_norm.clone(),
+            disc_obs_norm: self.disc.obs_norm.clone(),
+            popart: self.popart.clone(),
+            replay: with_replay.then(|| self.replay.clone()),
+            param_noise: self.param_noise.clone(),
+            ou: self.ou.clone(),
+            rng: crate::checkpoint::RngState::of(&self.rng),
+            train_steps: self.train_steps,
+            last: self.last,
+        };
+        let files = vec![
+            write_file(dir, &format!("w{r}-state.msgpack"), &to_msgpack(&state)?)?,
+            write_file(dir, &format!("w{r}-actor.mpk"), &module_bytes(&self.actor)?)?,
+            write_file(
+                dir,
+                &format!("w{r}-critic.mpk"),
+                &module_bytes(&self.critic)?,
+            )?,
+            write_file(
+                dir,
+                &format!("w{r}-actor_target.mpk"),
+                &module_bytes(&self.actor_target)?,
+            )?,
+            write_file(
+                dir,
+                &format!("w{r}-critic_target.mpk"),
+                &module_bytes(&self.critic_target)?,
+            )?,
+            write_file(
+                dir,
+                &format!("w{r}-acting.mpk"),
+                &module_bytes(&self.acting)?,
+            )?,
+            write_file(
+                dir,
+                &format!("w{r}-perturbed.mpk"),
+                &module_bytes(&self.perturbed)?,
+            )?,
+            write_file(
+                dir,
+                &format!("w{r}-disc.mpk"),
+                &module_bytes(&self.disc.net)?,
+            )?,
+            write_file(
+                dir,
+                &format!("w{r}-actor_opt.mpk"),
+                &optim_bytes::<B, DeterministicActor<B>, _>(&self.actor_opt)?,
+            )?,
+            write_file(
+                dir,
+                &format!("w{r}-critic_opt.mpk"),
+                &optim_bytes::<B, QNetwork<B>, _>(&self.critic_opt)?,
+            )?,
+            write_file(
+                dir,
+                &format!("w{r}-disc_opt.mpk"),
+                &optim_bytes::<B, Mlp<B>, _>(&self.disc.opt)?,
+            )?,
+        ];
+        Ok(files)
+    }
+
+    /// Restores a state written by `save_state` (this worker's rank), checking every file
+    /// against its checksum.
+    ///
+    /// # Errors
+    /// [`AlgoError::Checkpoint`] for damaged or mismatched files.
+    pub(crate) fn load_state(
+        &mut self,
+        dir: &Path,
+        files: &[crate::checkpoint::FileEntry],
+    ) -> Result<(), AlgoError> {
+        use crate::checkpoint::{from_msgpack, module_from_bytes, optim_from_bytes, read_file};
+        let r = self.rank();
+        let d = &self.device;
+        let file = |name: &str| -> Result<(Vec<u8>, std::path::PathBuf), AlgoError> {
+            let n = format!("w{r}-{name}");
+            Ok((read_file(dir, &n, files)?, dir.join(n)))
+        };
+        let (bytes, p) = file("state.msgpack")?;
+        let state: WorkerState = from_msgpack(&bytes, &p)?;
+        let mismatch = |detail: String| AlgoError::Checkpoint {
+            path: p.display().to_string(),
+            detail,
+        };
+        if state.rank != r || state.obs_norm.stats.dim() != self.obs_dim {
+            return Err(mismatch(format!(
+                "worker {} with {} observation dimensions, expected worker {r} with {}",
+                state.rank,
+                state.obs_norm.stats.dim(),
+                self.obs_dim
+            )));
+        }
+        let (b, p) = file("actor.mpk")?;
+        self.actor = module_from_bytes(self.actor.clone(), b, &p, d)?;
+        let (b, p) = file("critic.mpk")?;
+        self.critic = module_from_bytes(self.critic.clone(), b, &p, d)?;
+        let (b, p) = file("actor_target.mpk")?;
+        self.actor_target = module_from_bytes(self.actor_target.clone(), b, &p, d)?;
+        let (b, p) = file("critic_target.mpk")?;
+        self.critic_target = module_from_bytes(self.critic_target.clone(), b, &p, d)?;
+        let (b, p) = file("acting.mpk")?;
+        self.acting = module_from_bytes(self.acting.clone(), b, &p, d)?;
+        let (b, p) = file("perturbed.mpk")?;
+        self.perturbed = module_from_bytes(self.perturbed.clone(), b, &p, d)?;
+        let (b, p) = file("disc.mpk")?;
+        self.disc.net = module_from_bytes(self.disc.net.clone(), b, &p, d)?;
+        let (b, p) = file("actor_opt.mpk")?;
+        self.actor_opt =
+            optim_from_bytes::<B, DeterministicActor<B>, _>(self.actor_opt.clone(), b, &p, d)?;
+        let (b, p) = file("critic_opt.mpk")?;
+        self.critic_opt = optim_from_bytes::<B, QNetwork<B>, _>(self.critic_opt.clone(), b, &p, d)?;
+        let (b, p) = file("disc_opt.mpk")?;
+        self.disc.opt = optim_from_bytes::<B, Mlp<B>, _>(self.disc.opt.clone(), b, &p, d)?;
+        if let Some(replay) = state.replay {
+            replay.validate()?;
+            if replay.buffer().capacity() != self.cfg.buffer_size {
+                return Err(mismatch(format!(
+                    "replay capacity {} but the config says {}",
+                    replay.buffer().capacity(),
+                    self.cfg.buffer_size
+                )));
+            }
+            self.replay = replay;
+        }
+        self.obs_norm = state.obs_norm;
+        self.disc.obs_norm = state.disc_obs_norm;
+        self.popart = state.popart;
+        self.param_noise = state.param_noise;
+        self.ou = state.ou;
+        self.rng = state.rng.restore();
+        self.train_steps = state.train_steps;
+        self.last = state.last;
+        Ok(())
+    }
+
+    /// Every worker's `values`, in rank order (a collective call: all workers must make it).
+    pub(crate) fn group_gather(&self, values: &[f32]) -> Vec<Vec<f32>> {
+        self.group.gather(values)
     }
 
     /// Rank of this worker.

@@ -4,7 +4,8 @@
 //! default [`ThreadGroup`] joins worker threads of one process. Reductions always combine
 //! contributions in rank order, so results are bit-identical on every worker and reproducible.
 
-use std::sync::{Arc, Barrier, Mutex};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Condvar, Mutex};
 
 /// Collective operations among `size()` workers. Every worker must call the same operations in
 /// the same order (they block until all have arrived).
@@ -38,7 +39,64 @@ impl AllReduce for Single {
 
 struct Shared {
     slots: Mutex<Vec<Vec<f32>>>,
-    barrier: Barrier,
+    barrier: AbortableBarrier,
+}
+
+/// The payload a worker unwinds with when its group was aborted (another worker failed): the
+/// runner recognises it and reports the other worker's error instead.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct GroupAborted;
+
+/// A reusable barrier that can be aborted, so that one worker's error cannot leave the others
+/// blocked forever.
+struct AbortableBarrier {
+    state: Mutex<(usize, u64)>,
+    cv: Condvar,
+    size: usize,
+    aborted: AtomicBool,
+}
+
+impl AbortableBarrier {
+    fn new(size: usize) -> Self {
+        Self {
+            state: Mutex::new((0, 0)),
+            cv: Condvar::new(),
+            size,
+            aborted: AtomicBool::new(false),
+        }
+    }
+
+    fn check(&self) {
+        if self.aborted.load(Ordering::SeqCst) {
+            // Not a panic: no message, no hook; the runner turns it into the failing worker's
+            // error.
+            std::panic::resume_unwind(Box::new(GroupAborted));
+        }
+    }
+
+    fn wait(&self) {
+        self.check();
+        let mut g = self.state.lock().unwrap_or_else(|p| p.into_inner());
+        let generation = g.1;
+        g.0 += 1;
+        if g.0 == self.size {
+            g.0 = 0;
+            g.1 += 1;
+            self.cv.notify_all();
+            return;
+        }
+        while g.1 == generation && !self.aborted.load(Ordering::SeqCst) {
+            g = self.cv.wait(g).unwrap_or_else(|p| p.into_inner());
+        }
+        drop(g);
+        self.check();
+    }
+
+    fn abort(&self) {
+        self.aborted.store(true, Ordering::SeqCst);
+        let _g = self.state.lock().unwrap_or_else(|p| p.into_inner());
+        self.cv.notify_all();
+    }
 }
 
 /// Worker threads of one process; create with [`ThreadGroup::new`] and hand one member to each
@@ -62,7 +120,7 @@ impl ThreadGroup {
         let size = size.max(1);
         let shared = Arc::new(Shared {
             slots: Mutex::new(vec![Vec::new(); size]),
-            barrier: Barrier::new(size),
+            barrier: AbortableBarrier::new(size),
         });
         (0..size)
             .map(|rank| Self {
@@ -71,6 +129,12 @@ impl ThreadGroup {
                 shared: shared.clone(),
             })
             .collect()
+    }
+
+    /// Aborts the group: every member blocked in (or later entering) a collective call unwinds
+    /// with [`GroupAborted`]. Called by the runner when a worker fails.
+    pub fn abort(&self) {
+        self.shared.barrier.abort();
     }
 
     fn exchange(&self, values: &[f32]) -> Vec<Vec<f32>> {

@@ -25,7 +25,7 @@ use rand::Rng;
 /// assert!(batch.weights.iter().all(|w| *w > 0.0 && *w <= 1.0));
 /// # Ok::<(), sam_data::DataError>(())
 /// ```
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct PrioritizedReplay {
     buffer: ReplayBuffer,
     tree: SumTree,
@@ -59,6 +59,25 @@ impl PrioritizedReplay {
             alpha,
             max_priority: 1.0,
         })
+    }
+
+    /// Checks the internal invariants, for buffers read back from a checkpoint.
+    ///
+    /// # Errors
+    /// [`DataError::Invalid`] naming the first inconsistency.
+    pub fn validate(&self) -> Result<(), DataError> {
+        self.buffer.validate()?;
+        if self.raw.len() != self.buffer.capacity()
+            || self.tree.leaves() < self.raw.len()
+            || !self.tree.is_consistent()
+        {
+            return Err(DataError::Invalid {
+                name: "priorities",
+                value: format!("{} for capacity {}", self.raw.len(), self.buffer.capacity()),
+                expected: "one priority per slot (the file is damaged)",
+            });
+        }
+        Ok(())
     }
 
     /// The underlying buffer.

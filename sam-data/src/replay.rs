@@ -128,7 +128,7 @@ pub struct Batch {
 /// assert_eq!(n.discounts, vec![0.0]);
 /// # Ok::<(), sam_data::DataError>(())
 /// ```
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct ReplayBuffer {
     capacity: usize,
     obs_dim: usize,
@@ -175,6 +175,35 @@ impl ReplayBuffer {
             len: 0,
             head: 0,
         })
+    }
+
+    /// Checks the internal invariants (array lengths, counters), for buffers read back from a
+    /// checkpoint.
+    ///
+    /// # Errors
+    /// [`DataError::Invalid`] naming the first inconsistency.
+    pub fn validate(&self) -> Result<(), DataError> {
+        let c = self.capacity;
+        let checks = [
+            ("obs", self.obs.len() == c * self.obs_dim),
+            ("actions", self.actions.len() == c * self.act_dim),
+            ("rewards", self.rewards.len() == c),
+            ("next_obs", self.next_obs.len() == c * self.obs_dim),
+            ("terminated", self.terminated.len() == c),
+            ("truncated", self.truncated.len() == c),
+            ("len", self.len <= c),
+            ("head", self.head < c.max(1)),
+        ];
+        for (name, ok) in checks {
+            if !ok {
+                return Err(DataError::Invalid {
+                    name,
+                    value: "inconsistent".into(),
+                    expected: "a buffer written by ReplayBuffer (the file is damaged)",
+                });
+            }
+        }
+        Ok(())
     }
 
     /// Maximum number of transitions.

@@ -4,7 +4,7 @@
 //! this one is two flat `Vec<f64>`s with `O(log n)` update and prefix-sum search.
 
 /// A complete binary tree whose internal nodes hold the sum and the minimum of their leaves.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct SumTree {
     leaves: usize,
     sum: Vec<f64>,
@@ -39,7 +39,19 @@ impl SumTree {
         self.sum[i + self.leaves]
     }
 
-    /// Sum of all leaves.
+    /// Whether the arrays fit the leaf count (for trees read back from a checkpoint).
+    pub fn is_consistent(&self) -> bool {
+        self.leaves.is_power_of_two()
+            && self.sum.len() == 2 * self.leaves
+            && self.min.len() == 2 * self.leaves
+    }
+
+    /// Number of leaves (a power of two).
+    pub fn leaves(&self) -> usize {
+        self.leaves
+    }
+
+    /// Sum over all leaves.
     pub fn total(&self) -> f64 {
         self.sum[1]
     }

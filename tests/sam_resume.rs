@@ -1,0 +1,203 @@
+//! Checkpoints and resume: training 2N iterations equals training N, checkpointing, resuming
+//! and training N more; killed writers, damaged files and mismatched runs are handled.
+
+use sam::algos::{AlgoError, CpuAutodiff, SamConfig, resume_sam, train_sam};
+use sam::data::Demonstrations;
+use std::path::{Path, PathBuf};
+
+fn demos() -> Demonstrations {
+    Demonstrations::load(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("data/demos/InvertedPendulum-v5.npz"),
+    )
+    .unwrap()
+}
+
+fn cfg() -> SamConfig {
+    SamConfig {
+        workers: 2,
+        seed: 11,
+        interactions: 2 * 4 * 8, // 8 iterations
+        train_steps: 2,
+        buffer_size: 500,
+        nstep: 5,
+        eval_every: 3,
+        eval_episodes: 2,
+        param_noise_adapt_every: 3,
+        checkpoint_every: 4,
+        keep_checkpoints: 2,
+        ..SamConfig::default()
+    }
+}
+
+fn env_maker(id: &'static str) -> impl Fn(usize) -> Result<Box<dyn sam::core::Env>, AlgoError> {
+    move |_| Ok(Box::new(sam::envs::make(id).unwrap()))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    std::env::temp_dir().join(format!("sam-resume-test-{name}-{}", std::process::id()))
+}
+
+/// metrics.csv without the timing columns (wall_seconds, updates/s, env steps/s).
+fn metrics(dir: &Path) -> Vec<String> {
+    std::fs::read_to_string(dir.join("metrics.csv"))
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            [&f[..2], &f[3..12]].concat().join(",")
+        })
+        .collect()
+}
+
+fn read(dir: &Path, f: &str) -> Vec<u8> {
+    std::fs::read(dir.join(f)).unwrap()
+}
+
+#[test]
+fn resuming_from_a_checkpoint_equals_an_uninterrupted_run() {
+    let (a, b) = (tmp("a"), tmp("b"));
+    let d = demos();
+    let dev = Default::default();
+    train_sam::<CpuAutodiff, _>(
+        env_maker("InvertedPendulum-v5"),
+        Some(&d),
+        cfg(),
+        &a,
+        &dev,
+        &|_| {},
+    )
+    .unwrap();
+    train_sam::<CpuAutodiff, _>(
+        env_maker("InvertedPendulum-v5"),
+        Some(&d),
+        cfg(),
+        &b,
+        &dev,
+        &|_| {},
+    )
+    .unwrap();
+    let ck = b.join("checkpoints");
+    assert!(ck.join("iter-000000004").join("meta.json").is_file());
+    assert!(ck.join("iter-000000008").join("meta.json").is_file());
+    // Simulate a crash after iteration 4: the final checkpoint and outputs are gone, a killed
+    // writer left a half-written staging directory, and the logs ran past the checkpoint.
+    std::fs::remove_dir_all(ck.join("iter-000000008")).unwrap();
+    std::fs::create_dir_all(ck.join(".iter-000000006.tmp")).unwrap();
+    std::fs::write(
+        ck.join(".iter-000000006.tmp").join("w0-actor.mpk"),
+        b"partial",
+    )
+    .unwrap();
+    std::fs::remove_file(b.join("actor.mpk")).unwrap();
+    let r = resume_sam::<CpuAutodiff, _>(
+        env_maker("InvertedPendulum-v5"),
+        Some(&d),
+        &b,
+        None,
+        &dev,
+        &|_| {},
+    )
+    .unwrap();
+    assert_eq!(r.interactions, 64);
+    assert_eq!(
+        metrics(&a),
+        metrics(&b),
+        "metrics.csv identical except timings"
+    );
+    assert_eq!(
+        read(&a, "eval.csv"),
+        read(&b, "eval.csv"),
+        "eval.csv identical"
+    );
+    // The records carry random parameter ids; the values must be identical.
+    let load = |d: &Path| {
+        let (actor, _) = sam::algos::load_actor::<sam::algos::Cpu>(&d.join("actor"), &dev).unwrap();
+        sam::algos::flat_params(&actor)
+    };
+    assert!(load(&a) == load(&b), "final actor identical");
+    assert!(
+        !ck.join(".iter-000000006.tmp").exists(),
+        "stale staging removed"
+    );
+    for d in [a, b] {
+        std::fs::remove_dir_all(d).ok();
+    }
+}
+
+#[test]
+fn damaged_or_mismatched_checkpoints_are_refused_clearly() {
+    let dir = tmp("bad");
+    let d = demos();
+    let dev = Default::default();
+    // Resuming a run that never checkpointed.
+    std::fs::create_dir_all(&dir).unwrap();
+    match resume_sam::<CpuAutodiff, _>(
+        env_maker("InvertedPendulum-v5"),
+        Some(&d),
+        &dir,
+        None,
+        &dev,
+        &|_| {},
+    ) {
+        Err(AlgoError::Checkpoint { detail, .. }) => {
+            assert!(detail.contains("no complete checkpoint"))
+        }
+        other => panic!("{other:?}"),
+    }
+    train_sam::<CpuAutodiff, _>(
+        env_maker("InvertedPendulum-v5"),
+        Some(&d),
+        cfg(),
+        &dir,
+        &dev,
+        &|_| {},
+    )
+    .unwrap();
+    // Another task.
+    match resume_sam::<CpuAutodiff, _>(env_maker("Hopper-v5"), None, &dir, None, &dev, &|_| {}) {
+        Err(e @ AlgoError::Checkpoint { .. }) => {
+            assert!(
+                e.to_string().contains("trained on InvertedPendulum-v5"),
+                "{e}"
+            )
+        }
+        other => panic!("{other:?}"),
+    }
+    // Other demonstrations.
+    let other = d.random(8, 99).unwrap();
+    match resume_sam::<CpuAutodiff, _>(
+        env_maker("InvertedPendulum-v5"),
+        Some(&other),
+        &dir,
+        None,
+        &dev,
+        &|_| {},
+    ) {
+        Err(e @ AlgoError::Checkpoint { .. }) => {
+            assert!(e.to_string().contains("demonstrations differ"), "{e}")
+        }
+        other => panic!("{other:?}"),
+    }
+    // A damaged file in the newest checkpoint.
+    let newest = dir.join("checkpoints").join("iter-000000008");
+    let p = newest.join("w1-critic.mpk");
+    let mut bytes = std::fs::read(&p).unwrap();
+    let k = bytes.len() / 2;
+    bytes[k] ^= 0x40;
+    std::fs::write(&p, bytes).unwrap();
+    match resume_sam::<CpuAutodiff, _>(
+        env_maker("InvertedPendulum-v5"),
+        Some(&d),
+        &dir,
+        Some(96),
+        &dev,
+        &|_| {},
+    ) {
+        Err(e @ AlgoError::Checkpoint { .. }) => {
+            let m = e.to_string();
+            assert!(m.contains("w1-critic.mpk") && m.contains("damaged"), "{m}")
+        }
+        other => panic!("{other:?}"),
+    }
+    std::fs::remove_dir_all(dir).ok();
+}
