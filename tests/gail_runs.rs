@@ -3,7 +3,7 @@
 
 use sam::algos::{
     AlgoError, BcConfig, CpuAutodiff, GailConfig, GailReport, PolicyOptimizer, RewardSource,
-    load_config, train_bc, train_gail,
+    load_config, resume_gail, train_bc, train_gail,
 };
 use sam::data::Demonstrations;
 use std::path::{Path, PathBuf};
@@ -209,4 +209,55 @@ fn behavioural_cloning_clones_inverted_pendulum() {
         r.evaluations
     );
     std::fs::remove_dir_all(dir).ok();
+}
+
+#[test]
+fn resumed_gail_runs_equal_uninterrupted_ones() {
+    let cfg = GailConfig {
+        workers: 2,
+        seed: 3,
+        rollout_steps: 128,
+        g_steps: 2,
+        interactions: 4 * 2 * 128 * 2, // 4 iterations
+        eval_episodes: 2,
+        checkpoint_every: 2,
+        bc_epochs: 1,
+        ..GailConfig::default()
+    };
+    let (a, b) = (tmp("resume-a"), tmp("resume-b"));
+    run(cfg.clone(), &a, true).unwrap();
+    run(cfg, &b, true).unwrap();
+    let ck = b.join("checkpoints");
+    std::fs::remove_dir_all(ck.join("iter-000000004")).unwrap();
+    let make = |_r: usize| -> Result<Box<dyn sam::core::Env>, AlgoError> {
+        Ok(Box::new(sam::envs::make("InvertedPendulum-v5").unwrap()))
+    };
+    let r =
+        resume_gail::<CpuAutodiff, _>(make, Some(&demos()), &b, None, &Default::default(), &|_| {})
+            .unwrap();
+    assert_eq!(r.interactions, 2048);
+    let read = |d: &Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
+    let strip = |m: String| {
+        m.lines()
+            .map(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                [&f[..3], &f[4..17]].concat().join(",")
+            })
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(
+        strip(read(&a, "metrics.csv")),
+        strip(read(&b, "metrics.csv"))
+    );
+    assert_eq!(read(&a, "eval.csv"), read(&b, "eval.csv"));
+    let policy = |d: &Path| {
+        let (p, _) =
+            sam::algos::load_policy::<sam::algos::Cpu>(&d.join("policy"), &Default::default())
+                .unwrap();
+        sam::algos::flat_params(&p)
+    };
+    assert!(policy(&a) == policy(&b), "final policies identical");
+    for d in [a, b] {
+        std::fs::remove_dir_all(d).ok();
+    }
 }

@@ -2,7 +2,9 @@
 
 use crate::cli::{CommonArgs, env_factory, progress_printer};
 use clap::Parser;
-use sam::algos::{CpuAutodiff, GailConfig, PolicyOptimizer, load_config, train_gail};
+use sam::algos::{
+    CpuAutodiff, GailConfig, PolicyOptimizer, RunInfo, load_config, resume_gail, train_gail,
+};
 use sam::data::Demonstrations;
 
 /// Train GAIL (the seed paper's baseline settings by default) from expert demonstrations.
@@ -13,6 +15,10 @@ pub struct Args {
     /// Policy optimiser: trpo or ppo.
     #[arg(long)]
     optimizer: Option<PolicyOptimizer>,
+    /// Continue the run in this directory from its newest checkpoint (its config, task and
+    /// demonstrations; `--interactions` may extend the budget).
+    #[arg(long)]
+    resume: Option<std::path::PathBuf>,
 }
 
 /// Parses the flags and trains.
@@ -23,7 +29,33 @@ pub fn run(
     let Args {
         common: args,
         optimizer,
+        resume,
     } = Args::parse();
+    if let Some(dir) = resume {
+        let info = RunInfo::load(&dir)?;
+        let demos = Demonstrations::load(args.demo_path(&info.env))?;
+        println!(
+            "resuming {} on {} from {} (newest checkpoint)",
+            info.algorithm,
+            info.env,
+            dir.display()
+        );
+        let report = resume_gail::<CpuAutodiff, _>(
+            env_factory(&info.env),
+            Some(&demos),
+            &dir,
+            args.interactions,
+            &Default::default(),
+            &progress_printer(),
+        )?;
+        println!(
+            "done: {} interactions in {:.0} s (all sessions); outputs in {}",
+            report.interactions,
+            report.seconds,
+            dir.display()
+        );
+        return Ok(());
+    }
     let mut cfg: GailConfig = match &args.config {
         Some(p) => load_config(p)?,
         None => GailConfig {

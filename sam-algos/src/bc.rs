@@ -87,6 +87,35 @@ where
     Ok((module, losses))
 }
 
+/// The shared start of pre-training inside a learner: `Ok(false)` for zero epochs, an error
+/// without demonstrations, and (with `normalize`) the expert observations merged once into the
+/// learner's normaliser (every worker holds the same demonstrations, so only rank 0's count).
+pub(crate) fn prepare_pretraining<G: AllReduce + ?Sized>(
+    epochs: usize,
+    expert_obs: &[f32],
+    expert_act: &[f32],
+    normalize: Option<&mut ObsNormalizer>,
+    group: &G,
+) -> Result<bool, AlgoError> {
+    if epochs == 0 {
+        return Ok(false);
+    }
+    if expert_act.is_empty() {
+        return Err(AlgoError::Config {
+            field: "bc_epochs",
+            value: epochs.to_string(),
+            expected: "expert demonstrations to clone",
+        });
+    }
+    if let Some(norm) = normalize {
+        let mine = if group.rank() == 0 { expert_obs } else { &[] };
+        for rows in group.gather(mine) {
+            norm.stats.update(&rows);
+        }
+    }
+    Ok(true)
+}
+
 /// The standalone behavioural-cloning baseline's settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]

@@ -7,13 +7,15 @@
 //! mid-write leaves only a `.iter-<N>.tmp` directory behind, which is ignored and removed
 //! later; the previous complete checkpoint stays usable.
 
-use crate::AlgoError;
-use crate::files::io_err;
+use crate::files::{io_err, write_atomic};
+use crate::{AlgoError, AllReduce};
 use burn::module::Module;
 use burn::optim::Optimizer;
 use burn::record::{FullPrecisionSettings, NamedMpkBytesRecorder, Recorder};
 use burn::tensor::backend::{AutodiffBackend, Backend};
 use rand_chacha::ChaCha12Rng;
+use sam_core::{Env, EnvSnapshot};
+use sam_data::Demonstrations;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -266,4 +268,314 @@ pub(crate) fn truncate_csv(path: &Path, keep: impl Fn(&[&str]) -> bool) -> Resul
 fn line_complete(text: &str, line: &str) -> bool {
     let header_fields = text.lines().next().map_or(0, |h| h.split(',').count());
     line.split(',').count() == header_fields
+}
+
+/// What a learner's config must offer to be checkpointed and resumed.
+pub(crate) trait RunConfig: Serialize + serde::de::DeserializeOwned + Clone {
+    /// The interaction budget, to extend it on resume.
+    fn interactions_mut(&mut self) -> &mut usize;
+    /// Expert trajectories used.
+    fn demos(&self) -> usize;
+    /// Iterations of the whole budget.
+    fn iterations(&self) -> usize;
+    /// Field checks.
+    fn check(&self) -> Result<(), AlgoError>;
+}
+
+impl RunConfig for crate::SamConfig {
+    fn interactions_mut(&mut self) -> &mut usize {
+        &mut self.interactions
+    }
+    fn demos(&self) -> usize {
+        self.demos
+    }
+    fn iterations(&self) -> usize {
+        self.interactions
+            .div_ceil(self.workers * self.rollout_steps)
+    }
+    fn check(&self) -> Result<(), AlgoError> {
+        self.validate()
+    }
+}
+
+impl RunConfig for crate::GailConfig {
+    fn interactions_mut(&mut self) -> &mut usize {
+        &mut self.interactions
+    }
+    fn demos(&self) -> usize {
+        self.demos
+    }
+    fn iterations(&self) -> usize {
+        self.interactions
+            .div_ceil(self.interactions_per_iteration())
+    }
+    fn check(&self) -> Result<(), AlgoError> {
+        self.validate()
+    }
+}
+
+/// A checkpoint's description (`meta.json`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub(crate) struct RunMeta<C> {
+    pub format: u32,
+    pub algorithm: String,
+    pub env: String,
+    pub obs_dim: usize,
+    pub act_dim: usize,
+    pub iteration: usize,
+    pub interactions: usize,
+    pub eval_round: u64,
+    pub evaluations: Vec<(usize, f64)>,
+    pub wall_seconds: f64,
+    pub expert_fingerprint: u64,
+    pub config: C,
+    pub files: Vec<FileEntry>,
+}
+
+impl<C: Clone> RunMeta<C> {
+    /// The description of a run that has not checkpointed yet.
+    pub(crate) fn fresh(
+        algorithm: &str,
+        env: &str,
+        obs_dim: usize,
+        act_dim: usize,
+        cfg: &C,
+        expert: Option<&Demonstrations>,
+    ) -> Self {
+        Self {
+            format: FORMAT,
+            algorithm: algorithm.into(),
+            env: env.to_string(),
+            obs_dim,
+            act_dim,
+            iteration: 0,
+            interactions: 0,
+            eval_round: 0,
+            evaluations: Vec::new(),
+            wall_seconds: 0.0,
+            expert_fingerprint: expert_fingerprint(expert),
+            config: cfg.clone(),
+            files: Vec::new(),
+        }
+    }
+}
+
+/// FNV-1a of the demonstrations' observations and actions (0 without demonstrations).
+pub(crate) fn expert_fingerprint(d: Option<&Demonstrations>) -> u64 {
+    match d {
+        None => 0,
+        Some(d) => {
+            let (o, a) = d.flat_obs_actions();
+            let bytes: Vec<u8> = o.iter().chain(&a).flat_map(|x| x.to_le_bytes()).collect();
+            fnv1a(&bytes)
+        }
+    }
+}
+
+/// A worker's env and current observation in a checkpoint.
+#[derive(Serialize, Deserialize)]
+struct RunState {
+    obs: Vec<f32>,
+    env: EnvSnapshot,
+}
+
+/// Writes worker `rank`'s env snapshot and observation.
+pub(crate) fn save_run_state(
+    dir: &Path,
+    rank: usize,
+    env: &dyn Env,
+    obs: &[f32],
+) -> Result<(), AlgoError> {
+    let state = RunState {
+        obs: obs.to_vec(),
+        env: env.snapshot()?,
+    };
+    write_file(dir, &format!("w{rank}-run.msgpack"), &to_msgpack(&state)?)?;
+    Ok(())
+}
+
+/// Restores worker `rank`'s env and returns its observation.
+pub(crate) fn load_run_state(
+    dir: &Path,
+    rank: usize,
+    files: &[FileEntry],
+    env: &mut dyn Env,
+) -> Result<Vec<f32>, AlgoError> {
+    let name = format!("w{rank}-run.msgpack");
+    let bytes = read_file(dir, &name, files)?;
+    let state: RunState = from_msgpack(&bytes, &dir.join(&name))?;
+    env.restore(&state.env)?;
+    Ok(state.obs)
+}
+
+/// Every worker stages its part with `save`; after a collective status check worker 0 lists and
+/// checksums the files into `meta.json` and renames the directory into place; a second status
+/// check tells everyone whether the commit succeeded (and keeps the next collective calls after
+/// it).
+pub(crate) fn write_collective<G: AllReduce + ?Sized, C: Serialize + Clone>(
+    group: &G,
+    run_dir: &Path,
+    meta: &RunMeta<C>,
+    keep: usize,
+    save: impl FnOnce(&Path) -> Result<(), AlgoError>,
+) -> Result<(), AlgoError> {
+    let ckpts = CheckpointDir::new(run_dir);
+    let written = ckpts.staging(meta.iteration).and_then(|dir| {
+        save(&dir)?;
+        Ok(dir)
+    });
+    let status = group.gather(&[f32::from(u8::from(written.is_ok()))]);
+    let dir = written?;
+    if let Some(k) = status.iter().position(|v| v[0] == 0.0) {
+        return Err(ckpt_err(
+            &dir,
+            format!("worker {k} could not write its part"),
+        ));
+    }
+    let committed = if group.rank() == 0 {
+        commit(&ckpts, &dir, meta, keep)
+    } else {
+        Ok(())
+    };
+    let status = group.gather(&[f32::from(u8::from(committed.is_ok()))]);
+    committed?;
+    if status[0][0] == 0.0 {
+        return Err(ckpt_err(&dir, "worker 0 could not commit the checkpoint"));
+    }
+    Ok(())
+}
+
+fn commit<C: Serialize + Clone>(
+    ckpts: &CheckpointDir,
+    dir: &Path,
+    meta: &RunMeta<C>,
+    keep: usize,
+) -> Result<(), AlgoError> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .map_err(|e| io_err(dir, e))?
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n != "meta.json")
+        .collect();
+    names.sort();
+    let mut files = Vec::with_capacity(names.len());
+    for name in names {
+        let p = dir.join(&name);
+        let bytes = std::fs::read(&p).map_err(|e| io_err(&p, e))?;
+        files.push(FileEntry {
+            name,
+            bytes: bytes.len() as u64,
+            fnv1a: fnv1a(&bytes),
+        });
+    }
+    let meta = RunMeta {
+        files,
+        ..meta.clone()
+    };
+    let json = serde_json::to_string_pretty(&meta).map_err(|e| io_err(dir, e))?;
+    write_atomic(&dir.join("meta.json"), json.as_bytes())?;
+    ckpts.commit(dir, meta.iteration, keep)?;
+    Ok(())
+}
+
+/// A checkpoint opened for resuming, checked against the env and demonstrations given.
+pub(crate) struct Opened<C> {
+    pub dir: PathBuf,
+    pub meta: RunMeta<C>,
+    pub cfg: C,
+    pub space: sam_core::BoxSpace,
+    pub expert: Option<Demonstrations>,
+}
+
+/// Opens the newest complete checkpoint of `run_dir`: reads `meta.json`, checks the format,
+/// the task (id and dimensions of `make_env(0)`), the demonstrations (fingerprint) and the
+/// budget (`interactions` may extend it), and cuts `metrics.csv` and `eval.csv` back to the
+/// checkpoint (column 0 = iteration, column 1 = interactions).
+pub(crate) fn open_latest<C: RunConfig, F>(
+    make_env: &F,
+    demos: Option<&Demonstrations>,
+    run_dir: &Path,
+    interactions: Option<usize>,
+) -> Result<Opened<C>, AlgoError>
+where
+    F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
+{
+    let (_, dir) = CheckpointDir::new(run_dir).latest()?.ok_or_else(|| {
+        ckpt_err(
+            &run_dir.join("checkpoints"),
+            "no complete checkpoint to resume from (the run wrote none yet)",
+        )
+    })?;
+    let meta_path = dir.join("meta.json");
+    let text = std::fs::read_to_string(&meta_path).map_err(|e| io_err(&meta_path, e))?;
+    let meta: RunMeta<C> = serde_json::from_str(&text).map_err(|e| {
+        ckpt_err(
+            &meta_path,
+            format!("unreadable ({e}); resume from an older checkpoint (delete this one)"),
+        )
+    })?;
+    let bad = |detail: String| ckpt_err(&dir, detail);
+    if meta.format != FORMAT {
+        return Err(bad(format!(
+            "checkpoint format {} but this version reads format {FORMAT}",
+            meta.format
+        )));
+    }
+    let mut cfg = meta.config.clone();
+    if let Some(n) = interactions {
+        *cfg.interactions_mut() = n;
+    }
+    cfg.check()?;
+    let probe = make_env(0)?;
+    if probe.spec().id != meta.env
+        || probe.observation_space().dim() != meta.obs_dim
+        || probe.action_space().dim() != meta.act_dim
+    {
+        return Err(bad(format!(
+            "the run was trained on {} ({} observations, {} actions), not on {} ({}, {})",
+            meta.env,
+            meta.obs_dim,
+            meta.act_dim,
+            probe.spec().id,
+            probe.observation_space().dim(),
+            probe.action_space().dim()
+        )));
+    }
+    let expert = match demos {
+        Some(d) => {
+            d.check_env(probe.as_ref())?;
+            Some(d.first(cfg.demos())?)
+        }
+        None => None,
+    };
+    if expert_fingerprint(expert.as_ref()) != meta.expert_fingerprint {
+        return Err(bad(
+            "the demonstrations differ from the ones the run was trained with".into(),
+        ));
+    }
+    let space = probe.action_space().clone();
+    drop(probe);
+    if meta.iteration > cfg.iterations() {
+        return Err(bad(format!(
+            "the checkpoint is at {} interactions, beyond the budget of {}",
+            meta.interactions,
+            *cfg.clone().interactions_mut()
+        )));
+    }
+    // Rows written after the checkpoint are made again.
+    let (it, n) = (meta.iteration, meta.interactions);
+    let col = |f: &[&str], k: usize| f.get(k).and_then(|v| v.parse::<usize>().ok());
+    truncate_csv(&run_dir.join("metrics.csv"), |f| {
+        col(f, 0).is_some_and(|v| v <= it)
+    })?;
+    truncate_csv(&run_dir.join("eval.csv"), |f| {
+        col(f, 1).is_some_and(|v| v <= n)
+    })?;
+    Ok(Opened {
+        dir,
+        meta,
+        cfg,
+        space,
+        expert,
+    })
 }

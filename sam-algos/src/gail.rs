@@ -149,6 +149,10 @@ pub struct GailConfig {
     pub eval_every: usize,
     /// Evaluation episodes of the mean action (10).
     pub eval_episodes: usize,
+    /// Write a checkpoint every this many iterations, and at the end (10; 0: only at the end).
+    pub checkpoint_every: usize,
+    /// Complete checkpoints kept (2).
+    pub keep_checkpoints: usize,
 }
 
 impl Default for GailConfig {
@@ -199,6 +203,8 @@ impl Default for GailConfig {
             bc_lr: 1e-3,
             eval_every: 1,
             eval_episodes: 10,
+            checkpoint_every: 10,
+            keep_checkpoints: 2,
         }
     }
 }
@@ -240,6 +246,7 @@ impl GailConfig {
             ("minibatch", self.minibatch),
             ("eval_every", self.eval_every),
             ("eval_episodes", self.eval_episodes),
+            ("keep_checkpoints", self.keep_checkpoints),
             ("cg_iters", self.cg_iters),
             ("line_search_steps", self.line_search_steps),
             ("ppo_epochs", self.ppo_epochs),
@@ -332,6 +339,17 @@ impl GailConfig {
     }
 }
 
+/// A GAIL worker's serde state in a checkpoint.
+#[derive(Serialize, Deserialize)]
+struct GailState {
+    rank: usize,
+    obs_norm: ObsNormalizer,
+    disc_obs_norm: Option<ObsNormalizer>,
+    rng: crate::checkpoint::RngState,
+    updates: usize,
+    last: GailStats,
+}
+
 /// One sampled action.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SampledAction {
@@ -346,7 +364,7 @@ pub struct SampledAction {
 }
 
 /// Statistics of the last policy, value and discriminator updates (worker 0's view).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct GailStats {
     /// Surrogate objective gain of the policy step (TRPO: line-search improvement; PPO: last
     /// epoch's mean clipped surrogate).
@@ -389,7 +407,7 @@ pub struct GailWorker<B: AutodiffBackend, G: AllReduce> {
     obs_norm: ObsNormalizer,
     expert_obs: Vec<f32>,
     expert_act: Vec<f32>,
-    rng: StdRng,
+    rng: rand_chacha::ChaCha12Rng,
     updates: usize,
     last: GailStats,
 }
@@ -448,7 +466,9 @@ impl<B: AutodiffBackend, G: AllReduce> GailWorker<B, G> {
         });
         let rank = group.rank();
         Ok(Self {
-            rng: StdRng::seed_from_u64(cfg.seed.wrapping_add(1_000_000 * rank as u64)),
+            rng: rand_chacha::ChaCha12Rng::seed_from_u64(
+                cfg.seed.wrapping_add(1_000_000 * rank as u64),
+            ),
             acting: policy.valid(),
             value_acting: value.valid(),
             policy,
@@ -467,6 +487,106 @@ impl<B: AutodiffBackend, G: AllReduce> GailWorker<B, G> {
             updates: 0,
             last: GailStats::default(),
         })
+    }
+
+    /// The worker group (for collective calls of the run loop).
+    pub(crate) fn group(&self) -> &G {
+        &self.group
+    }
+
+    /// Writes this worker's complete state (policy, value function, discriminator, their Adam
+    /// states, normalisers, generator position, counters) into a checkpoint directory.
+    pub(crate) fn save_state(&self, dir: &std::path::Path) -> Result<(), AlgoError> {
+        use crate::checkpoint::{module_bytes, optim_bytes, to_msgpack, write_file};
+        let r = self.rank();
+        let state = GailState {
+            rank: r,
+            obs_norm: self.obs_norm.clone(),
+            disc_obs_norm: self.disc.as_ref().map(|d| d.obs_norm.clone()),
+            rng: crate::checkpoint::RngState::of(&self.rng),
+            updates: self.updates,
+            last: self.last,
+        };
+        write_file(dir, &format!("w{r}-state.msgpack"), &to_msgpack(&state)?)?;
+        write_file(
+            dir,
+            &format!("w{r}-policy.mpk"),
+            &module_bytes(&self.policy)?,
+        )?;
+        write_file(dir, &format!("w{r}-value.mpk"), &module_bytes(&self.value)?)?;
+        write_file(
+            dir,
+            &format!("w{r}-policy_opt.mpk"),
+            &optim_bytes::<B, GaussianPolicy<B>, _>(&self.pi_opt)?,
+        )?;
+        write_file(
+            dir,
+            &format!("w{r}-value_opt.mpk"),
+            &optim_bytes::<B, ValueNet<B>, _>(&self.v_opt)?,
+        )?;
+        if let Some(d) = &self.disc {
+            write_file(dir, &format!("w{r}-disc.mpk"), &module_bytes(&d.net)?)?;
+            write_file(
+                dir,
+                &format!("w{r}-disc_opt.mpk"),
+                &optim_bytes::<B, crate::Mlp<B>, _>(d.optimizer())?,
+            )?;
+        }
+        Ok(())
+    }
+
+    /// Restores a state written by `save_state`, checking every file's checksum.
+    pub(crate) fn load_state(
+        &mut self,
+        dir: &std::path::Path,
+        files: &[crate::checkpoint::FileEntry],
+    ) -> Result<(), AlgoError> {
+        use crate::checkpoint::{from_msgpack, module_from_bytes, optim_from_bytes, read_file};
+        let r = self.rank();
+        let d = self.device.clone();
+        let file = |name: &str| -> Result<(Vec<u8>, std::path::PathBuf), AlgoError> {
+            let n = format!("w{r}-{name}");
+            Ok((read_file(dir, &n, files)?, dir.join(n)))
+        };
+        let (bytes, p) = file("state.msgpack")?;
+        let state: GailState = from_msgpack(&bytes, &p)?;
+        if state.rank != r || state.obs_norm.stats.dim() != self.obs_dim {
+            return Err(AlgoError::Checkpoint {
+                path: p.display().to_string(),
+                detail: format!(
+                    "worker {} with {} observation dimensions, expected worker {r} with {}",
+                    state.rank,
+                    state.obs_norm.stats.dim(),
+                    self.obs_dim
+                ),
+            });
+        }
+        let (b, p) = file("policy.mpk")?;
+        self.policy = module_from_bytes(self.policy.clone(), b, &p, &d)?;
+        let (b, p) = file("value.mpk")?;
+        self.value = module_from_bytes(self.value.clone(), b, &p, &d)?;
+        let (b, p) = file("policy_opt.mpk")?;
+        self.pi_opt = optim_from_bytes::<B, GaussianPolicy<B>, _>(self.pi_opt.clone(), b, &p, &d)?;
+        let (b, p) = file("value_opt.mpk")?;
+        self.v_opt = optim_from_bytes::<B, ValueNet<B>, _>(self.v_opt.clone(), b, &p, &d)?;
+        if let Some(mut disc) = self.disc.take() {
+            let (b, p) = file("disc.mpk")?;
+            disc.net = module_from_bytes(disc.net.clone(), b, &p, &d)?;
+            let (b, p) = file("disc_opt.mpk")?;
+            let opt = optim_from_bytes::<B, crate::Mlp<B>, _>(disc.optimizer().clone(), b, &p, &d)?;
+            disc.set_optimizer(opt);
+            if let Some(n) = state.disc_obs_norm {
+                disc.obs_norm = n;
+            }
+            self.disc = Some(disc);
+        }
+        self.acting = self.policy.valid();
+        self.value_acting = self.value.valid();
+        self.obs_norm = state.obs_norm;
+        self.rng = state.rng.restore();
+        self.updates = state.updates;
+        self.last = state.last;
+        Ok(())
     }
 
     /// This worker's rank.
@@ -857,26 +977,15 @@ impl<B: AutodiffBackend, G: AllReduce> GailWorker<B, G> {
     /// # Errors
     /// [`AlgoError::Config`] without demonstrations; [`AlgoError::NonFinite`] on divergence.
     pub fn behavioural_cloning(&mut self, epochs: usize) -> Result<Vec<f64>, AlgoError> {
-        if epochs == 0 {
+        let norm = self.cfg.normalize_obs.then_some(&mut self.obs_norm);
+        if !crate::bc::prepare_pretraining(
+            epochs,
+            &self.expert_obs,
+            &self.expert_act,
+            norm,
+            &self.group,
+        )? {
             return Ok(Vec::new());
-        }
-        if self.expert_act.is_empty() {
-            return Err(AlgoError::Config {
-                field: "bc_epochs",
-                value: epochs.to_string(),
-                expected: "expert demonstrations to clone",
-            });
-        }
-        if self.cfg.normalize_obs {
-            // Every worker holds the same demonstrations: merge them once.
-            let obs = if self.rank() == 0 {
-                self.expert_obs.clone()
-            } else {
-                Vec::new()
-            };
-            for rows in self.group.gather(&obs) {
-                self.obs_norm.stats.update(&rows);
-            }
         }
         let obs = self.norm(&self.expert_obs.clone());
         let (policy, losses) = crate::bc::behavioural_cloning(

@@ -50,42 +50,129 @@ where
     F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
 {
     cfg.validate()?;
-    let probe = make_env(0)?;
-    let expert = match demos {
-        Some(d) => {
-            d.check_env(probe.as_ref())?;
-            Some(d.first(cfg.demos)?)
-        }
-        None => None,
-    };
-    let obs_dim = probe.observation_space().dim();
-    let env_id = probe.spec().id.clone();
-    let space = probe.action_space().clone();
-    drop(probe);
-    std::fs::create_dir_all(run_dir).map_err(|e| io_err(run_dir, e))?;
-    let cfg_json = serde_json::to_string_pretty(&cfg).map_err(|e| io_err(run_dir, e))?;
-    write_atomic(&run_dir.join("config.json"), cfg_json.as_bytes())?;
     let algorithm = match (cfg.reward_source, cfg.optimizer) {
         (RewardSource::Discriminator, crate::PolicyOptimizer::Trpo) => "gail-trpo",
         (RewardSource::Discriminator, crate::PolicyOptimizer::Ppo) => "gail-ppo",
         (RewardSource::Environment, crate::PolicyOptimizer::Trpo) => "trpo",
         (RewardSource::Environment, crate::PolicyOptimizer::Ppo) => "ppo",
     };
-    crate::RunInfo::new(
+    let crate::runner::Prepared {
+        obs_dim,
+        space,
+        expert,
+    } = crate::runner::prepare_run(
+        &make_env,
+        demos,
+        cfg.demos,
+        run_dir,
+        &cfg,
         algorithm,
-        &env_id,
         cfg.seed,
         cfg.workers,
         cfg.interactions,
+    )?;
+    let env_id = crate::RunInfo::load(run_dir)?.env;
+    let meta = GailMeta::fresh(
+        algorithm,
+        &env_id,
+        obs_dim,
+        space.dim(),
+        &cfg,
         expert.as_ref(),
-    )?
-    .save(run_dir)?;
+    );
+    launch::<B, F>(
+        make_env,
+        expert.as_ref(),
+        cfg,
+        &space,
+        obs_dim,
+        run_dir,
+        device,
+        progress,
+        meta,
+        None,
+    )
+}
+
+/// Continues a GAIL run from the newest complete checkpoint in `run_dir/checkpoints` (written
+/// every `checkpoint_every` iterations and at the end): policy, value function, discriminator,
+/// their Adam states, normalisers, generator positions, envs and counters are restored,
+/// `metrics.csv` and `eval.csv` are cut back to the checkpoint, and training goes on —
+/// bit-identically to an uninterrupted run. `interactions`, if given, replaces the budget.
+///
+/// # Errors
+/// [`AlgoError::Checkpoint`] when there is no complete checkpoint, when a file is damaged, or
+/// when the env or the demonstrations do not match the run's.
+pub fn resume_gail<B, F>(
+    make_env: F,
+    demos: Option<&Demonstrations>,
+    run_dir: &Path,
+    interactions: Option<usize>,
+    device: &B::Device,
+    progress: &(dyn Fn(&Progress) + Sync),
+) -> Result<GailReport, AlgoError>
+where
+    B: AutodiffBackend,
+    F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
+{
+    let crate::checkpoint::Opened {
+        dir,
+        meta,
+        cfg,
+        space,
+        expert,
+    } = crate::checkpoint::open_latest::<GailConfig, F>(&make_env, demos, run_dir, interactions)?;
+    let resume = Resume {
+        dir,
+        meta: meta.clone(),
+    };
+    let mut meta = meta;
+    meta.config = cfg.clone();
+    let obs_dim = meta.obs_dim;
+    launch::<B, F>(
+        make_env,
+        expert.as_ref(),
+        cfg,
+        &space,
+        obs_dim,
+        run_dir,
+        device,
+        progress,
+        meta,
+        Some(&resume),
+    )
+}
+
+type GailMeta = crate::checkpoint::RunMeta<GailConfig>;
+
+/// Where a resumed run starts.
+struct Resume {
+    dir: std::path::PathBuf,
+    meta: GailMeta,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn launch<B, F>(
+    make_env: F,
+    expert: Option<&Demonstrations>,
+    cfg: GailConfig,
+    space: &sam_core::BoxSpace,
+    obs_dim: usize,
+    run_dir: &Path,
+    device: &B::Device,
+    progress: &(dyn Fn(&Progress) + Sync),
+    meta: GailMeta,
+    resume: Option<&Resume>,
+) -> Result<GailReport, AlgoError>
+where
+    B: AutodiffBackend,
+    F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
+{
     let expert = expert.map(|d| d.flat_obs_actions());
-    let per_iter = cfg.interactions_per_iteration();
-    let iterations = cfg.interactions.div_ceil(per_iter);
+    let iterations = cfg.interactions.div_ceil(cfg.interactions_per_iteration());
     crate::runner::run_workers(cfg.workers, make_env, |group, mut env, eval_env| {
         let mut worker =
-            GailWorker::<B, _>::new(cfg.clone(), obs_dim, &space, expert.clone(), group, device)?;
+            GailWorker::<B, _>::new(cfg.clone(), obs_dim, space, expert.clone(), group, device)?;
         run_worker(
             &mut worker,
             env.as_mut(),
@@ -94,6 +181,8 @@ where
             iterations,
             run_dir,
             progress,
+            &meta,
+            resume,
         )
     })
 }
@@ -179,9 +268,21 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
     iterations: usize,
     run_dir: &Path,
     progress: &(dyn Fn(&Progress) + Sync),
+    meta: &GailMeta,
+    resume: Option<&Resume>,
 ) -> Result<Option<GailReport>, AlgoError> {
-    let lead = worker.rank() == 0;
-    let open = |name: &str, header: &str| create_csv(run_dir, name, header);
+    let rank = worker.rank();
+    let lead = rank == 0;
+    let open = |name: &str, header: &str| match resume {
+        None => create_csv(run_dir, name, header),
+        Some(_) => {
+            let p = run_dir.join(name);
+            std::fs::OpenOptions::new()
+                .append(true)
+                .open(&p)
+                .map_err(|e| io_err(&p, e))
+        }
+    };
     let (mut metrics, mut eval_csv) = if lead {
         (
             Some(open(
@@ -200,7 +301,7 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
         seconds: 0.0,
         run_dir: run_dir.to_path_buf(),
     };
-    let mut eval_round = 0u64;
+    let eval_round = std::cell::Cell::new(0u64);
     let mut evaluate = |worker: &GailWorker<B, G>,
                         interactions: usize,
                         report: &mut GailReport|
@@ -208,8 +309,8 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
         let Some(eval) = eval_env.as_mut() else {
             return Ok(());
         };
-        let seed = cfg.seed.wrapping_add(10_000_000 + eval_round);
-        eval_round += 1;
+        let seed = cfg.seed.wrapping_add(10_000_000 + eval_round.get());
+        eval_round.set(eval_round.get() + 1);
         let episodes = crate::runner::eval_episodes(
             eval.as_mut(),
             &mut |o| worker.act_eval(o),
@@ -227,13 +328,28 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
         report.evaluations.push((interactions, mean));
         Ok(())
     };
-    if cfg.bc_epochs > 0 {
-        worker.behavioural_cloning(cfg.bc_epochs)?;
-        evaluate(worker, 0, &mut report)?;
-    }
-    let mut obs = env.reset(Some(worker.worker_seed()))?;
-    let mut interactions = 0;
-    for it in 1..=iterations {
+    let (mut obs, first, mut interactions, wall_offset) = match resume {
+        None => {
+            if cfg.bc_epochs > 0 {
+                worker.behavioural_cloning(cfg.bc_epochs)?;
+                evaluate(worker, 0, &mut report)?;
+            }
+            (env.reset(Some(worker.worker_seed()))?, 1, 0, 0.0)
+        }
+        Some(r) => {
+            worker.load_state(&r.dir, &r.meta.files)?;
+            let obs = crate::checkpoint::load_run_state(&r.dir, rank, &r.meta.files, env)?;
+            report.evaluations = r.meta.evaluations.clone();
+            eval_round.set(r.meta.eval_round);
+            (
+                obs,
+                r.meta.iteration + 1,
+                r.meta.interactions,
+                r.meta.wall_seconds,
+            )
+        }
+    };
+    for it in first..=iterations {
         let mut last = None;
         for g in 0..cfg.g_steps {
             let mut r = collect(worker, env, &mut obs, cfg)?;
@@ -250,7 +366,7 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
             }
             if let Some(m) = metrics.as_mut() {
                 let s = worker.stats();
-                let wall = start.elapsed().as_secs_f64();
+                let wall = wall_offset + start.elapsed().as_secs_f64();
                 let env_mean = r.env_rewards.iter().map(|&x| f64::from(x)).sum::<f64>()
                     / r.env_rewards.len() as f64;
                 writeln!(
@@ -283,16 +399,41 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
             }
             evaluated = true;
         }
+        let wall = wall_offset + start.elapsed().as_secs_f64();
         if lead {
-            let wall = start.elapsed().as_secs_f64();
             progress(&Progress {
                 interactions,
                 total: iterations * cfg.interactions_per_iteration(),
                 last_eval: report.evaluations.last().map(|e| e.1),
                 wall_seconds: wall,
-                eta_seconds: wall / it as f64 * (iterations - it) as f64,
+                eta_seconds: (wall - wall_offset) / (it + 1 - first) as f64
+                    * (iterations - it) as f64,
                 evaluated,
             });
+        }
+        let due = cfg.checkpoint_every > 0 && it.is_multiple_of(cfg.checkpoint_every);
+        if due || it == iterations {
+            if let Some(m) = metrics.as_mut() {
+                m.flush().map_err(|e| io_err(run_dir, e))?;
+            }
+            let m = GailMeta {
+                iteration: it,
+                interactions,
+                eval_round: eval_round.get(),
+                evaluations: report.evaluations.clone(),
+                wall_seconds: wall,
+                ..meta.clone()
+            };
+            crate::checkpoint::write_collective(
+                worker.group(),
+                run_dir,
+                &m,
+                cfg.keep_checkpoints,
+                |dir| {
+                    worker.save_state(dir)?;
+                    crate::checkpoint::save_run_state(dir, rank, env, &obs)
+                },
+            )?;
         }
     }
     if !lead {
@@ -303,6 +444,6 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
     let norm_json = serde_json::to_string(norm).map_err(|e| io_err(run_dir, e))?;
     write_atomic(&run_dir.join("obs_norm.json"), norm_json.as_bytes())?;
     report.interactions = interactions;
-    report.seconds = start.elapsed().as_secs_f64();
+    report.seconds = wall_offset + start.elapsed().as_secs_f64();
     Ok(Some(report))
 }

@@ -52,7 +52,7 @@ pub use bc::{BcConfig, BcReport, behavioural_cloning, train_bc};
 pub use error::AlgoError;
 pub use files::load_config;
 pub use gail::{GailConfig, GailStats, GailWorker, PolicyOptimizer, SampledAction};
-pub use gail_run::{GailReport, train_gail};
+pub use gail_run::{GailReport, resume_gail, train_gail};
 pub use gaussian::{GaussianPolicy, PolicySpec, ValueNet, load_policy, save_policy};
 pub use gp::{GpNorm, gradient_penalty};
 pub use modules::{DeterministicActor, QNetwork, TwinQ, tensor2, values};

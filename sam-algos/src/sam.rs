@@ -430,6 +430,16 @@ impl<B: AutodiffBackend> Discriminator<B> {
         x
     }
 
+    /// The Adam state (for checkpoints).
+    pub(crate) fn optimizer(&self) -> &OptimizerAdaptor<Adam, Mlp<B>, B> {
+        &self.opt
+    }
+
+    /// Replaces the Adam state (when restoring a checkpoint).
+    pub(crate) fn set_optimizer(&mut self, opt: OptimizerAdaptor<Adam, Mlp<B>, B>) {
+        self.opt = opt;
+    }
+
     /// Rewards for flat `(obs, act)` rows, computed without autodiff.
     pub fn rewards(&self, obs: &[f32], act: &[f32], device: &B::Device) -> Vec<f32> {
         let x = self.inputs(obs, act);
@@ -899,9 +909,9 @@ impl<B: AutodiffBackend, G: AllReduce> SamWorker<B, G> {
         Ok(())
     }
 
-    /// Every worker's `values`, in rank order (a collective call: all workers must make it).
-    pub(crate) fn group_gather(&self, values: &[f32]) -> Vec<Vec<f32>> {
-        self.group.gather(values)
+    /// The worker group (for collective calls of the run loop).
+    pub(crate) fn group(&self) -> &G {
+        &self.group
     }
 
     /// Rank of this worker.
@@ -995,25 +1005,15 @@ impl<B: AutodiffBackend, G: AllReduce> SamWorker<B, G> {
     /// # Errors
     /// [`AlgoError::Config`] without demonstrations; [`AlgoError::NonFinite`] on divergence.
     pub fn behavioural_cloning(&mut self, epochs: usize) -> Result<Vec<f64>, AlgoError> {
-        if epochs == 0 {
+        let norm = self.cfg.normalize_obs.then_some(&mut self.obs_norm);
+        if !crate::bc::prepare_pretraining(
+            epochs,
+            &self.expert_obs,
+            &self.expert_act,
+            norm,
+            &self.group,
+        )? {
             return Ok(Vec::new());
-        }
-        if self.expert_act.is_empty() {
-            return Err(AlgoError::Config {
-                field: "bc_epochs",
-                value: epochs.to_string(),
-                expected: "expert demonstrations to clone",
-            });
-        }
-        if self.cfg.normalize_obs {
-            let obs = if self.group.rank() == 0 {
-                self.expert_obs.clone()
-            } else {
-                Vec::new()
-            };
-            for rows in self.group.gather(&obs) {
-                self.obs_norm.stats.update(&rows);
-            }
         }
         let obs = self.norm_obs(&self.expert_obs.clone());
         let (actor, losses) = crate::bc::behavioural_cloning(

@@ -1,12 +1,10 @@
 //! Running SAM: worker threads, evaluation, run directory.
 
-use crate::checkpoint::{CheckpointDir, FileEntry};
 use crate::files::{create_csv, io_err, write_atomic};
 use crate::{AlgoError, AllReduce, SamConfig, SamNetworks, SamWorker};
 use burn::tensor::backend::AutodiffBackend;
-use sam_core::{Env, EnvError, EnvSnapshot};
+use sam_core::{Env, EnvError};
 use sam_data::{Demonstrations, Transition};
-use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -82,35 +80,27 @@ where
     F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
 {
     cfg.validate()?;
-    let probe = make_env(0)?;
-    let expert = match demos {
-        Some(d) => {
-            d.check_env(probe.as_ref())?;
-            Some(d.first(cfg.demos)?)
-        }
-        None => None,
-    };
-    let obs_dim = probe.observation_space().dim();
-    let env_id = probe.spec().id.clone();
-    let space = probe.action_space().clone();
-    drop(probe);
-    std::fs::create_dir_all(run_dir).map_err(|e| io_err(run_dir, e))?;
-    let cfg_json = serde_json::to_string_pretty(&cfg).map_err(|e| io_err(run_dir, e))?;
-    write_atomic(&run_dir.join("config.json"), cfg_json.as_bytes())?;
     let algorithm = match cfg.reward_source {
         crate::RewardSource::Discriminator => "sam",
         crate::RewardSource::Environment => "ddpg",
     };
-    crate::RunInfo::new(
+    let crate::runner::Prepared {
+        obs_dim,
+        space,
+        expert,
+    } = crate::runner::prepare_run(
+        &make_env,
+        demos,
+        cfg.demos,
+        run_dir,
+        &cfg,
         algorithm,
-        &env_id,
         cfg.seed,
         cfg.workers,
         cfg.interactions,
-        expert.as_ref(),
-    )?
-    .save(run_dir)?;
-    let meta = SamMeta::fresh(&env_id, obs_dim, space.dim(), &cfg, expert.as_ref());
+    )?;
+    let env_id = crate::RunInfo::load(run_dir)?.env;
+    let meta = SamMeta::fresh("sam", &env_id, obs_dim, space.dim(), &cfg, expert.as_ref());
     launch::<B, F>(
         make_env,
         expert.as_ref(),
@@ -149,80 +139,13 @@ where
     B: AutodiffBackend,
     F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
 {
-    let ckpts = CheckpointDir::new(run_dir);
-    let (_, dir) = ckpts.latest()?.ok_or_else(|| AlgoError::Checkpoint {
-        path: run_dir.join("checkpoints").display().to_string(),
-        detail: "no complete checkpoint to resume from (the run wrote none yet)".into(),
-    })?;
-    let meta_path = dir.join("meta.json");
-    let text = std::fs::read_to_string(&meta_path).map_err(|e| io_err(&meta_path, e))?;
-    let meta: SamMeta = serde_json::from_str(&text).map_err(|e| AlgoError::Checkpoint {
-        path: meta_path.display().to_string(),
-        detail: format!("unreadable ({e}); resume from an older checkpoint (delete this one)"),
-    })?;
-    let bad = |detail: String| AlgoError::Checkpoint {
-        path: dir.display().to_string(),
-        detail,
-    };
-    if meta.format != crate::checkpoint::FORMAT {
-        return Err(bad(format!(
-            "checkpoint format {} but this version reads format {}",
-            meta.format,
-            crate::checkpoint::FORMAT
-        )));
-    }
-    let mut cfg = meta.config.clone();
-    if let Some(n) = interactions {
-        cfg.interactions = n;
-    }
-    cfg.validate()?;
-    let probe = make_env(0)?;
-    if probe.spec().id != meta.env
-        || probe.observation_space().dim() != meta.obs_dim
-        || probe.action_space().dim() != meta.act_dim
-    {
-        return Err(bad(format!(
-            "the run was trained on {} ({} observations, {} actions), not on {} ({}, {})",
-            meta.env,
-            meta.obs_dim,
-            meta.act_dim,
-            probe.spec().id,
-            probe.observation_space().dim(),
-            probe.action_space().dim()
-        )));
-    }
-    let expert = match demos {
-        Some(d) => {
-            d.check_env(probe.as_ref())?;
-            Some(d.first(cfg.demos)?)
-        }
-        None => None,
-    };
-    if expert_fingerprint(expert.as_ref()) != meta.expert_fingerprint {
-        return Err(bad(
-            "the demonstrations differ from the ones the run was trained with".into(),
-        ));
-    }
-    let space = probe.action_space().clone();
-    drop(probe);
-    if meta.iteration > cfg.interactions.div_ceil(cfg.workers * cfg.rollout_steps) {
-        return Err(bad(format!(
-            "the checkpoint is at {} interactions, beyond the budget of {}",
-            meta.interactions, cfg.interactions
-        )));
-    }
-    // Rows written after the checkpoint are made again.
-    let (it, n) = (meta.iteration, meta.interactions);
-    crate::checkpoint::truncate_csv(&run_dir.join("metrics.csv"), |f| {
-        f.first()
-            .and_then(|v| v.parse::<usize>().ok())
-            .is_some_and(|v| v <= it)
-    })?;
-    crate::checkpoint::truncate_csv(&run_dir.join("eval.csv"), |f| {
-        f.get(1)
-            .and_then(|v| v.parse::<usize>().ok())
-            .is_some_and(|v| v <= n)
-    })?;
+    let crate::checkpoint::Opened {
+        dir,
+        meta,
+        cfg,
+        space,
+        expert,
+    } = crate::checkpoint::open_latest::<SamConfig, F>(&make_env, demos, run_dir, interactions)?;
     let resume = Resume {
         dir,
         meta: meta.clone(),
@@ -243,72 +166,12 @@ where
     )
 }
 
-/// A checkpoint's description (`meta.json`).
-#[derive(Debug, Clone, Serialize, Deserialize)]
-struct SamMeta {
-    format: u32,
-    algorithm: String,
-    env: String,
-    obs_dim: usize,
-    act_dim: usize,
-    iteration: usize,
-    interactions: usize,
-    eval_round: u64,
-    evaluations: Vec<(usize, f64)>,
-    wall_seconds: f64,
-    expert_fingerprint: u64,
-    config: SamConfig,
-    files: Vec<FileEntry>,
-}
-
-impl SamMeta {
-    fn fresh(
-        env: &str,
-        obs_dim: usize,
-        act_dim: usize,
-        cfg: &SamConfig,
-        expert: Option<&Demonstrations>,
-    ) -> Self {
-        Self {
-            format: crate::checkpoint::FORMAT,
-            algorithm: "sam".into(),
-            env: env.to_string(),
-            obs_dim,
-            act_dim,
-            iteration: 0,
-            interactions: 0,
-            eval_round: 0,
-            evaluations: Vec::new(),
-            wall_seconds: 0.0,
-            expert_fingerprint: expert_fingerprint(expert),
-            config: cfg.clone(),
-            files: Vec::new(),
-        }
-    }
-}
+type SamMeta = crate::checkpoint::RunMeta<SamConfig>;
 
 /// Where a resumed run starts.
 struct Resume {
     dir: PathBuf,
     meta: SamMeta,
-}
-
-/// A worker's env and current observation in a checkpoint.
-#[derive(Serialize, Deserialize)]
-struct RunState {
-    obs: Vec<f32>,
-    env: EnvSnapshot,
-}
-
-fn expert_fingerprint(d: Option<&Demonstrations>) -> u64 {
-    match d {
-        None => 0,
-        Some(d) => {
-            let (o, a) = d.flat_obs_actions();
-            let bytes: Vec<u8> = o.iter().chain(&a).flat_map(|x| x.to_le_bytes()).collect();
-            crate::checkpoint::fnv1a(&bytes)
-        }
-    }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -350,9 +213,7 @@ where
     })
 }
 
-/// All workers write their state into the staging directory; worker 0 then lists and
-/// checksums every file, writes `meta.json` and renames the directory into place.
-#[allow(clippy::too_many_arguments)]
+/// Every worker writes its part (state, env snapshot, observation); worker 0 commits.
 fn write_checkpoint<B: AutodiffBackend, G: AllReduce>(
     worker: &SamWorker<B, G>,
     env: &dyn Env,
@@ -361,80 +222,16 @@ fn write_checkpoint<B: AutodiffBackend, G: AllReduce>(
     run_dir: &Path,
     meta: &SamMeta,
 ) -> Result<(), AlgoError> {
-    let ckpts = CheckpointDir::new(run_dir);
-    let it = meta.iteration;
-    let rank = worker.rank();
-    let written = ckpts.staging(it).and_then(|dir| {
-        worker.save_state(&dir, cfg.checkpoint_replay)?;
-        let state = RunState {
-            obs: obs.to_vec(),
-            env: env.snapshot()?,
-        };
-        crate::checkpoint::write_file(
-            &dir,
-            &format!("w{rank}-run.msgpack"),
-            &crate::checkpoint::to_msgpack(&state)?,
-        )?;
-        Ok(dir)
-    });
-    let ok = worker.group_gather(&[f32::from(u8::from(written.is_ok()))]);
-    let dir = written?;
-    if let Some(k) = ok.iter().position(|v| v[0] == 0.0) {
-        return Err(AlgoError::Checkpoint {
-            path: dir.display().to_string(),
-            detail: format!("worker {k} could not write its part"),
-        });
-    }
-    let committed = if rank == 0 {
-        commit_checkpoint(&ckpts, &dir, cfg, meta)
-    } else {
-        Ok(())
-    };
-    // Nobody starts the next iteration's collective calls before the commit, and every worker
-    // learns whether it succeeded.
-    let ok = worker.group_gather(&[f32::from(u8::from(committed.is_ok()))]);
-    committed?;
-    if ok[0][0] == 0.0 {
-        return Err(AlgoError::Checkpoint {
-            path: dir.display().to_string(),
-            detail: "worker 0 could not commit the checkpoint".into(),
-        });
-    }
-    Ok(())
-}
-
-/// Lists and checksums the staged files, writes `meta.json`, renames the directory into place.
-fn commit_checkpoint(
-    ckpts: &CheckpointDir,
-    dir: &Path,
-    cfg: &SamConfig,
-    meta: &SamMeta,
-) -> Result<(), AlgoError> {
-    let mut files = Vec::new();
-    let mut names: Vec<String> = std::fs::read_dir(dir)
-        .map_err(|e| io_err(dir, e))?
-        .flatten()
-        .map(|e| e.file_name().to_string_lossy().into_owned())
-        .filter(|n| n != "meta.json")
-        .collect();
-    names.sort();
-    for name in names {
-        let p = dir.join(&name);
-        let bytes = std::fs::read(&p).map_err(|e| io_err(&p, e))?;
-        files.push(FileEntry {
-            name,
-            bytes: bytes.len() as u64,
-            fnv1a: crate::checkpoint::fnv1a(&bytes),
-        });
-    }
-    let meta = SamMeta {
-        files,
-        ..meta.clone()
-    };
-    let json = serde_json::to_string_pretty(&meta).map_err(|e| io_err(dir, e))?;
-    write_atomic(&dir.join("meta.json"), json.as_bytes())?;
-    ckpts.commit(dir, meta.iteration, cfg.keep_checkpoints)?;
-    Ok(())
+    crate::checkpoint::write_collective(
+        worker.group(),
+        run_dir,
+        meta,
+        cfg.keep_checkpoints,
+        |dir| {
+            worker.save_state(dir, cfg.checkpoint_replay)?;
+            crate::checkpoint::save_run_state(dir, worker.rank(), env, obs)
+        },
+    )
 }
 
 fn reset_env(env: &mut dyn Env, seed: Option<u64>) -> Result<Vec<f32>, AlgoError> {
@@ -492,13 +289,10 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
         }
         Some(r) => {
             worker.load_state(&r.dir, &r.meta.files)?;
-            let name = format!("w{rank}-run.msgpack");
-            let bytes = crate::checkpoint::read_file(&r.dir, &name, &r.meta.files)?;
-            let state: RunState = crate::checkpoint::from_msgpack(&bytes, &r.dir.join(&name))?;
-            env.restore(&state.env)?;
+            let obs = crate::checkpoint::load_run_state(&r.dir, rank, &r.meta.files, env)?;
             report.evaluations = r.meta.evaluations.clone();
             (
-                state.obs,
+                obs,
                 r.meta.iteration + 1,
                 r.meta.eval_round,
                 r.meta.wall_seconds,

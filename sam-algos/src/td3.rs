@@ -450,32 +450,18 @@ pub fn load_actor<B: burn::tensor::backend::Backend>(
 }
 
 /// Runs `episodes` episodes of a deterministic policy; returns `(return, length)` per episode.
-/// The first episode resets with `Some(seed)`.
+/// The first episode resets with `Some(seed)`. A simulation that becomes unstable ends its
+/// episode (counted with the return so far), as in every trainer's evaluation.
 ///
 /// # Errors
-/// [`AlgoError::Env`].
+/// [`AlgoError::Env`] for env errors other than instability.
 pub fn evaluate<E: Env + ?Sized>(
     env: &mut E,
     policy: &mut dyn FnMut(&[f32]) -> Vec<f32>,
     episodes: usize,
     seed: u64,
 ) -> Result<Vec<(f64, usize)>, AlgoError> {
-    let mut out = Vec::with_capacity(episodes);
-    for k in 0..episodes {
-        let mut obs = env.reset((k == 0).then_some(seed))?;
-        let (mut ret, mut len) = (0.0, 0);
-        loop {
-            let step = env.step(&policy(&obs))?;
-            ret += step.reward;
-            len += 1;
-            if step.done() {
-                break;
-            }
-            obs = step.obs;
-        }
-        out.push((ret, len));
-    }
-    Ok(out)
+    crate::runner::eval_episodes(env, policy, episodes, seed)
 }
 
 /// What [`train_td3`] produced.
