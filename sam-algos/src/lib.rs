@@ -77,7 +77,7 @@ pub use trpo::{
     LineSearch, backtracking_line_search, conjugate_gradient, fisher_vector_product,
     trust_region_step,
 };
-pub use workers::{AllReduce, Single, ThreadGroup};
+pub use workers::{AllReduce, GroupAborted, Single, ThreadGroup};
 
 /// The default CPU backend: burn-flex (fastest measured for these network sizes), or ndarray
 /// when the `flex` feature is off.
