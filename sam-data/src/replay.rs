@@ -129,6 +129,7 @@ pub struct Batch {
 /// # Ok::<(), sam_data::DataError>(())
 /// ```
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+#[serde(into = "ReplayData", try_from = "ReplayData")]
 pub struct ReplayBuffer {
     capacity: usize,
     obs_dim: usize,
@@ -141,6 +142,98 @@ pub struct ReplayBuffer {
     truncated: Vec<bool>,
     len: usize,
     head: usize,
+}
+
+/// The serialised form of a [`ReplayBuffer`]: only the filled rows (until the ring is full they
+/// are the first `len`; the storage is re-allocated to the capacity when read back).
+#[derive(serde::Serialize, serde::Deserialize)]
+struct ReplayData {
+    capacity: usize,
+    obs_dim: usize,
+    act_dim: usize,
+    len: usize,
+    head: usize,
+    obs: Vec<f32>,
+    actions: Vec<f32>,
+    rewards: Vec<f32>,
+    next_obs: Vec<f32>,
+    terminated: Vec<bool>,
+    truncated: Vec<bool>,
+}
+
+impl From<ReplayBuffer> for ReplayData {
+    fn from(b: ReplayBuffer) -> Self {
+        let n = b.len;
+        let (od, ad) = (b.obs_dim, b.act_dim);
+        let mut obs = b.obs;
+        obs.truncate(n * od);
+        let mut actions = b.actions;
+        actions.truncate(n * ad);
+        let mut rewards = b.rewards;
+        rewards.truncate(n);
+        let mut next_obs = b.next_obs;
+        next_obs.truncate(n * od);
+        let mut terminated = b.terminated;
+        terminated.truncate(n);
+        let mut truncated = b.truncated;
+        truncated.truncate(n);
+        Self {
+            capacity: b.capacity,
+            obs_dim: od,
+            act_dim: ad,
+            len: n,
+            head: b.head,
+            obs,
+            actions,
+            rewards,
+            next_obs,
+            terminated,
+            truncated,
+        }
+    }
+}
+
+impl TryFrom<ReplayData> for ReplayBuffer {
+    type Error = DataError;
+    fn try_from(d: ReplayData) -> Result<Self, DataError> {
+        let (c, od, ad, n) = (d.capacity, d.obs_dim, d.act_dim, d.len);
+        let consistent = n <= c
+            && (n == c || d.head == n)
+            && d.obs.len() == n * od
+            && d.actions.len() == n * ad
+            && d.rewards.len() == n
+            && d.next_obs.len() == n * od
+            && d.terminated.len() == n
+            && d.truncated.len() == n;
+        if !consistent || c == 0 || od == 0 || ad == 0 {
+            return Err(DataError::Invalid {
+                name: "replay buffer",
+                value: format!("{n} rows of capacity {c}"),
+                expected: "a buffer written by ReplayBuffer (the file is damaged)",
+            });
+        }
+        let pad = |mut v: Vec<f32>, len: usize| {
+            v.resize(len, 0.0);
+            v
+        };
+        let padb = |mut v: Vec<bool>| {
+            v.resize(c, false);
+            v
+        };
+        Ok(Self {
+            capacity: c,
+            obs_dim: od,
+            act_dim: ad,
+            obs: pad(d.obs, c * od),
+            actions: pad(d.actions, c * ad),
+            rewards: pad(d.rewards, c),
+            next_obs: pad(d.next_obs, c * od),
+            terminated: padb(d.terminated),
+            truncated: padb(d.truncated),
+            len: n,
+            head: d.head,
+        })
+    }
 }
 
 impl ReplayBuffer {
