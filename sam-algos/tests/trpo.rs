@@ -45,13 +45,13 @@ fn dense_fisher(policy: &GaussianPolicy<B>, obs: &[f32], n: usize) -> Vec<Vec<f6
     let log_std = values(policy.log_std.val().inner().unsqueeze_dim::<2>(0));
     let mut f = vec![vec![0.0f64; p]; p];
     for i in 0..n {
-        for j in 0..2 {
+        for (j, &ls) in log_std.iter().enumerate() {
             let x = tensor2::<B>(&obs[i * 3..(i + 1) * 3], 3, &device);
             let mu = policy.mean(x);
             let out = mu.slice([0..1, j..j + 1]).sum();
             let grads = GradientsParams::from_grads(out.backward(), policy);
             let row = FlatGrads::from_grads::<B, _>(policy, &grads).values;
-            let w = (-2.0 * f64::from(log_std[j])).exp() / n as f64;
+            let w = (-2.0 * f64::from(ls)).exp() / n as f64;
             for a in 0..p {
                 for b in 0..p {
                     f[a][b] += w * f64::from(row[a]) * f64::from(row[b]);
