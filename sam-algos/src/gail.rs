@@ -149,7 +149,8 @@ pub struct GailConfig {
     pub eval_every: usize,
     /// Evaluation episodes of the mean action (10).
     pub eval_episodes: usize,
-    /// Write a checkpoint every this many iterations, and at the end (10; 0: only at the end).
+    /// Write a checkpoint every this many iterations, and at the end (5 = 61 440 interactions
+    /// with the defaults; 0: only at the end).
     pub checkpoint_every: usize,
     /// Complete checkpoints kept (2).
     pub keep_checkpoints: usize,
@@ -203,7 +204,7 @@ impl Default for GailConfig {
             bc_lr: 1e-3,
             eval_every: 1,
             eval_episodes: 10,
-            checkpoint_every: 10,
+            checkpoint_every: 5,
             keep_checkpoints: 2,
         }
     }

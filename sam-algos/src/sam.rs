@@ -141,8 +141,8 @@ pub struct SamConfig {
     pub eval_every: usize,
     /// Evaluation episodes of the noise-free actor (10).
     pub eval_episodes: usize,
-    /// Write a checkpoint every this many iterations, and at the end (2500 iterations = 40 000
-    /// interactions with 4 workers; 0: only at the end).
+    /// Write a checkpoint every this many iterations, and at the end (500 iterations = 8 000
+    /// interactions with 4 workers, a few minutes of training; 0: only at the end).
     pub checkpoint_every: usize,
     /// Complete checkpoints kept; older ones are deleted (2).
     pub keep_checkpoints: usize,
@@ -202,7 +202,7 @@ impl Default for SamConfig {
             bc_lr: 1e-3,
             eval_every: 100,
             eval_episodes: 10,
-            checkpoint_every: 2500,
+            checkpoint_every: 500,
             keep_checkpoints: 2,
             checkpoint_replay: true,
         }
