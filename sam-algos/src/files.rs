@@ -76,3 +76,32 @@ pub fn load_config<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, Alg
         message,
     })
 }
+
+/// Worker 0's `metrics.csv` and `eval.csv`: created with their headers for a new run, opened
+/// for appending when resuming (after `open_latest` cut them back to the checkpoint). Other
+/// workers get `None`s.
+pub(crate) fn open_logs(
+    run_dir: &Path,
+    lead: bool,
+    resuming: bool,
+    metrics_header: &str,
+) -> Result<(Option<std::fs::File>, Option<std::fs::File>), AlgoError> {
+    if !lead {
+        return Ok((None, None));
+    }
+    let open = |name: &str, header: &str| {
+        if resuming {
+            let p = run_dir.join(name);
+            std::fs::OpenOptions::new()
+                .append(true)
+                .open(&p)
+                .map_err(|e| io_err(&p, e))
+        } else {
+            create_csv(run_dir, name, header)
+        }
+    };
+    Ok((
+        Some(open("metrics.csv", metrics_header)?),
+        Some(open("eval.csv", "seed,interactions,episode,return,length")?),
+    ))
+}

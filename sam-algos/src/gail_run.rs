@@ -1,6 +1,6 @@
 //! Running GAIL: worker threads, rollouts with GAE, evaluation, run directory.
 
-use crate::files::{create_csv, io_err, write_atomic};
+use crate::files::{io_err, write_atomic};
 use crate::gail::{GailConfig, GailWorker};
 use crate::sam::RewardSource;
 use crate::sam_run::Progress;
@@ -273,27 +273,12 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
 ) -> Result<Option<GailReport>, AlgoError> {
     let rank = worker.rank();
     let lead = rank == 0;
-    let open = |name: &str, header: &str| match resume {
-        None => create_csv(run_dir, name, header),
-        Some(_) => {
-            let p = run_dir.join(name);
-            std::fs::OpenOptions::new()
-                .append(true)
-                .open(&p)
-                .map_err(|e| io_err(&p, e))
-        }
-    };
-    let (mut metrics, mut eval_csv) = if lead {
-        (
-            Some(open(
-                "metrics.csv",
-                "iteration,g_step,interactions,wall_seconds,surrogate,kl,step_info,clip_fraction,value_loss,entropy,policy_std,reward_mean,env_reward_mean,disc_loss,grad_penalty,d_expert,d_policy,env_steps_per_second",
-            )?),
-            Some(open("eval.csv", "seed,interactions,episode,return,length")?),
-        )
-    } else {
-        (None, None)
-    };
+    let (mut metrics, mut eval_csv) = crate::files::open_logs(
+        run_dir,
+        lead,
+        resume.is_some(),
+        "iteration,g_step,interactions,wall_seconds,surrogate,kl,step_info,clip_fraction,value_loss,entropy,policy_std,reward_mean,env_reward_mean,disc_loss,grad_penalty,d_expert,d_policy,env_steps_per_second",
+    )?;
     let start = Instant::now();
     let mut report = GailReport {
         evaluations: Vec::new(),

@@ -1,6 +1,6 @@
 //! Running SAM: worker threads, evaluation, run directory.
 
-use crate::files::{create_csv, io_err, write_atomic};
+use crate::files::{io_err, write_atomic};
 use crate::{AlgoError, AllReduce, SamConfig, SamNetworks, SamWorker};
 use burn::tensor::backend::AutodiffBackend;
 use sam_core::{Env, EnvError};
@@ -252,27 +252,12 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
 ) -> Result<Option<SamReport>, AlgoError> {
     let rank = worker.rank();
     let lead = rank == 0;
-    let open = |name: &str, header: &str| match resume {
-        None => create_csv(run_dir, name, header),
-        Some(_) => {
-            let p = run_dir.join(name);
-            std::fs::OpenOptions::new()
-                .append(true)
-                .open(&p)
-                .map_err(|e| io_err(&p, e))
-        }
-    };
-    let (mut metrics, mut eval_csv) = if lead {
-        (
-            Some(open(
-                "metrics.csv",
-                "iteration,interactions,wall_seconds,critic_loss,actor_loss,disc_loss,grad_penalty,d_expert,d_policy,q_mean,reward_mean,param_noise_std,updates_per_second,env_steps_per_second",
-            )?),
-            Some(open("eval.csv", "seed,interactions,episode,return,length")?),
-        )
-    } else {
-        (None, None)
-    };
+    let (mut metrics, mut eval_csv) = crate::files::open_logs(
+        run_dir,
+        lead,
+        resume.is_some(),
+        "iteration,interactions,wall_seconds,critic_loss,actor_loss,disc_loss,grad_penalty,d_expert,d_policy,q_mean,reward_mean,param_noise_std,updates_per_second,env_steps_per_second",
+    )?;
     let start = Instant::now();
     let mut report = SamReport {
         evaluations: Vec::new(),
