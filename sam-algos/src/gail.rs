@@ -490,106 +490,6 @@ impl<B: AutodiffBackend, G: AllReduce> GailWorker<B, G> {
         })
     }
 
-    /// The worker group (for collective calls of the run loop).
-    pub(crate) fn group(&self) -> &G {
-        &self.group
-    }
-
-    /// Writes this worker's complete state (policy, value function, discriminator, their Adam
-    /// states, normalisers, generator position, counters) into a checkpoint directory.
-    pub(crate) fn save_state(&self, dir: &std::path::Path) -> Result<(), AlgoError> {
-        use crate::checkpoint::{module_bytes, optim_bytes, to_msgpack, write_file};
-        let r = self.rank();
-        let state = GailState {
-            rank: r,
-            obs_norm: self.obs_norm.clone(),
-            disc_obs_norm: self.disc.as_ref().map(|d| d.obs_norm.clone()),
-            rng: crate::checkpoint::RngState::of(&self.rng),
-            updates: self.updates,
-            last: self.last,
-        };
-        write_file(dir, &format!("w{r}-state.msgpack"), &to_msgpack(&state)?)?;
-        write_file(
-            dir,
-            &format!("w{r}-policy.mpk"),
-            &module_bytes(&self.policy)?,
-        )?;
-        write_file(dir, &format!("w{r}-value.mpk"), &module_bytes(&self.value)?)?;
-        write_file(
-            dir,
-            &format!("w{r}-policy_opt.mpk"),
-            &optim_bytes::<B, GaussianPolicy<B>, _>(&self.pi_opt)?,
-        )?;
-        write_file(
-            dir,
-            &format!("w{r}-value_opt.mpk"),
-            &optim_bytes::<B, ValueNet<B>, _>(&self.v_opt)?,
-        )?;
-        if let Some(d) = &self.disc {
-            write_file(dir, &format!("w{r}-disc.mpk"), &module_bytes(&d.net)?)?;
-            write_file(
-                dir,
-                &format!("w{r}-disc_opt.mpk"),
-                &optim_bytes::<B, crate::Mlp<B>, _>(d.optimizer())?,
-            )?;
-        }
-        Ok(())
-    }
-
-    /// Restores a state written by `save_state`, checking every file's checksum.
-    pub(crate) fn load_state(
-        &mut self,
-        dir: &std::path::Path,
-        files: &[crate::checkpoint::FileEntry],
-    ) -> Result<(), AlgoError> {
-        use crate::checkpoint::{from_msgpack, module_from_bytes, optim_from_bytes, read_file};
-        let r = self.rank();
-        let d = self.device.clone();
-        let file = |name: &str| -> Result<(Vec<u8>, std::path::PathBuf), AlgoError> {
-            let n = format!("w{r}-{name}");
-            Ok((read_file(dir, &n, files)?, dir.join(n)))
-        };
-        let (bytes, p) = file("state.msgpack")?;
-        let state: GailState = from_msgpack(&bytes, &p)?;
-        if state.rank != r || state.obs_norm.stats.dim() != self.obs_dim {
-            return Err(AlgoError::Checkpoint {
-                path: p.display().to_string(),
-                detail: format!(
-                    "worker {} with {} observation dimensions, expected worker {r} with {}",
-                    state.rank,
-                    state.obs_norm.stats.dim(),
-                    self.obs_dim
-                ),
-            });
-        }
-        let (b, p) = file("policy.mpk")?;
-        self.policy = module_from_bytes(self.policy.clone(), b, &p, &d)?;
-        let (b, p) = file("value.mpk")?;
-        self.value = module_from_bytes(self.value.clone(), b, &p, &d)?;
-        let (b, p) = file("policy_opt.mpk")?;
-        self.pi_opt = optim_from_bytes::<B, GaussianPolicy<B>, _>(self.pi_opt.clone(), b, &p, &d)?;
-        let (b, p) = file("value_opt.mpk")?;
-        self.v_opt = optim_from_bytes::<B, ValueNet<B>, _>(self.v_opt.clone(), b, &p, &d)?;
-        if let Some(mut disc) = self.disc.take() {
-            let (b, p) = file("disc.mpk")?;
-            disc.net = module_from_bytes(disc.net.clone(), b, &p, &d)?;
-            let (b, p) = file("disc_opt.mpk")?;
-            let opt = optim_from_bytes::<B, crate::Mlp<B>, _>(disc.optimizer().clone(), b, &p, &d)?;
-            disc.set_optimizer(opt);
-            if let Some(n) = state.disc_obs_norm {
-                disc.obs_norm = n;
-            }
-            self.disc = Some(disc);
-        }
-        self.acting = self.policy.valid();
-        self.value_acting = self.value.valid();
-        self.obs_norm = state.obs_norm;
-        self.rng = state.rng.restore();
-        self.updates = state.updates;
-        self.last = state.last;
-        Ok(())
-    }
-
     /// This worker's rank.
     pub fn rank(&self) -> usize {
         self.group.rank()
@@ -1005,6 +905,109 @@ impl<B: AutodiffBackend, G: AllReduce> GailWorker<B, G> {
         self.policy = policy;
         self.acting = self.policy.valid();
         Ok(losses)
+    }
+}
+
+impl<B: AutodiffBackend, G: AllReduce> crate::run_loop::Checkpointed for GailWorker<B, G> {
+    type Group = G;
+
+    fn group(&self) -> &G {
+        &self.group
+    }
+
+    /// Writes this worker's complete state (policy, value function, discriminator, their Adam
+    /// states, normalisers, generator position, counters) into a checkpoint directory.
+    fn save_state(&self, dir: &std::path::Path) -> Result<(), AlgoError> {
+        use crate::checkpoint::{module_bytes, optim_bytes, to_msgpack, write_file};
+        let r = GailWorker::rank(self);
+        let state = GailState {
+            rank: r,
+            obs_norm: self.obs_norm.clone(),
+            disc_obs_norm: self.disc.as_ref().map(|d| d.obs_norm.clone()),
+            rng: crate::checkpoint::RngState::of(&self.rng),
+            updates: self.updates,
+            last: self.last,
+        };
+        write_file(dir, &format!("w{r}-state.msgpack"), &to_msgpack(&state)?)?;
+        write_file(
+            dir,
+            &format!("w{r}-policy.mpk"),
+            &module_bytes(&self.policy)?,
+        )?;
+        write_file(dir, &format!("w{r}-value.mpk"), &module_bytes(&self.value)?)?;
+        write_file(
+            dir,
+            &format!("w{r}-policy_opt.mpk"),
+            &optim_bytes::<B, GaussianPolicy<B>, _>(&self.pi_opt)?,
+        )?;
+        write_file(
+            dir,
+            &format!("w{r}-value_opt.mpk"),
+            &optim_bytes::<B, ValueNet<B>, _>(&self.v_opt)?,
+        )?;
+        if let Some(d) = &self.disc {
+            write_file(dir, &format!("w{r}-disc.mpk"), &module_bytes(&d.net)?)?;
+            write_file(
+                dir,
+                &format!("w{r}-disc_opt.mpk"),
+                &optim_bytes::<B, crate::Mlp<B>, _>(d.optimizer())?,
+            )?;
+        }
+        Ok(())
+    }
+
+    /// Restores a state written by `save_state`, checking every file's checksum.
+    fn load_state(
+        &mut self,
+        dir: &std::path::Path,
+        files: &[crate::checkpoint::FileEntry],
+    ) -> Result<(), AlgoError> {
+        use crate::checkpoint::{from_msgpack, module_from_bytes, optim_from_bytes, read_file};
+        let r = GailWorker::rank(self);
+        let d = self.device.clone();
+        let file = |name: &str| -> Result<(Vec<u8>, std::path::PathBuf), AlgoError> {
+            let n = format!("w{r}-{name}");
+            Ok((read_file(dir, &n, files)?, dir.join(n)))
+        };
+        let (bytes, p) = file("state.msgpack")?;
+        let state: GailState = from_msgpack(&bytes, &p)?;
+        if state.rank != r || state.obs_norm.stats.dim() != self.obs_dim {
+            return Err(AlgoError::Checkpoint {
+                path: p.display().to_string(),
+                detail: format!(
+                    "worker {} with {} observation dimensions, expected worker {r} with {}",
+                    state.rank,
+                    state.obs_norm.stats.dim(),
+                    self.obs_dim
+                ),
+            });
+        }
+        let (b, p) = file("policy.mpk")?;
+        self.policy = module_from_bytes(self.policy.clone(), b, &p, &d)?;
+        let (b, p) = file("value.mpk")?;
+        self.value = module_from_bytes(self.value.clone(), b, &p, &d)?;
+        let (b, p) = file("policy_opt.mpk")?;
+        self.pi_opt = optim_from_bytes::<B, GaussianPolicy<B>, _>(self.pi_opt.clone(), b, &p, &d)?;
+        let (b, p) = file("value_opt.mpk")?;
+        self.v_opt = optim_from_bytes::<B, ValueNet<B>, _>(self.v_opt.clone(), b, &p, &d)?;
+        if let Some(mut disc) = self.disc.take() {
+            let (b, p) = file("disc.mpk")?;
+            disc.net = module_from_bytes(disc.net.clone(), b, &p, &d)?;
+            let (b, p) = file("disc_opt.mpk")?;
+            let opt = optim_from_bytes::<B, crate::Mlp<B>, _>(disc.optimizer().clone(), b, &p, &d)?;
+            disc.set_optimizer(opt);
+            if let Some(n) = state.disc_obs_norm {
+                disc.obs_norm = n;
+            }
+            self.disc = Some(disc);
+        }
+        self.acting = self.policy.valid();
+        self.value_acting = self.value.valid();
+        self.obs_norm = state.obs_norm;
+        self.rng = state.rng.restore();
+        self.updates = state.updates;
+        self.last = state.last;
+        Ok(())
     }
 }
 

@@ -2,15 +2,14 @@
 
 use crate::files::{io_err, write_atomic};
 use crate::gail::{GailConfig, GailWorker};
+use crate::run_loop::RunLog;
 use crate::sam::RewardSource;
 use crate::sam_run::Progress;
 use crate::{AlgoError, AllReduce};
 use burn::tensor::backend::AutodiffBackend;
 use sam_core::{Env, EnvError};
 use sam_data::{Demonstrations, RolloutBuffer, RolloutStep};
-use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 /// What [`train_gail`] produced.
 #[derive(Debug, Clone, PartialEq)]
@@ -145,11 +144,7 @@ where
 
 type GailMeta = crate::checkpoint::RunMeta<GailConfig>;
 
-/// Where a resumed run starts.
-struct Resume {
-    dir: std::path::PathBuf,
-    meta: GailMeta,
-}
+type Resume = crate::run_loop::Resume<GailConfig>;
 
 #[allow(clippy::too_many_arguments)]
 fn launch<B, F>(
@@ -271,70 +266,34 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
     meta: &GailMeta,
     resume: Option<&Resume>,
 ) -> Result<Option<GailReport>, AlgoError> {
-    let rank = worker.rank();
-    let lead = rank == 0;
-    let (mut metrics, mut eval_csv) = crate::files::open_logs(
+    let (mut log, restored) = RunLog::open(
+        worker,
+        env,
         run_dir,
-        lead,
-        resume.is_some(),
         "iteration,g_step,interactions,wall_seconds,surrogate,kl,step_info,clip_fraction,value_loss,entropy,policy_std,reward_mean,env_reward_mean,disc_loss,grad_penalty,d_expert,d_policy,env_steps_per_second",
+        meta,
+        resume,
+        progress,
     )?;
-    let start = Instant::now();
-    let mut report = GailReport {
-        evaluations: Vec::new(),
-        interactions: 0,
-        seconds: 0.0,
-        run_dir: run_dir.to_path_buf(),
-    };
-    let eval_round = std::cell::Cell::new(0u64);
-    let mut evaluate = |worker: &GailWorker<B, G>,
-                        interactions: usize,
-                        report: &mut GailReport|
-     -> Result<(), AlgoError> {
-        let Some(eval) = eval_env.as_mut() else {
-            return Ok(());
-        };
-        let seed = cfg.seed.wrapping_add(10_000_000 + eval_round.get());
-        eval_round.set(eval_round.get() + 1);
-        let episodes = crate::runner::eval_episodes(
-            eval.as_mut(),
-            &mut |o| worker.act_eval(o),
-            cfg.eval_episodes,
-            seed,
-        )?;
-        if let Some(f) = eval_csv.as_mut() {
-            for (k, (ret, len)) in episodes.iter().enumerate() {
-                writeln!(f, "{},{interactions},{k},{ret},{len}", cfg.seed)
-                    .map_err(|e| io_err(run_dir, e))?;
-            }
-            f.flush().map_err(|e| io_err(run_dir, e))?;
-        }
-        let mean = episodes.iter().map(|e| e.0).sum::<f64>() / episodes.len().max(1) as f64;
-        report.evaluations.push((interactions, mean));
-        Ok(())
-    };
-    let (mut obs, first, mut interactions, wall_offset) = match resume {
+    let mut interactions = log.resumed_interactions();
+    let mut obs = match restored {
+        Some(obs) => obs,
         None => {
             if cfg.bc_epochs > 0 {
                 worker.behavioural_cloning(cfg.bc_epochs)?;
-                evaluate(worker, 0, &mut report)?;
+                log.evaluate(
+                    eval_env.as_mut(),
+                    &mut |o| worker.act_eval(o),
+                    cfg.eval_episodes,
+                    cfg.seed,
+                    0,
+                )?;
             }
-            (env.reset(Some(worker.worker_seed()))?, 1, 0, 0.0)
-        }
-        Some(r) => {
-            worker.load_state(&r.dir, &r.meta.files)?;
-            let obs = crate::checkpoint::load_run_state(&r.dir, rank, &r.meta.files, env)?;
-            report.evaluations = r.meta.evaluations.clone();
-            eval_round.set(r.meta.eval_round);
-            (
-                obs,
-                r.meta.iteration + 1,
-                r.meta.interactions,
-                r.meta.wall_seconds,
-            )
+            env.reset(Some(worker.worker_seed()))?
         }
     };
-    for it in first..=iterations {
+    let total = iterations * cfg.interactions_per_iteration();
+    for it in log.first_iteration()..=iterations {
         let mut last = None;
         for g in 0..cfg.g_steps {
             let mut r = collect(worker, env, &mut obs, cfg)?;
@@ -349,86 +308,62 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
                     worker.disc_step(r.buf.obs(), &r.env_actions)?;
                 }
             }
-            if let Some(m) = metrics.as_mut() {
-                let s = worker.stats();
-                let wall = wall_offset + start.elapsed().as_secs_f64();
-                let env_mean = r.env_rewards.iter().map(|&x| f64::from(x)).sum::<f64>()
-                    / r.env_rewards.len() as f64;
-                writeln!(
-                    m,
-                    "{it},{g},{interactions},{wall:.3},{},{},{},{},{},{},{},{},{env_mean},{},{},{},{},{:.1}",
-                    s.surrogate,
-                    s.kl,
-                    s.step_info,
-                    s.clip_fraction,
-                    s.value_loss,
-                    s.entropy,
-                    s.policy_std,
-                    s.reward_mean,
-                    s.disc.loss,
-                    s.disc.penalty,
-                    s.disc.d_expert,
-                    s.disc.d_policy,
-                    interactions as f64 / wall.max(1e-9)
-                )
-                .map_err(|e| io_err(run_dir, e))?;
-            }
+            let s = worker.stats();
+            let wall = log.wall();
+            let env_mean = r.env_rewards.iter().map(|&x| f64::from(x)).sum::<f64>()
+                / r.env_rewards.len() as f64;
+            log.metrics_row(format_args!(
+                "{it},{g},{interactions},{wall:.3},{},{},{},{},{},{},{},{},{env_mean},{},{},{},{},{:.1}",
+                s.surrogate,
+                s.kl,
+                s.step_info,
+                s.clip_fraction,
+                s.value_loss,
+                s.entropy,
+                s.policy_std,
+                s.reward_mean,
+                s.disc.loss,
+                s.disc.penalty,
+                s.disc.d_expert,
+                s.disc.d_policy,
+                interactions as f64 / wall.max(1e-9)
+            ))?;
             last = Some(r);
         }
         drop(last);
-        let mut evaluated = false;
-        if lead && (it.is_multiple_of(cfg.eval_every) || it == iterations) {
-            evaluate(worker, interactions, &mut report)?;
-            if let Some(m) = metrics.as_mut() {
-                m.flush().map_err(|e| io_err(run_dir, e))?;
-            }
-            evaluated = true;
-        }
-        let wall = wall_offset + start.elapsed().as_secs_f64();
-        if lead {
-            progress(&Progress {
+        let evaluated = log.lead() && (it.is_multiple_of(cfg.eval_every) || it == iterations);
+        if evaluated {
+            log.evaluate(
+                eval_env.as_mut(),
+                &mut |o| worker.act_eval(o),
+                cfg.eval_episodes,
+                cfg.seed,
                 interactions,
-                total: iterations * cfg.interactions_per_iteration(),
-                last_eval: report.evaluations.last().map(|e| e.1),
-                wall_seconds: wall,
-                eta_seconds: (wall - wall_offset) / (it + 1 - first) as f64
-                    * (iterations - it) as f64,
-                evaluated,
-            });
-        }
-        let due = cfg.checkpoint_every > 0 && it.is_multiple_of(cfg.checkpoint_every);
-        if due || it == iterations {
-            if let Some(m) = metrics.as_mut() {
-                m.flush().map_err(|e| io_err(run_dir, e))?;
-            }
-            let m = GailMeta {
-                iteration: it,
-                interactions,
-                eval_round: eval_round.get(),
-                evaluations: report.evaluations.clone(),
-                wall_seconds: wall,
-                ..meta.clone()
-            };
-            crate::checkpoint::write_collective(
-                worker.group(),
-                run_dir,
-                &m,
-                cfg.keep_checkpoints,
-                |dir| {
-                    worker.save_state(dir)?;
-                    crate::checkpoint::save_run_state(dir, rank, env, &obs)
-                },
             )?;
         }
+        log.report_progress(it, iterations, interactions, total, evaluated);
+        log.checkpoint_if_due(
+            worker,
+            env,
+            &obs,
+            it,
+            iterations,
+            cfg.checkpoint_every,
+            cfg.keep_checkpoints,
+            interactions,
+        )?;
     }
-    if !lead {
+    if !log.lead() {
         return Ok(None);
     }
     let (policy, norm) = worker.policy();
     crate::gaussian::save_policy(policy, &run_dir.join("policy"), cfg)?;
     let norm_json = serde_json::to_string(norm).map_err(|e| io_err(run_dir, e))?;
     write_atomic(&run_dir.join("obs_norm.json"), norm_json.as_bytes())?;
-    report.interactions = interactions;
-    report.seconds = wall_offset + start.elapsed().as_secs_f64();
-    Ok(Some(report))
+    Ok(Some(GailReport {
+        seconds: log.wall(),
+        evaluations: log.evaluations,
+        interactions,
+        run_dir: run_dir.to_path_buf(),
+    }))
 }

@@ -41,6 +41,7 @@ mod noise;
 mod normalize;
 mod optim;
 mod run_info;
+mod run_loop;
 mod runner;
 mod sam;
 mod sam_run;

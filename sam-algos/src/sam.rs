@@ -757,163 +757,6 @@ impl<B: AutodiffBackend, G: AllReduce> SamWorker<B, G> {
         })
     }
 
-    /// Writes this worker's complete state into a checkpoint directory: every network (online,
-    /// target, acting, perturbed, discriminator), the three Adam states, normalisers, Pop-Art
-    /// statistics, noise states, the generator's exact position, counters and (with
-    /// `with_replay`) the replay memory. Returns the files written.
-    ///
-    /// # Errors
-    /// [`AlgoError::Io`] / [`AlgoError::Checkpoint`].
-    pub(crate) fn save_state(
-        &self,
-        dir: &Path,
-        with_replay: bool,
-    ) -> Result<Vec<crate::checkpoint::FileEntry>, AlgoError> {
-        use crate::checkpoint::{module_bytes, optim_bytes, to_msgpack, write_file};
-        let r = self.rank();
-        let state = WorkerState {
-            rank: r,
-            obs_norm: self.obs_norm.clone(),
-            disc_obs_norm: self.disc.obs_norm.clone(),
-            popart: self.popart.clone(),
-            replay: with_replay.then(|| self.replay.clone()),
-            param_noise: self.param_noise.clone(),
-            ou: self.ou.clone(),
-            rng: crate::checkpoint::RngState::of(&self.rng),
-            train_steps: self.train_steps,
-            last: self.last,
-        };
-        let files = vec![
-            write_file(dir, &format!("w{r}-state.msgpack"), &to_msgpack(&state)?)?,
-            write_file(dir, &format!("w{r}-actor.mpk"), &module_bytes(&self.actor)?)?,
-            write_file(
-                dir,
-                &format!("w{r}-critic.mpk"),
-                &module_bytes(&self.critic)?,
-            )?,
-            write_file(
-                dir,
-                &format!("w{r}-actor_target.mpk"),
-                &module_bytes(&self.actor_target)?,
-            )?,
-            write_file(
-                dir,
-                &format!("w{r}-critic_target.mpk"),
-                &module_bytes(&self.critic_target)?,
-            )?,
-            write_file(
-                dir,
-                &format!("w{r}-acting.mpk"),
-                &module_bytes(&self.acting)?,
-            )?,
-            write_file(
-                dir,
-                &format!("w{r}-perturbed.mpk"),
-                &module_bytes(&self.perturbed)?,
-            )?,
-            write_file(
-                dir,
-                &format!("w{r}-disc.mpk"),
-                &module_bytes(&self.disc.net)?,
-            )?,
-            write_file(
-                dir,
-                &format!("w{r}-actor_opt.mpk"),
-                &optim_bytes::<B, DeterministicActor<B>, _>(&self.actor_opt)?,
-            )?,
-            write_file(
-                dir,
-                &format!("w{r}-critic_opt.mpk"),
-                &optim_bytes::<B, QNetwork<B>, _>(&self.critic_opt)?,
-            )?,
-            write_file(
-                dir,
-                &format!("w{r}-disc_opt.mpk"),
-                &optim_bytes::<B, Mlp<B>, _>(&self.disc.opt)?,
-            )?,
-        ];
-        Ok(files)
-    }
-
-    /// Restores a state written by `save_state` (this worker's rank), checking every file
-    /// against its checksum.
-    ///
-    /// # Errors
-    /// [`AlgoError::Checkpoint`] for damaged or mismatched files.
-    pub(crate) fn load_state(
-        &mut self,
-        dir: &Path,
-        files: &[crate::checkpoint::FileEntry],
-    ) -> Result<(), AlgoError> {
-        use crate::checkpoint::{from_msgpack, module_from_bytes, optim_from_bytes, read_file};
-        let r = self.rank();
-        let d = &self.device;
-        let file = |name: &str| -> Result<(Vec<u8>, std::path::PathBuf), AlgoError> {
-            let n = format!("w{r}-{name}");
-            Ok((read_file(dir, &n, files)?, dir.join(n)))
-        };
-        let (bytes, p) = file("state.msgpack")?;
-        let state: WorkerState = from_msgpack(&bytes, &p)?;
-        let mismatch = |detail: String| AlgoError::Checkpoint {
-            path: p.display().to_string(),
-            detail,
-        };
-        if state.rank != r || state.obs_norm.stats.dim() != self.obs_dim {
-            return Err(mismatch(format!(
-                "worker {} with {} observation dimensions, expected worker {r} with {}",
-                state.rank,
-                state.obs_norm.stats.dim(),
-                self.obs_dim
-            )));
-        }
-        let (b, p) = file("actor.mpk")?;
-        self.actor = module_from_bytes(self.actor.clone(), b, &p, d)?;
-        let (b, p) = file("critic.mpk")?;
-        self.critic = module_from_bytes(self.critic.clone(), b, &p, d)?;
-        let (b, p) = file("actor_target.mpk")?;
-        self.actor_target = module_from_bytes(self.actor_target.clone(), b, &p, d)?;
-        let (b, p) = file("critic_target.mpk")?;
-        self.critic_target = module_from_bytes(self.critic_target.clone(), b, &p, d)?;
-        let (b, p) = file("acting.mpk")?;
-        self.acting = module_from_bytes(self.acting.clone(), b, &p, d)?;
-        let (b, p) = file("perturbed.mpk")?;
-        self.perturbed = module_from_bytes(self.perturbed.clone(), b, &p, d)?;
-        let (b, p) = file("disc.mpk")?;
-        self.disc.net = module_from_bytes(self.disc.net.clone(), b, &p, d)?;
-        let (b, p) = file("actor_opt.mpk")?;
-        self.actor_opt =
-            optim_from_bytes::<B, DeterministicActor<B>, _>(self.actor_opt.clone(), b, &p, d)?;
-        let (b, p) = file("critic_opt.mpk")?;
-        self.critic_opt = optim_from_bytes::<B, QNetwork<B>, _>(self.critic_opt.clone(), b, &p, d)?;
-        let (b, p) = file("disc_opt.mpk")?;
-        self.disc.opt = optim_from_bytes::<B, Mlp<B>, _>(self.disc.opt.clone(), b, &p, d)?;
-        if let Some(replay) = state.replay {
-            replay.validate()?;
-            if replay.buffer().capacity() != self.cfg.buffer_size {
-                return Err(mismatch(format!(
-                    "replay capacity {} but the config says {}",
-                    replay.buffer().capacity(),
-                    self.cfg.buffer_size
-                )));
-            }
-            self.replay = replay;
-        }
-        self.obs_norm = state.obs_norm;
-        self.disc.obs_norm = state.disc_obs_norm;
-        self.popart = state.popart;
-        self.param_noise = state.param_noise;
-        self.ou = state.ou;
-        self.rng = state.rng.restore();
-        self.train_steps = state.train_steps;
-        self.last = state.last;
-        Ok(())
-    }
-
-    /// The worker group (for collective calls of the run loop).
-    pub(crate) fn group(&self) -> &G {
-        &self.group
-    }
-
     /// Rank of this worker.
     pub fn rank(&self) -> usize {
         self.group.rank()
@@ -1272,6 +1115,161 @@ impl<B: AutodiffBackend, G: AllReduce> SamWorker<B, G> {
         let mut d = [AdaptiveParamNoise::distance(&a, &b) as f32];
         self.group.mean(&mut d);
         self.param_noise.adapt(f64::from(d[0]));
+        Ok(())
+    }
+}
+
+impl<B: AutodiffBackend, G: AllReduce> crate::run_loop::Checkpointed for SamWorker<B, G> {
+    type Group = G;
+
+    fn group(&self) -> &G {
+        &self.group
+    }
+
+    /// Writes this worker's complete state into a checkpoint directory: every network (online,
+    /// target, acting, perturbed, discriminator), the three Adam states, normalisers, Pop-Art
+    /// statistics, noise states, the generator's exact position, counters and (with
+    /// `checkpoint_replay`) the replay memory.
+    ///
+    /// # Errors
+    /// [`AlgoError::Io`] / [`AlgoError::Checkpoint`].
+    fn save_state(&self, dir: &Path) -> Result<(), AlgoError> {
+        use crate::checkpoint::{module_bytes, optim_bytes, to_msgpack, write_file};
+        let with_replay = self.cfg.checkpoint_replay;
+        let r = SamWorker::rank(self);
+        let state = WorkerState {
+            rank: r,
+            obs_norm: self.obs_norm.clone(),
+            disc_obs_norm: self.disc.obs_norm.clone(),
+            popart: self.popart.clone(),
+            replay: with_replay.then(|| self.replay.clone()),
+            param_noise: self.param_noise.clone(),
+            ou: self.ou.clone(),
+            rng: crate::checkpoint::RngState::of(&self.rng),
+            train_steps: self.train_steps,
+            last: self.last,
+        };
+        write_file(dir, &format!("w{r}-state.msgpack"), &to_msgpack(&state)?)?;
+        write_file(dir, &format!("w{r}-actor.mpk"), &module_bytes(&self.actor)?)?;
+        write_file(
+            dir,
+            &format!("w{r}-critic.mpk"),
+            &module_bytes(&self.critic)?,
+        )?;
+        write_file(
+            dir,
+            &format!("w{r}-actor_target.mpk"),
+            &module_bytes(&self.actor_target)?,
+        )?;
+        write_file(
+            dir,
+            &format!("w{r}-critic_target.mpk"),
+            &module_bytes(&self.critic_target)?,
+        )?;
+        write_file(
+            dir,
+            &format!("w{r}-acting.mpk"),
+            &module_bytes(&self.acting)?,
+        )?;
+        write_file(
+            dir,
+            &format!("w{r}-perturbed.mpk"),
+            &module_bytes(&self.perturbed)?,
+        )?;
+        write_file(
+            dir,
+            &format!("w{r}-disc.mpk"),
+            &module_bytes(&self.disc.net)?,
+        )?;
+        write_file(
+            dir,
+            &format!("w{r}-actor_opt.mpk"),
+            &optim_bytes::<B, DeterministicActor<B>, _>(&self.actor_opt)?,
+        )?;
+        write_file(
+            dir,
+            &format!("w{r}-critic_opt.mpk"),
+            &optim_bytes::<B, QNetwork<B>, _>(&self.critic_opt)?,
+        )?;
+        write_file(
+            dir,
+            &format!("w{r}-disc_opt.mpk"),
+            &optim_bytes::<B, Mlp<B>, _>(&self.disc.opt)?,
+        )?;
+        Ok(())
+    }
+
+    /// Restores a state written by `save_state` (this worker's rank), checking every file
+    /// against its checksum.
+    ///
+    /// # Errors
+    /// [`AlgoError::Checkpoint`] for damaged or mismatched files.
+    fn load_state(
+        &mut self,
+        dir: &Path,
+        files: &[crate::checkpoint::FileEntry],
+    ) -> Result<(), AlgoError> {
+        use crate::checkpoint::{from_msgpack, module_from_bytes, optim_from_bytes, read_file};
+        let r = SamWorker::rank(self);
+        let d = &self.device;
+        let file = |name: &str| -> Result<(Vec<u8>, std::path::PathBuf), AlgoError> {
+            let n = format!("w{r}-{name}");
+            Ok((read_file(dir, &n, files)?, dir.join(n)))
+        };
+        let (bytes, p) = file("state.msgpack")?;
+        let state: WorkerState = from_msgpack(&bytes, &p)?;
+        let mismatch = |detail: String| AlgoError::Checkpoint {
+            path: p.display().to_string(),
+            detail,
+        };
+        if state.rank != r || state.obs_norm.stats.dim() != self.obs_dim {
+            return Err(mismatch(format!(
+                "worker {} with {} observation dimensions, expected worker {r} with {}",
+                state.rank,
+                state.obs_norm.stats.dim(),
+                self.obs_dim
+            )));
+        }
+        let (b, p) = file("actor.mpk")?;
+        self.actor = module_from_bytes(self.actor.clone(), b, &p, d)?;
+        let (b, p) = file("critic.mpk")?;
+        self.critic = module_from_bytes(self.critic.clone(), b, &p, d)?;
+        let (b, p) = file("actor_target.mpk")?;
+        self.actor_target = module_from_bytes(self.actor_target.clone(), b, &p, d)?;
+        let (b, p) = file("critic_target.mpk")?;
+        self.critic_target = module_from_bytes(self.critic_target.clone(), b, &p, d)?;
+        let (b, p) = file("acting.mpk")?;
+        self.acting = module_from_bytes(self.acting.clone(), b, &p, d)?;
+        let (b, p) = file("perturbed.mpk")?;
+        self.perturbed = module_from_bytes(self.perturbed.clone(), b, &p, d)?;
+        let (b, p) = file("disc.mpk")?;
+        self.disc.net = module_from_bytes(self.disc.net.clone(), b, &p, d)?;
+        let (b, p) = file("actor_opt.mpk")?;
+        self.actor_opt =
+            optim_from_bytes::<B, DeterministicActor<B>, _>(self.actor_opt.clone(), b, &p, d)?;
+        let (b, p) = file("critic_opt.mpk")?;
+        self.critic_opt = optim_from_bytes::<B, QNetwork<B>, _>(self.critic_opt.clone(), b, &p, d)?;
+        let (b, p) = file("disc_opt.mpk")?;
+        self.disc.opt = optim_from_bytes::<B, Mlp<B>, _>(self.disc.opt.clone(), b, &p, d)?;
+        if let Some(replay) = state.replay {
+            replay.validate()?;
+            if replay.buffer().capacity() != self.cfg.buffer_size {
+                return Err(mismatch(format!(
+                    "replay capacity {} but the config says {}",
+                    replay.buffer().capacity(),
+                    self.cfg.buffer_size
+                )));
+            }
+            self.replay = replay;
+        }
+        self.obs_norm = state.obs_norm;
+        self.disc.obs_norm = state.disc_obs_norm;
+        self.popart = state.popart;
+        self.param_noise = state.param_noise;
+        self.ou = state.ou;
+        self.rng = state.rng.restore();
+        self.train_steps = state.train_steps;
+        self.last = state.last;
         Ok(())
     }
 }

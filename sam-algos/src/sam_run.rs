@@ -1,11 +1,11 @@
 //! Running SAM: worker threads, evaluation, run directory.
 
 use crate::files::{io_err, write_atomic};
+use crate::run_loop::RunLog;
 use crate::{AlgoError, AllReduce, SamConfig, SamNetworks, SamWorker};
 use burn::tensor::backend::AutodiffBackend;
 use sam_core::{Env, EnvError};
 use sam_data::{Demonstrations, Transition};
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -168,11 +168,7 @@ where
 
 type SamMeta = crate::checkpoint::RunMeta<SamConfig>;
 
-/// Where a resumed run starts.
-struct Resume {
-    dir: PathBuf,
-    meta: SamMeta,
-}
+type Resume = crate::run_loop::Resume<SamConfig>;
 
 #[allow(clippy::too_many_arguments)]
 fn launch<B, F>(
@@ -213,27 +209,6 @@ where
     })
 }
 
-/// Every worker writes its part (state, env snapshot, observation); worker 0 commits.
-fn write_checkpoint<B: AutodiffBackend, G: AllReduce>(
-    worker: &SamWorker<B, G>,
-    env: &dyn Env,
-    obs: &[f32],
-    cfg: &SamConfig,
-    run_dir: &Path,
-    meta: &SamMeta,
-) -> Result<(), AlgoError> {
-    crate::checkpoint::write_collective(
-        worker.group(),
-        run_dir,
-        meta,
-        cfg.keep_checkpoints,
-        |dir| {
-            worker.save_state(dir, cfg.checkpoint_replay)?;
-            crate::checkpoint::save_run_state(dir, worker.rank(), env, obs)
-        },
-    )
-}
-
 fn reset_env(env: &mut dyn Env, seed: Option<u64>) -> Result<Vec<f32>, AlgoError> {
     Ok(env.reset(seed)?)
 }
@@ -250,41 +225,26 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
     meta: &SamMeta,
     resume: Option<&Resume>,
 ) -> Result<Option<SamReport>, AlgoError> {
-    let rank = worker.rank();
-    let lead = rank == 0;
-    let (mut metrics, mut eval_csv) = crate::files::open_logs(
+    let (mut log, restored) = RunLog::open(
+        worker,
+        env,
         run_dir,
-        lead,
-        resume.is_some(),
         "iteration,interactions,wall_seconds,critic_loss,actor_loss,disc_loss,grad_penalty,d_expert,d_policy,q_mean,reward_mean,param_noise_std,updates_per_second,env_steps_per_second",
+        meta,
+        resume,
+        progress,
     )?;
-    let start = Instant::now();
-    let mut report = SamReport {
-        evaluations: Vec::new(),
-        interactions: 0,
-        seconds: 0.0,
-        run_dir: run_dir.to_path_buf(),
-    };
-    let (mut obs, first, mut eval_round, wall_offset) = match resume {
+    let mut obs = match restored {
+        Some(obs) => obs,
         None => {
             worker.behavioural_cloning(cfg.bc_epochs)?;
             let obs = reset_env(env, Some(worker.worker_seed()))?;
             worker.reset_noise();
-            (obs, 1, 0u64, 0.0)
-        }
-        Some(r) => {
-            worker.load_state(&r.dir, &r.meta.files)?;
-            let obs = crate::checkpoint::load_run_state(&r.dir, rank, &r.meta.files, env)?;
-            report.evaluations = r.meta.evaluations.clone();
-            (
-                obs,
-                r.meta.iteration + 1,
-                r.meta.eval_round,
-                r.meta.wall_seconds,
-            )
+            obs
         }
     };
-    for it in first..=iterations {
+    let total = iterations * cfg.workers * cfg.rollout_steps;
+    for it in log.first_iteration()..=iterations {
         let mut new_obs = Vec::with_capacity(cfg.rollout_steps * obs.len());
         for _ in 0..cfg.rollout_steps {
             let action = worker.act_explore(&obs);
@@ -321,84 +281,45 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
         }
         let train_secs = t_train.elapsed().as_secs_f64();
         let interactions = it * cfg.workers * cfg.rollout_steps;
-        let mut evaluated = false;
-        if let (Some(m), true) = (metrics.as_mut(), lead) {
-            let s = worker.stats();
-            let wall = wall_offset + start.elapsed().as_secs_f64();
-            let ups = (cfg.train_steps * (cfg.g_steps + cfg.d_steps)) as f64 / train_secs.max(1e-9);
-            writeln!(
-                m,
-                "{it},{interactions},{wall:.3},{},{},{},{},{},{},{},{},{},{ups:.1},{:.1}",
-                s.critic_loss,
-                s.actor_loss,
-                s.disc.loss,
-                s.disc.penalty,
-                s.disc.d_expert,
-                s.disc.d_policy,
-                s.q_mean,
-                s.reward_mean,
-                s.param_noise_std,
-                interactions as f64 / wall
-            )
-            .map_err(|e| io_err(run_dir, e))?;
-        }
-        if lead && (it.is_multiple_of(cfg.eval_every) || it == iterations) {
-            let eval = eval_env.as_mut().expect("worker 0 has an eval env");
-            let seed = cfg.seed.wrapping_add(10_000_000 + eval_round);
-            let episodes = crate::runner::eval_episodes(
-                eval.as_mut(),
+        let s = worker.stats();
+        let wall = log.wall();
+        let ups = (cfg.train_steps * (cfg.g_steps + cfg.d_steps)) as f64 / train_secs.max(1e-9);
+        log.metrics_row(format_args!(
+            "{it},{interactions},{wall:.3},{},{},{},{},{},{},{},{},{},{ups:.1},{:.1}",
+            s.critic_loss,
+            s.actor_loss,
+            s.disc.loss,
+            s.disc.penalty,
+            s.disc.d_expert,
+            s.disc.d_policy,
+            s.q_mean,
+            s.reward_mean,
+            s.param_noise_std,
+            interactions as f64 / wall
+        ))?;
+        let evaluated = log.lead() && (it.is_multiple_of(cfg.eval_every) || it == iterations);
+        if evaluated {
+            log.evaluate(
+                eval_env.as_mut(),
                 &mut |o| worker.act_eval(o),
                 cfg.eval_episodes,
-                seed,
+                cfg.seed,
+                interactions,
             )?;
-            let mut rets = Vec::with_capacity(episodes.len());
-            for (k, (ret, len)) in episodes.into_iter().enumerate() {
-                if let Some(f) = eval_csv.as_mut() {
-                    writeln!(f, "{},{interactions},{k},{ret},{len}", cfg.seed)
-                        .map_err(|e| io_err(run_dir, e))?;
-                }
-                rets.push(ret);
-            }
-            eval_round += 1;
-            let mean = rets.iter().sum::<f64>() / rets.len() as f64;
-            report.evaluations.push((interactions, mean));
-            if let Some(f) = eval_csv.as_mut() {
-                f.flush().map_err(|e| io_err(run_dir, e))?;
-            }
-            if let Some(m) = metrics.as_mut() {
-                m.flush().map_err(|e| io_err(run_dir, e))?;
-            }
-            evaluated = true;
         }
-        let wall = wall_offset + start.elapsed().as_secs_f64();
-        if lead {
-            let done = (it + 1 - first) as f64;
-            progress(&Progress {
-                interactions,
-                total: iterations * cfg.workers * cfg.rollout_steps,
-                last_eval: report.evaluations.last().map(|e| e.1),
-                wall_seconds: wall,
-                eta_seconds: (wall - wall_offset) / done * (iterations - it) as f64,
-                evaluated,
-            });
-        }
-        let due = cfg.checkpoint_every > 0 && it.is_multiple_of(cfg.checkpoint_every);
-        if due || it == iterations {
-            for f in [metrics.as_mut(), eval_csv.as_mut()].into_iter().flatten() {
-                f.flush().map_err(|e| io_err(run_dir, e))?;
-            }
-            let m = SamMeta {
-                iteration: it,
-                interactions,
-                eval_round,
-                evaluations: report.evaluations.clone(),
-                wall_seconds: wall,
-                ..meta.clone()
-            };
-            write_checkpoint(worker, env, &obs, cfg, run_dir, &m)?;
-        }
+        log.report_progress(it, iterations, interactions, total, evaluated);
+        log.checkpoint_if_due(
+            worker,
+            env,
+            &obs,
+            it,
+            iterations,
+            cfg.checkpoint_every,
+            cfg.keep_checkpoints,
+            interactions,
+        )?;
     }
-    if !lead {
+    if !log.lead() {
         return Ok(None);
     }
     let (actor, norm) = worker.policy();
@@ -423,7 +344,10 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
     crate::save_actor(actor, &run_dir.join("actor"), &spec)?;
     let norm_json = serde_json::to_string(norm).map_err(|e| io_err(run_dir, e))?;
     write_atomic(&run_dir.join("obs_norm.json"), norm_json.as_bytes())?;
-    report.interactions = iterations * cfg.workers * cfg.rollout_steps;
-    report.seconds = wall_offset + start.elapsed().as_secs_f64();
-    Ok(Some(report))
+    Ok(Some(SamReport {
+        seconds: log.wall(),
+        evaluations: log.evaluations,
+        interactions: total,
+        run_dir: run_dir.to_path_buf(),
+    }))
 }
