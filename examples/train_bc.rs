@@ -11,7 +11,7 @@ mod cli;
 
 use clap::Parser;
 use cli::{CommonArgs, progress_printer};
-use sam::algos::{BcConfig, CpuAutodiff, load_config, train_bc};
+use sam::algos::{BcConfig, CpuAutodiff, train_bc};
 use sam::data::Demonstrations;
 
 /// Train the behavioural-cloning baseline from expert demonstrations.
@@ -23,25 +23,8 @@ struct Args {
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let Args { common: args } = Args::parse();
-    let mut cfg: BcConfig = match &args.config {
-        Some(p) => load_config(p)?,
-        None => BcConfig::default(),
-    };
+    let cfg = args.config(BcConfig::default())?;
     let env_id = args.env_id("InvertedPendulum-v5");
-    if let Some(v) = args.demos {
-        cfg.demos = v;
-    }
-    if let Some(v) = args.seed {
-        cfg.seed = v;
-    }
-    if let Some(v) = args.bc_epochs {
-        cfg.epochs = v;
-    }
-    if args.workers.is_some() || args.interactions.is_some() {
-        eprintln!(
-            "note: BC trains on one thread and never interacts; --workers/--interactions are ignored"
-        );
-    }
     cfg.validate()?;
     let demos = Demonstrations::load(args.demo_path(&env_id))?;
     let out = args.out_dir("bc", &env_id, cfg.seed);

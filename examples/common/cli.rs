@@ -38,7 +38,101 @@ pub struct CommonArgs {
     pub bc_epochs: Option<usize>,
 }
 
+/// The config fields the common flags set. `workers` and `interactions` are `None` for a
+/// trainer that has no such field (behavioural cloning).
+pub struct Fields<'a> {
+    /// Expert trajectories.
+    pub demos: &'a mut usize,
+    /// Seed.
+    pub seed: &'a mut u64,
+    /// Behavioural-cloning epochs.
+    pub bc_epochs: &'a mut usize,
+    /// Worker threads.
+    pub workers: Option<&'a mut usize>,
+    /// Interaction budget.
+    pub interactions: Option<&'a mut usize>,
+}
+
+/// A trainer config the common flags override.
+pub trait FlagTarget: serde::de::DeserializeOwned {
+    /// The fields the flags set.
+    fn fields(&mut self) -> Fields<'_>;
+}
+
+impl FlagTarget for sam::algos::SamConfig {
+    fn fields(&mut self) -> Fields<'_> {
+        Fields {
+            demos: &mut self.demos,
+            seed: &mut self.seed,
+            bc_epochs: &mut self.bc_epochs,
+            workers: Some(&mut self.workers),
+            interactions: Some(&mut self.interactions),
+        }
+    }
+}
+
+impl FlagTarget for sam::algos::GailConfig {
+    fn fields(&mut self) -> Fields<'_> {
+        Fields {
+            demos: &mut self.demos,
+            seed: &mut self.seed,
+            bc_epochs: &mut self.bc_epochs,
+            workers: Some(&mut self.workers),
+            interactions: Some(&mut self.interactions),
+        }
+    }
+}
+
+impl FlagTarget for sam::algos::BcConfig {
+    fn fields(&mut self) -> Fields<'_> {
+        Fields {
+            demos: &mut self.demos,
+            seed: &mut self.seed,
+            bc_epochs: &mut self.epochs,
+            workers: None,
+            interactions: None,
+        }
+    }
+}
+
 impl CommonArgs {
+    /// The config: `--config FILE` (any subset of the fields; the rest are the defaults), else
+    /// `default`; then every flag given overrides its field. Flags the trainer has no field for
+    /// are reported on stderr and ignored. The caller validates the result.
+    ///
+    /// # Errors
+    /// The config file cannot be read or parsed.
+    pub fn config<C: FlagTarget>(&self, default: C) -> Result<C, AlgoError> {
+        let mut cfg = match &self.config {
+            Some(p) => sam::algos::load_config(p)?,
+            None => default,
+        };
+        let f = cfg.fields();
+        let set = |field: &mut usize, flag: Option<usize>| {
+            if let Some(v) = flag {
+                *field = v;
+            }
+        };
+        set(f.demos, self.demos);
+        set(f.bc_epochs, self.bc_epochs);
+        if let Some(v) = self.seed {
+            *f.seed = v;
+        }
+        for (field, flag, name) in [
+            (f.workers, self.workers, "--workers"),
+            (f.interactions, self.interactions, "--interactions"),
+        ] {
+            match (field, flag) {
+                (Some(field), flag) => set(field, flag),
+                (None, Some(_)) => {
+                    eprintln!("note: this trainer has no {name} setting; the flag is ignored")
+                }
+                (None, None) => {}
+            }
+        }
+        Ok(cfg)
+    }
+
     /// The task id, or `default`.
     pub fn env_id(&self, default: &str) -> String {
         self.env.clone().unwrap_or_else(|| default.to_string())

@@ -2,9 +2,7 @@
 
 use crate::cli::{CommonArgs, env_factory, progress_printer};
 use clap::Parser;
-use sam::algos::{
-    CpuAutodiff, GailConfig, PolicyOptimizer, RunInfo, load_config, resume_gail, train_gail,
-};
+use sam::algos::{CpuAutodiff, GailConfig, PolicyOptimizer, RunInfo, resume_gail, train_gail};
 use sam::data::Demonstrations;
 
 /// Train GAIL (the seed paper's baseline settings by default) from expert demonstrations.
@@ -56,29 +54,11 @@ pub fn run(
         );
         return Ok(());
     }
-    let mut cfg: GailConfig = match &args.config {
-        Some(p) => load_config(p)?,
-        None => GailConfig {
-            interactions: default_interactions,
-            ..GailConfig::default()
-        },
-    };
     let env_id = args.env_id(default_env);
-    if let Some(v) = args.demos {
-        cfg.demos = v;
-    }
-    if let Some(v) = args.seed {
-        cfg.seed = v;
-    }
-    if let Some(v) = args.workers {
-        cfg.workers = v;
-    }
-    if let Some(v) = args.interactions {
-        cfg.interactions = v;
-    }
-    if let Some(v) = args.bc_epochs {
-        cfg.bc_epochs = v;
-    }
+    let mut cfg = args.config(GailConfig {
+        interactions: default_interactions,
+        ..GailConfig::default()
+    })?;
     if let Some(v) = optimizer {
         cfg.optimizer = v;
     }

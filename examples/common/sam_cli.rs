@@ -2,7 +2,7 @@
 
 use crate::cli::{CommonArgs, env_factory, progress_printer};
 use clap::Parser;
-use sam::algos::{CpuAutodiff, RunInfo, SamConfig, load_config, resume_sam, train_sam};
+use sam::algos::{CpuAutodiff, RunInfo, SamConfig, resume_sam, train_sam};
 use sam::data::Demonstrations;
 
 /// Train SAM (paper settings by default) from expert demonstrations.
@@ -49,29 +49,11 @@ pub fn run(
         );
         return Ok(());
     }
-    let mut cfg: SamConfig = match &args.config {
-        Some(p) => load_config(p)?,
-        None => SamConfig {
-            interactions: default_interactions,
-            ..SamConfig::default()
-        },
-    };
     let env_id = args.env_id(default_env);
-    if let Some(v) = args.demos {
-        cfg.demos = v;
-    }
-    if let Some(v) = args.seed {
-        cfg.seed = v;
-    }
-    if let Some(v) = args.workers {
-        cfg.workers = v;
-    }
-    if let Some(v) = args.interactions {
-        cfg.interactions = v;
-    }
-    if let Some(v) = args.bc_epochs {
-        cfg.bc_epochs = v;
-    }
+    let cfg = args.config(SamConfig {
+        interactions: default_interactions,
+        ..SamConfig::default()
+    })?;
     cfg.validate()?;
     let demos = Demonstrations::load(args.demo_path(&env_id))?;
     let out = args.out_dir("sam", &env_id, cfg.seed);
