@@ -908,8 +908,12 @@ impl<B: AutodiffBackend, G: AllReduce> GailWorker<B, G> {
     }
 }
 
-impl<B: AutodiffBackend, G: AllReduce> crate::run_loop::Checkpointed for GailWorker<B, G> {
+impl<B: AutodiffBackend, G: AllReduce> crate::run_loop::RunWorker for GailWorker<B, G> {
     type Group = G;
+
+    fn act_eval(&self, obs: &[f32]) -> Vec<f32> {
+        GailWorker::act_eval(self, obs)
+    }
 
     fn group(&self) -> &G {
         &self.group

@@ -2,7 +2,7 @@
 
 use crate::files::{io_err, write_atomic};
 use crate::gail::{GailConfig, GailWorker};
-use crate::run_loop::RunLog;
+use crate::run_loop::{RunLog, RunPlan};
 use crate::sam::RewardSource;
 use crate::sam_run::Progress;
 use crate::{AlgoError, AllReduce};
@@ -270,10 +270,19 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
         worker,
         env,
         run_dir,
-        "iteration,g_step,interactions,wall_seconds,surrogate,kl,step_info,clip_fraction,value_loss,entropy,policy_std,reward_mean,env_reward_mean,disc_loss,grad_penalty,d_expert,d_policy,env_steps_per_second",
         meta,
         resume,
         progress,
+        RunPlan {
+            metrics_header: "iteration,g_step,interactions,wall_seconds,surrogate,kl,step_info,clip_fraction,value_loss,entropy,policy_std,reward_mean,env_reward_mean,disc_loss,grad_penalty,d_expert,d_policy,env_steps_per_second",
+            iterations,
+            total: iterations * cfg.interactions_per_iteration(),
+            eval_every: cfg.eval_every,
+            eval_episodes: cfg.eval_episodes,
+            seed: cfg.seed,
+            checkpoint_every: cfg.checkpoint_every,
+            keep_checkpoints: cfg.keep_checkpoints,
+        },
     )?;
     let mut interactions = log.resumed_interactions();
     let mut obs = match restored {
@@ -281,18 +290,11 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
         None => {
             if cfg.bc_epochs > 0 {
                 worker.behavioural_cloning(cfg.bc_epochs)?;
-                log.evaluate(
-                    eval_env.as_mut(),
-                    &mut |o| worker.act_eval(o),
-                    cfg.eval_episodes,
-                    cfg.seed,
-                    0,
-                )?;
+                log.evaluate(worker, eval_env.as_mut(), 0)?;
             }
             env.reset(Some(worker.worker_seed()))?
         }
     };
-    let total = iterations * cfg.interactions_per_iteration();
     for it in log.first_iteration()..=iterations {
         let mut last = None;
         for g in 0..cfg.g_steps {
@@ -331,27 +333,7 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
             last = Some(r);
         }
         drop(last);
-        let evaluated = log.lead() && (it.is_multiple_of(cfg.eval_every) || it == iterations);
-        if evaluated {
-            log.evaluate(
-                eval_env.as_mut(),
-                &mut |o| worker.act_eval(o),
-                cfg.eval_episodes,
-                cfg.seed,
-                interactions,
-            )?;
-        }
-        log.report_progress(it, iterations, interactions, total, evaluated);
-        log.checkpoint_if_due(
-            worker,
-            env,
-            &obs,
-            it,
-            iterations,
-            cfg.checkpoint_every,
-            cfg.keep_checkpoints,
-            interactions,
-        )?;
+        log.end_iteration(worker, eval_env.as_mut(), env, &obs, it, interactions)?;
     }
     if !log.lead() {
         return Ok(None);

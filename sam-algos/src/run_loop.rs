@@ -15,8 +15,9 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// A worker whose whole training state can be written into and read back from a checkpoint.
-pub(crate) trait Checkpointed {
+/// A worker a run loop drives: its whole training state can be written into and read back from
+/// a checkpoint, and it acts without noise for evaluations.
+pub(crate) trait RunWorker {
     /// The worker group it averages with.
     type Group: AllReduce + ?Sized;
     /// Its group (checkpoints are written collectively).
@@ -29,6 +30,29 @@ pub(crate) trait Checkpointed {
     fn save_state(&self, dir: &Path) -> Result<(), AlgoError>;
     /// Restores this worker's files from a committed checkpoint, checking their checksums.
     fn load_state(&mut self, dir: &Path, files: &[FileEntry]) -> Result<(), AlgoError>;
+    /// The noise-free action evaluations use.
+    fn act_eval(&self, obs: &[f32]) -> Vec<f32>;
+}
+
+/// What a loop logs, when it evaluates and checkpoints, and what its progress counts to.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RunPlan {
+    /// The `metrics.csv` header (one column per value the loop writes).
+    pub metrics_header: &'static str,
+    /// Iterations of the whole run.
+    pub iterations: usize,
+    /// Interactions of the whole run (for progress).
+    pub total: usize,
+    /// Evaluate every this many iterations (and after the last).
+    pub eval_every: usize,
+    /// Episodes per evaluation.
+    pub eval_episodes: usize,
+    /// The run's seed (eval seeds are `seed + 10_000_000 + round`; the `eval.csv` seed column).
+    pub seed: u64,
+    /// Checkpoint every this many iterations (0: only after the last).
+    pub checkpoint_every: usize,
+    /// Checkpoints kept.
+    pub keep_checkpoints: usize,
 }
 
 /// Where a resumed run starts: the checkpoint directory and its metadata.
@@ -53,24 +77,25 @@ pub(crate) struct RunLog<'a, C> {
     interactions: usize,
     meta: &'a RunMeta<C>,
     progress: &'a (dyn Fn(&Progress) + Sync),
+    plan: RunPlan,
 }
 
 impl<'a, C: Serialize + Clone> RunLog<'a, C> {
     /// Opens the logs (new, or appended to when resuming). When resuming, also restores the
     /// worker's state and its env from the checkpoint and returns the observation to go on from;
     /// a fresh run returns `None` and the caller starts its episodes.
-    pub(crate) fn open<W: Checkpointed>(
+    pub(crate) fn open<W: RunWorker>(
         worker: &mut W,
         env: &mut dyn Env,
         run_dir: &'a Path,
-        metrics_header: &str,
         meta: &'a RunMeta<C>,
         resume: Option<&Resume<C>>,
         progress: &'a (dyn Fn(&Progress) + Sync),
+        plan: RunPlan,
     ) -> Result<(Self, Option<Vec<f32>>), AlgoError> {
         let lead = worker.rank() == 0;
         let (metrics, eval_csv) =
-            crate::files::open_logs(run_dir, lead, resume.is_some(), metrics_header)?;
+            crate::files::open_logs(run_dir, lead, resume.is_some(), plan.metrics_header)?;
         let mut log = Self {
             run_dir,
             lead,
@@ -84,6 +109,7 @@ impl<'a, C: Serialize + Clone> RunLog<'a, C> {
             interactions: 0,
             meta,
             progress,
+            plan,
         };
         let obs = match resume {
             None => None,
@@ -132,23 +158,27 @@ impl<'a, C: Serialize + Clone> RunLog<'a, C> {
         Ok(())
     }
 
-    /// Runs `episodes` evaluation episodes of `act` on `eval_env` (worker 0; a no-op without an
-    /// eval env), seeded `seed + 10_000_000 + round`, writes one `eval.csv` row per episode,
-    /// flushes the logs and records the mean.
-    pub(crate) fn evaluate(
+    /// Runs the schedule's evaluation episodes of the worker's noise-free actor on `eval_env`
+    /// (worker 0; a no-op without an eval env), seeded `seed + 10_000_000 + round`, writes one
+    /// `eval.csv` row per episode, flushes the logs and records the mean.
+    pub(crate) fn evaluate<W: RunWorker>(
         &mut self,
+        worker: &W,
         eval_env: Option<&mut Box<dyn Env>>,
-        act: &mut dyn FnMut(&[f32]) -> Vec<f32>,
-        episodes: usize,
-        seed: u64,
         interactions: usize,
     ) -> Result<(), AlgoError> {
         let Some(eval) = eval_env else {
             return Ok(());
         };
+        let seed = self.plan.seed;
         let round_seed = seed.wrapping_add(10_000_000 + self.eval_round);
         self.eval_round += 1;
-        let done = crate::runner::eval_episodes(eval.as_mut(), act, episodes, round_seed)?;
+        let done = crate::runner::eval_episodes(
+            eval.as_mut(),
+            &mut |o| worker.act_eval(o),
+            self.plan.eval_episodes,
+            round_seed,
+        )?;
         if let Some(f) = self.eval_csv.as_mut() {
             for (k, (ret, len)) in done.iter().enumerate() {
                 writeln!(f, "{seed},{interactions},{k},{ret},{len}")
@@ -158,6 +188,26 @@ impl<'a, C: Serialize + Clone> RunLog<'a, C> {
         let mean = done.iter().map(|e| e.0).sum::<f64>() / done.len().max(1) as f64;
         self.evaluations.push((interactions, mean));
         self.flush()
+    }
+
+    /// Ends iteration `it`: evaluates when due (worker 0), reports progress, and writes a
+    /// checkpoint when due.
+    pub(crate) fn end_iteration<W: RunWorker>(
+        &mut self,
+        worker: &W,
+        eval_env: Option<&mut Box<dyn Env>>,
+        env: &dyn Env,
+        obs: &[f32],
+        it: usize,
+        interactions: usize,
+    ) -> Result<(), AlgoError> {
+        let s = self.plan;
+        let evaluated = self.lead && (it.is_multiple_of(s.eval_every) || it == s.iterations);
+        if evaluated {
+            self.evaluate(worker, eval_env, interactions)?;
+        }
+        self.report_progress(it, interactions, evaluated);
+        self.checkpoint_if_due(worker, env, obs, it, interactions)
     }
 
     fn flush(&mut self) -> Result<(), AlgoError> {
@@ -170,15 +220,8 @@ impl<'a, C: Serialize + Clone> RunLog<'a, C> {
         Ok(())
     }
 
-    /// Sends a [`Progress`] report after iteration `it` of `iterations` (worker 0 only).
-    pub(crate) fn report_progress(
-        &self,
-        it: usize,
-        iterations: usize,
-        interactions: usize,
-        total: usize,
-        evaluated: bool,
-    ) {
+    /// Sends a [`Progress`] report after iteration `it` (worker 0 only).
+    fn report_progress(&self, it: usize, interactions: usize, evaluated: bool) {
         if !self.lead {
             return;
         }
@@ -186,31 +229,29 @@ impl<'a, C: Serialize + Clone> RunLog<'a, C> {
         let done = (it + 1 - self.first) as f64;
         (self.progress)(&Progress {
             interactions,
-            total,
+            total: self.plan.total,
             last_eval: self.evaluations.last().map(|e| e.1),
             wall_seconds: wall,
-            eta_seconds: (wall - self.wall_offset) / done * (iterations - it) as f64,
+            eta_seconds: (wall - self.wall_offset) / done * (self.plan.iterations - it) as f64,
             evaluated,
         });
     }
 
-    /// Writes a checkpoint after iteration `it` when it is due (every `every` iterations, 0 =
-    /// never, and always after the last one): the logs are flushed, every worker stages its
-    /// state, env snapshot and observation, and worker 0 commits, keeping the last `keep`.
-    #[allow(clippy::too_many_arguments)]
-    pub(crate) fn checkpoint_if_due<W: Checkpointed>(
+    /// Writes a checkpoint after iteration `it` when it is due (every `checkpoint_every`
+    /// iterations, 0 = never, and always after the last one): the logs are flushed, every worker
+    /// stages its state, env snapshot and observation, and worker 0 commits, keeping the last
+    /// `keep_checkpoints`.
+    fn checkpoint_if_due<W: RunWorker>(
         &mut self,
         worker: &W,
         env: &dyn Env,
         obs: &[f32],
         it: usize,
-        iterations: usize,
-        every: usize,
-        keep: usize,
         interactions: usize,
     ) -> Result<(), AlgoError> {
+        let (every, keep) = (self.plan.checkpoint_every, self.plan.keep_checkpoints);
         let due = every > 0 && it.is_multiple_of(every);
-        if !(due || it == iterations) {
+        if !(due || it == self.plan.iterations) {
             return Ok(());
         }
         self.flush()?;

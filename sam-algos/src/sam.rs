@@ -1119,8 +1119,12 @@ impl<B: AutodiffBackend, G: AllReduce> SamWorker<B, G> {
     }
 }
 
-impl<B: AutodiffBackend, G: AllReduce> crate::run_loop::Checkpointed for SamWorker<B, G> {
+impl<B: AutodiffBackend, G: AllReduce> crate::run_loop::RunWorker for SamWorker<B, G> {
     type Group = G;
+
+    fn act_eval(&self, obs: &[f32]) -> Vec<f32> {
+        SamWorker::act_eval(self, obs)
+    }
 
     fn group(&self) -> &G {
         &self.group

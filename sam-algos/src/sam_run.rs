@@ -1,7 +1,7 @@
 //! Running SAM: worker threads, evaluation, run directory.
 
 use crate::files::{io_err, write_atomic};
-use crate::run_loop::RunLog;
+use crate::run_loop::{RunLog, RunPlan};
 use crate::{AlgoError, AllReduce, SamConfig, SamNetworks, SamWorker};
 use burn::tensor::backend::AutodiffBackend;
 use sam_core::{Env, EnvError};
@@ -229,10 +229,19 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
         worker,
         env,
         run_dir,
-        "iteration,interactions,wall_seconds,critic_loss,actor_loss,disc_loss,grad_penalty,d_expert,d_policy,q_mean,reward_mean,param_noise_std,updates_per_second,env_steps_per_second",
         meta,
         resume,
         progress,
+        RunPlan {
+            metrics_header: "iteration,interactions,wall_seconds,critic_loss,actor_loss,disc_loss,grad_penalty,d_expert,d_policy,q_mean,reward_mean,param_noise_std,updates_per_second,env_steps_per_second",
+            iterations,
+            total: iterations * cfg.workers * cfg.rollout_steps,
+            eval_every: cfg.eval_every,
+            eval_episodes: cfg.eval_episodes,
+            seed: cfg.seed,
+            checkpoint_every: cfg.checkpoint_every,
+            keep_checkpoints: cfg.keep_checkpoints,
+        },
     )?;
     let mut obs = match restored {
         Some(obs) => obs,
@@ -297,27 +306,7 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
             s.param_noise_std,
             interactions as f64 / wall
         ))?;
-        let evaluated = log.lead() && (it.is_multiple_of(cfg.eval_every) || it == iterations);
-        if evaluated {
-            log.evaluate(
-                eval_env.as_mut(),
-                &mut |o| worker.act_eval(o),
-                cfg.eval_episodes,
-                cfg.seed,
-                interactions,
-            )?;
-        }
-        log.report_progress(it, iterations, interactions, total, evaluated);
-        log.checkpoint_if_due(
-            worker,
-            env,
-            &obs,
-            it,
-            iterations,
-            cfg.checkpoint_every,
-            cfg.keep_checkpoints,
-            interactions,
-        )?;
+        log.end_iteration(worker, eval_env.as_mut(), env, &obs, it, interactions)?;
     }
     if !log.lead() {
         return Ok(None);
