@@ -59,29 +59,23 @@ pub trait FlagTarget: serde::de::DeserializeOwned {
     fn fields(&mut self) -> Fields<'_>;
 }
 
-impl FlagTarget for sam::algos::SamConfig {
-    fn fields(&mut self) -> Fields<'_> {
-        Fields {
-            demos: &mut self.demos,
-            seed: &mut self.seed,
-            bc_epochs: &mut self.bc_epochs,
-            workers: Some(&mut self.workers),
-            interactions: Some(&mut self.interactions),
+/// SAM and GAIL configs have every field under the same name.
+macro_rules! flag_target {
+    ($($ty:ty),*) => {$(
+        impl FlagTarget for $ty {
+            fn fields(&mut self) -> Fields<'_> {
+                Fields {
+                    demos: &mut self.demos,
+                    seed: &mut self.seed,
+                    bc_epochs: &mut self.bc_epochs,
+                    workers: Some(&mut self.workers),
+                    interactions: Some(&mut self.interactions),
+                }
+            }
         }
-    }
+    )*};
 }
-
-impl FlagTarget for sam::algos::GailConfig {
-    fn fields(&mut self) -> Fields<'_> {
-        Fields {
-            demos: &mut self.demos,
-            seed: &mut self.seed,
-            bc_epochs: &mut self.bc_epochs,
-            workers: Some(&mut self.workers),
-            interactions: Some(&mut self.interactions),
-        }
-    }
-}
+flag_target!(sam::algos::SamConfig, sam::algos::GailConfig);
 
 impl FlagTarget for sam::algos::BcConfig {
     fn fields(&mut self) -> Fields<'_> {
