@@ -9,11 +9,19 @@
 //! Every run goes to `<out>/<algo>/<env>-s<seed>` (a complete run directory is reused, not
 //! re-run, so an interrupted grid continues where it stopped); the summary goes to
 //! `<out>/summary.{csv,md}` and the figures to `<out>/figures/`.
+//!
+//! Ablations: give the variant as a config file and its own folder, e.g.
+//! `--algos sam --sam-config nstep1.toml --out runs/ablation-nstep1` with `nstep = 1` in the
+//! file; `--example plot` then draws the folders side by side.
+
+#[path = "common/failure.rs"]
+mod failure;
+use failure::Failure;
 
 use clap::Parser;
 use sam::algos::{
-    AlgoError, BcConfig, CpuAutodiff, GailConfig, PolicyOptimizer, SamConfig, train_bc, train_gail,
-    train_sam,
+    AlgoError, BcConfig, CpuAutodiff, GailConfig, PolicyOptimizer, SamConfig, load_config,
+    train_bc, train_gail, train_sam,
 };
 use sam::data::Demonstrations;
 use sam::plot::{PlotOptions, RunData, plot_grid, plot_task};
@@ -60,6 +68,36 @@ struct Args {
     /// Output folder.
     #[arg(long, default_value = "runs/benchmark")]
     out: PathBuf,
+    /// SAM config file (TOML or JSON, any subset of the fields) every SAM run starts from, e.g.
+    /// for an ablation grid into its own `--out`; seed, workers, interactions and demos still
+    /// come from the flags.
+    #[arg(long)]
+    sam_config: Option<PathBuf>,
+    /// GAIL config file every GAIL run starts from (the optimiser comes from the algorithm name;
+    /// seed, workers, interactions and demos from the flags).
+    #[arg(long)]
+    gail_config: Option<PathBuf>,
+}
+
+/// The base configs of the grid's SAM and GAIL runs.
+struct Bases {
+    sam: SamConfig,
+    gail: GailConfig,
+}
+
+impl Bases {
+    fn load(args: &Args) -> Result<Self, AlgoError> {
+        Ok(Self {
+            sam: match &args.sam_config {
+                Some(p) => load_config(p)?,
+                None => SamConfig::default(),
+            },
+            gail: match &args.gail_config {
+                Some(p) => load_config(p)?,
+                None => GailConfig::default(),
+            },
+        })
+    }
 }
 
 #[derive(Debug, Clone)]
@@ -88,7 +126,11 @@ fn complete(dir: &Path) -> bool {
         && (dir.join("actor.mpk").is_file() || dir.join("policy.mpk").is_file())
 }
 
-fn run_job(job: &Job, args: &Args) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+fn run_job(
+    job: &Job,
+    args: &Args,
+    bases: &Bases,
+) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
     let demos = Demonstrations::load(format!("data/demos/{}.npz", job.env))?;
     let device = Default::default();
     let quiet = |_: &sam::algos::Progress| {};
@@ -100,7 +142,7 @@ fn run_job(job: &Job, args: &Args) -> Result<(), Box<dyn std::error::Error + Sen
                 workers: args.workers,
                 interactions: args.interactions,
                 demos: args.demos,
-                ..SamConfig::default()
+                ..bases.sam.clone()
             };
             train_sam::<CpuAutodiff, _>(
                 |_| make_env(&job.env),
@@ -122,7 +164,7 @@ fn run_job(job: &Job, args: &Args) -> Result<(), Box<dyn std::error::Error + Sen
                 } else {
                     PolicyOptimizer::Ppo
                 },
-                ..GailConfig::default()
+                ..bases.gail.clone()
             };
             train_gail::<CpuAutodiff, _>(
                 |_| make_env(&job.env),
@@ -181,7 +223,7 @@ fn mean_std(v: &[f64]) -> (f64, f64) {
     (m, s)
 }
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
+fn main() -> Result<(), Failure> {
     let args = Args::parse();
     for a in &args.algos {
         if !["sam", "gail-trpo", "gail-ppo", "bc"].contains(&a.as_str()) {
@@ -194,6 +236,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         if !sam::envs::ENV_IDS.contains(&e.as_str()) {
             return Err(format!("unknown task `{e}`: one of {:?}", sam::envs::ENV_IDS).into());
         }
+    }
+    let bases = Bases::load(&args)?;
+    for (name, cfg) in [
+        ("sam", bases.sam.validate()),
+        ("gail", bases.gail.validate()),
+    ] {
+        cfg.map_err(|e| format!("--{name}-config: {e}"))?;
     }
     let mut jobs = Vec::new();
     for env in &args.envs {
@@ -227,7 +276,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     let next = queue.lock().unwrap_or_else(|p| p.into_inner()).next();
                     let Some(job) = next else { break };
                     let t = std::time::Instant::now();
-                    match run_job(&job, &args) {
+                    match run_job(&job, &args, &bases) {
                         Ok(()) => println!(
                             "[{:7.0}s] {} {} seed {}: done in {:.0} s",
                             started.elapsed().as_secs_f64(),

@@ -7,11 +7,15 @@
 //! cargo run --release --example hopper_gail -- --optimizer ppo
 //! ```
 
+#[path = "common/failure.rs"]
+mod failure;
+use failure::Failure;
+
 #[path = "common/cli.rs"]
 mod cli;
 #[path = "common/gail_cli.rs"]
 mod gail_cli;
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    gail_cli::run("Hopper-v5", 1_000_000)
+fn main() -> Result<(), Failure> {
+    Ok(gail_cli::run("Hopper-v5", 1_000_000)?)
 }

@@ -5,11 +5,15 @@
 //! cargo run --release --example hopper_sam
 //! ```
 
+#[path = "common/failure.rs"]
+mod failure;
+use failure::Failure;
+
 #[path = "common/cli.rs"]
 mod cli;
 #[path = "common/sam_cli.rs"]
 mod sam_cli;
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    sam_cli::run("Hopper-v5", 200_000)
+fn main() -> Result<(), Failure> {
+    Ok(sam_cli::run("Hopper-v5", 200_000)?)
 }

@@ -9,6 +9,10 @@
 //! cargo run --release --example plot -- runs/sam/Hopper-v5-s0 runs/gail-trpo --out hopper.png
 //! ```
 
+#[path = "common/failure.rs"]
+mod failure;
+use failure::Failure;
+
 use clap::Parser;
 use sam::plot::{PlotOptions, RunData, plot_grid, plot_task, tasks};
 use std::path::{Path, PathBuf};
@@ -49,7 +53,7 @@ fn find_runs(p: &Path, out: &mut Vec<PathBuf>) -> std::io::Result<()> {
     Ok(())
 }
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
+fn main() -> Result<(), Failure> {
     let args = Args::parse();
     let mut dirs = Vec::new();
     for p in &args.runs {

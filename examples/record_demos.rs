@@ -4,6 +4,10 @@
 //! cargo run --release --example record_demos -- --env Hopper-v5 --policy runs/expert/Hopper-v5-s0/actor_best.mpk --episodes 32
 //! ```
 
+#[path = "common/failure.rs"]
+mod failure;
+use failure::Failure;
+
 use clap::Parser;
 use sam::algos::{Cpu, load_actor, tensor2, values};
 use sam::core::Env;
@@ -30,7 +34,7 @@ struct Args {
     out: Option<PathBuf>,
 }
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
+fn main() -> Result<(), Failure> {
     let args = Args::parse();
     let device = Default::default();
     let (actor, spec) = load_actor::<Cpu>(&args.policy, &device)?;

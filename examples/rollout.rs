@@ -4,6 +4,10 @@
 //! cargo run --release --example rollout -- --env Hopper-v5 --episodes 10 --seed 0
 //! ```
 
+#[path = "common/failure.rs"]
+mod failure;
+use failure::Failure;
+
 use clap::Parser;
 use rand::{SeedableRng, rngs::StdRng};
 use sam::core::Env;
@@ -24,7 +28,7 @@ struct Args {
     seed: u64,
 }
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
+fn main() -> Result<(), Failure> {
     let args = Args::parse();
     let mut env = sam::envs::make(&args.env)?;
     let space = env.action_space().clone();

@@ -6,13 +6,16 @@
 //! cargo run --release --example train_bc -- --env Hopper-v5 --demos 4 --bc-epochs 200
 //! ```
 
+#[path = "common/failure.rs"]
+mod failure;
+use failure::Failure;
+
 #[path = "common/cli.rs"]
 mod cli;
 
 use clap::Parser;
 use cli::{CommonArgs, progress_printer};
 use sam::algos::{BcConfig, CpuAutodiff, train_bc};
-use sam::data::Demonstrations;
 
 /// Train the behavioural-cloning baseline from expert demonstrations.
 #[derive(Parser)]
@@ -21,12 +24,12 @@ struct Args {
     common: CommonArgs,
 }
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
+fn main() -> Result<(), Failure> {
     let Args { common: args } = Args::parse();
     let cfg = args.config(BcConfig::default())?;
     let env_id = args.env_id("InvertedPendulum-v5");
     cfg.validate()?;
-    let demos = Demonstrations::load(args.demo_path(&env_id))?;
+    let demos = args.demos_for(&env_id)?;
     let out = args.out_dir("bc", &env_id, cfg.seed);
     println!(
         "BC on {env_id}: {} expert trajectories, {} epochs -> {}",

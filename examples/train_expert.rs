@@ -5,6 +5,10 @@
 //! cargo run --release --example train_expert -- --env Hopper-v5 --steps 1000000 --seed 0
 //! ```
 
+#[path = "common/failure.rs"]
+mod failure;
+use failure::Failure;
+
 use clap::Parser;
 use sam::algos::{CpuAutodiff, Td3Config, single_threaded, train_td3};
 use std::path::PathBuf;
@@ -36,7 +40,7 @@ struct Args {
     config: Option<PathBuf>,
 }
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
+fn main() -> Result<(), Failure> {
     let args = Args::parse();
     let mut cfg: Td3Config = match &args.config {
         Some(p) => serde_json::from_str(&std::fs::read_to_string(p)?)?,

@@ -4,11 +4,15 @@
 //! cargo run --release --example train_gail -- --env InvertedPendulum-v5 --optimizer ppo
 //! ```
 
+#[path = "common/failure.rs"]
+mod failure;
+use failure::Failure;
+
 #[path = "common/cli.rs"]
 mod cli;
 #[path = "common/gail_cli.rs"]
 mod gail_cli;
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    gail_cli::run("InvertedPendulum-v5", 200_000)
+fn main() -> Result<(), Failure> {
+    Ok(gail_cli::run("InvertedPendulum-v5", 200_000)?)
 }

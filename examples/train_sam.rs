@@ -4,11 +4,15 @@
 //! cargo run --release --example train_sam -- --env InvertedPendulum-v5 --interactions 10000
 //! ```
 
+#[path = "common/failure.rs"]
+mod failure;
+use failure::Failure;
+
 #[path = "common/cli.rs"]
 mod cli;
 #[path = "common/sam_cli.rs"]
 mod sam_cli;
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    sam_cli::run("InvertedPendulum-v5", 100_000)
+fn main() -> Result<(), Failure> {
+    Ok(sam_cli::run("InvertedPendulum-v5", 100_000)?)
 }

@@ -139,6 +139,33 @@ impl CommonArgs {
             .unwrap_or_else(|| PathBuf::from(format!("data/demos/{env_id}.npz")))
     }
 
+    /// The demonstrations for `env_id` (a known task id) from `--demo-file` or the shipped file.
+    ///
+    /// # Errors
+    /// An unknown task id, a missing file (with what to do about it) or a bad file.
+    pub fn demos_for(
+        &self,
+        env_id: &str,
+    ) -> Result<sam::data::Demonstrations, Box<dyn std::error::Error>> {
+        if !sam::envs::ENV_IDS.contains(&env_id) {
+            return Err(format!(
+                "unknown task `{env_id}`: use one of {}",
+                sam::envs::ENV_IDS.join(", ")
+            )
+            .into());
+        }
+        let path = self.demo_path(env_id);
+        if !path.exists() {
+            return Err(format!(
+                "no demonstrations at {}: pass --demo-file FILE, or record them from an expert actor with \
+                 `cargo run --release --example record_demos -- --env {env_id} --policy ACTOR.mpk`",
+                path.display()
+            )
+            .into());
+        }
+        Ok(sam::data::Demonstrations::load(&path)?)
+    }
+
     /// The run directory.
     pub fn out_dir(&self, algo: &str, env_id: &str, seed: u64) -> PathBuf {
         self.out

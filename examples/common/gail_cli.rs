@@ -3,7 +3,6 @@
 use crate::cli::{CommonArgs, env_factory, progress_printer};
 use clap::Parser;
 use sam::algos::{CpuAutodiff, GailConfig, PolicyOptimizer, RunInfo, resume_gail, train_gail};
-use sam::data::Demonstrations;
 
 /// Train GAIL (the seed paper's baseline settings by default) from expert demonstrations.
 #[derive(Parser)]
@@ -31,7 +30,7 @@ pub fn run(
     } = Args::parse();
     if let Some(dir) = resume {
         let info = RunInfo::load(&dir)?;
-        let demos = Demonstrations::load(args.demo_path(&info.env))?;
+        let demos = args.demos_for(&info.env)?;
         println!(
             "resuming {} on {} from {} (newest checkpoint)",
             info.algorithm,
@@ -63,7 +62,7 @@ pub fn run(
         cfg.optimizer = v;
     }
     cfg.validate()?;
-    let demos = Demonstrations::load(args.demo_path(&env_id))?;
+    let demos = args.demos_for(&env_id)?;
     let algo = match cfg.optimizer {
         PolicyOptimizer::Trpo => "gail-trpo",
         PolicyOptimizer::Ppo => "gail-ppo",

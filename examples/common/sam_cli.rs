@@ -3,7 +3,6 @@
 use crate::cli::{CommonArgs, env_factory, progress_printer};
 use clap::Parser;
 use sam::algos::{CpuAutodiff, RunInfo, SamConfig, resume_sam, train_sam};
-use sam::data::Demonstrations;
 
 /// Train SAM (paper settings by default) from expert demonstrations.
 #[derive(Parser)]
@@ -27,7 +26,7 @@ pub fn run(
     } = Args::parse();
     if let Some(dir) = resume {
         let info = RunInfo::load(&dir)?;
-        let demos = Demonstrations::load(args.demo_path(&info.env))?;
+        let demos = args.demos_for(&info.env)?;
         println!(
             "resuming SAM on {} from {} (newest checkpoint)",
             info.env,
@@ -55,7 +54,7 @@ pub fn run(
         ..SamConfig::default()
     })?;
     cfg.validate()?;
-    let demos = Demonstrations::load(args.demo_path(&env_id))?;
+    let demos = args.demos_for(&env_id)?;
     let out = args.out_dir("sam", &env_id, cfg.seed);
     let stats = demos.first(cfg.demos)?.stats()?;
     println!(

@@ -93,6 +93,35 @@ impl RunInfo {
     /// # Errors
     /// [`AlgoError::Io`] if missing, [`AlgoError::ConfigFile`] if malformed.
     pub fn load(run_dir: &Path) -> Result<Self, AlgoError> {
-        crate::files::load_config(&run_dir.join("run.json"))
+        let path = run_dir.join("run.json");
+        if !path.is_file() {
+            return Err(AlgoError::Io {
+                path: path.display().to_string(),
+                message: "not found: is this a run directory written by train_sam, train_gail \
+                          or train_bc?"
+                    .into(),
+            });
+        }
+        crate::files::load_config(&path)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_folder_without_run_json_is_named_as_not_a_run_directory() {
+        let dir = std::env::temp_dir().join(format!("sam-runinfo-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let err = RunInfo::load(&dir).unwrap_err().to_string();
+        assert!(
+            err.contains("run.json") && err.contains("run directory"),
+            "{err}"
+        );
+        std::fs::write(dir.join("run.json"), "{").unwrap();
+        let err = RunInfo::load(&dir).unwrap_err();
+        assert!(matches!(err, AlgoError::ConfigFile { .. }), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }
