@@ -478,9 +478,17 @@ fn commit<C: Serialize + Clone>(
     Ok(())
 }
 
+/// Where a resumed run starts: the checkpoint directory and its metadata.
+pub(crate) struct Resume<C> {
+    pub dir: PathBuf,
+    pub meta: RunMeta<C>,
+}
+
 /// A checkpoint opened for resuming, checked against the env and demonstrations given.
 pub(crate) struct Opened<C> {
-    pub dir: PathBuf,
+    /// Where the run starts again (the checkpoint as stored).
+    pub resume: Resume<C>,
+    /// The metadata of the continued run (the config with the budget given).
     pub meta: RunMeta<C>,
     pub cfg: C,
     pub space: sam_core::BoxSpace,
@@ -571,9 +579,11 @@ where
     truncate_csv(&run_dir.join("eval.csv"), |f| {
         col(f, 1).is_some_and(|v| v <= n)
     })?;
+    let mut continued = meta.clone();
+    continued.config = cfg.clone();
     Ok(Opened {
-        dir,
-        meta,
+        resume: Resume { dir, meta },
+        meta: continued,
         cfg,
         space,
         expert,

@@ -4,7 +4,7 @@
 //! The loops themselves stay in `sam_run` and `gail_run` and read like their algorithms; this
 //! module holds what is the same in both.
 
-use crate::checkpoint::{FileEntry, RunMeta};
+use crate::checkpoint::{FileEntry, Resume, RunMeta};
 use crate::files::io_err;
 use crate::sam_run::Progress;
 use crate::{AlgoError, AllReduce};
@@ -12,7 +12,7 @@ use sam_core::Env;
 use serde::Serialize;
 use std::fs::File;
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
 
 /// A worker a run loop drives: its whole training state can be written into and read back from
@@ -53,12 +53,6 @@ pub(crate) struct RunPlan {
     pub checkpoint_every: usize,
     /// Checkpoints kept.
     pub keep_checkpoints: usize,
-}
-
-/// Where a resumed run starts: the checkpoint directory and its metadata.
-pub(crate) struct Resume<C> {
-    pub dir: PathBuf,
-    pub meta: RunMeta<C>,
 }
 
 /// One worker's side of a run: its logs (worker 0 only), clock, evaluations and checkpoints.

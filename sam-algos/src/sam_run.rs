@@ -139,36 +139,25 @@ where
     B: AutodiffBackend,
     F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
 {
-    let crate::checkpoint::Opened {
-        dir,
-        meta,
-        cfg,
-        space,
-        expert,
-    } = crate::checkpoint::open_latest::<SamConfig, F>(&make_env, demos, run_dir, interactions)?;
-    let resume = Resume {
-        dir,
-        meta: meta.clone(),
-    };
-    let mut meta = meta;
-    meta.config = cfg.clone();
+    let opened =
+        crate::checkpoint::open_latest::<SamConfig, F>(&make_env, demos, run_dir, interactions)?;
     launch::<B, F>(
         make_env,
-        expert.as_ref(),
-        cfg,
-        &space,
-        resume.meta.obs_dim,
+        opened.expert.as_ref(),
+        opened.cfg,
+        &opened.space,
+        opened.meta.obs_dim,
         run_dir,
         device,
         progress,
-        meta,
-        Some(&resume),
+        opened.meta,
+        Some(&opened.resume),
     )
 }
 
 type SamMeta = crate::checkpoint::RunMeta<SamConfig>;
 
-type Resume = crate::run_loop::Resume<SamConfig>;
+type Resume = crate::checkpoint::Resume<SamConfig>;
 
 #[allow(clippy::too_many_arguments)]
 fn launch<B, F>(
