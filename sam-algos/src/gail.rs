@@ -135,7 +135,7 @@ pub struct GailConfig {
     pub gp_norm: GpNorm,
     /// One-sided label smoothing (true).
     pub label_smoothing: bool,
-    /// Reward variant (saturating).
+    /// Reward variant: `Saturating` (the paper), `NonSaturating` or `Logit`.
     pub reward: RewardKind,
     /// Reward source: the discriminator (imitation) or the environment (plain TRPO/PPO).
     pub reward_source: RewardSource,

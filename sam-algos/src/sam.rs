@@ -21,13 +21,21 @@ use sam_data::{Demonstrations, NStep, PrioritizedReplay, Transition};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-/// Which function of the discriminator's output is the reward (seed, section 2).
+/// Which function of the discriminator's output `D = sigmoid(logit)` is the reward (seed,
+/// section 2; `Logit` is not in the paper).
+///
+/// The sign matters on tasks that end early: a reward that is always positive (`Saturating`)
+/// pays for surviving, one that is always negative (`NonSaturating`) pays for ending the episode
+/// (Kostrikov et al. 2019); `Logit` is positive where the expert is likelier and negative
+/// elsewhere.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum RewardKind {
-    /// `-log(1 - D(s, a) + 1e-8)` (the paper's choice).
+    /// `-log(1 - D(s, a) + 1e-8)`, always >= 0 (the paper's choice).
     Saturating,
-    /// `log(D(s, a) + 1e-8)`.
+    /// `log(D(s, a) + 1e-8)`, always <= 0.
     NonSaturating,
+    /// `log D - log(1 - D)`, i.e. the logit itself (the AIRL / DAC form), of either sign.
+    Logit,
 }
 
 /// Where the actor-critic's reward comes from.
@@ -126,7 +134,7 @@ pub struct SamConfig {
     pub gp_norm: GpNorm,
     /// One-sided label smoothing: expert labels drawn from `U(0.7, 1.2)` (true).
     pub label_smoothing: bool,
-    /// Reward variant (saturating).
+    /// Reward variant: `Saturating` (the paper), `NonSaturating` or `Logit`.
     pub reward: RewardKind,
     /// Reward source: the discriminator (imitation, default) or the env (plain RL).
     pub reward_source: RewardSource,
@@ -535,10 +543,12 @@ fn reward_from_logits<B: burn::tensor::backend::Backend>(
     logits: Tensor<B, 2>,
     kind: RewardKind,
 ) -> Tensor<B, 2> {
-    let d = activation::sigmoid(logits);
     match kind {
-        RewardKind::Saturating => (d.neg().add_scalar(1.0 + 1e-8)).log().neg(),
-        RewardKind::NonSaturating => d.add_scalar(1e-8).log(),
+        RewardKind::Saturating => (activation::sigmoid(logits).neg().add_scalar(1.0 + 1e-8))
+            .log()
+            .neg(),
+        RewardKind::NonSaturating => activation::sigmoid(logits).add_scalar(1e-8).log(),
+        RewardKind::Logit => logits,
     }
 }
 
@@ -1275,5 +1285,38 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run_loop::RunWorker for SamWorker<
         self.train_steps = state.train_steps;
         self.last = state.last;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod reward_tests {
+    use super::*;
+
+    type B = burn::backend::NdArray;
+
+    fn rewards(kind: RewardKind, logits: &[f32]) -> Vec<f32> {
+        let dev = Default::default();
+        values(reward_from_logits(tensor2::<B>(logits, 1, &dev), kind))
+    }
+
+    #[test]
+    fn reward_variants_match_their_formulas() {
+        let logits = [-2.0_f32, 0.0, 3.0];
+        let sig = |l: f32| 1.0 / (1.0 + (-l).exp());
+        let sat = rewards(RewardKind::Saturating, &logits);
+        let non = rewards(RewardKind::NonSaturating, &logits);
+        let logit = rewards(RewardKind::Logit, &logits);
+        for (i, &l) in logits.iter().enumerate() {
+            let d = sig(l);
+            assert!((sat[i] - -(1.0 - d + 1e-8).ln()).abs() < 1e-6, "{sat:?}");
+            assert!((non[i] - (d + 1e-8).ln()).abs() < 1e-6, "{non:?}");
+            assert_eq!(logit[i], l);
+            // log D - log(1 - D) is the sum of the other two.
+            assert!((logit[i] - (non[i] + sat[i])).abs() < 1e-5);
+        }
+        // At D = 1/2: ln 2, -ln 2 and 0.
+        assert!((sat[1] - std::f32::consts::LN_2).abs() < 1e-6);
+        assert!((non[1] + std::f32::consts::LN_2).abs() < 1e-6);
+        assert!(sat.iter().all(|&r| r >= 0.0) && non.iter().all(|&r| r <= 0.0));
     }
 }
