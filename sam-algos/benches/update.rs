@@ -1,5 +1,7 @@
-//! Cost of one critic update (64-64 leaky ReLU + layer norm, Adam) at batch 32 and 256, and of
-//! batch-1 actor inference, on burn's ndarray and flex backends, one thread.
+//! Cost of one critic update (64-64 leaky ReLU + layer norm, Adam) at batch 32 and 256, of
+//! batch-1 actor inference, and of SAM's n-step re-scoring (a 64-64 leaky-ReLU + layer-norm
+//! discriminator forward over the 32 x 96 = 3 072 transitions of a batch's windows, no autodiff),
+//! on burn's ndarray and flex backends, one thread.
 //! Run: `cargo bench -p sam-algos --bench update`.
 #![allow(missing_docs)] // criterion_group! generates undocumented items
 
@@ -7,7 +9,7 @@ use burn::backend::{Autodiff, Flex, NdArray};
 use burn::optim::{GradientsParams, Optimizer};
 use burn::tensor::backend::Backend;
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use sam_algos::{Activation, DeterministicActor, Init, QNetwork, adam, tensor2};
+use sam_algos::{Activation, DeterministicActor, Init, MlpConfig, QNetwork, adam, tensor2};
 use sam_core::BoxSpace;
 use std::hint::black_box;
 
@@ -65,6 +67,16 @@ fn bench_backend<B: Backend>(c: &mut Criterion, name: &str) {
     let o = data(1, OBS, 0.3);
     c.bench_function(&format!("actor_inference_batch1_{name}"), |b| {
         pool.install(|| b.iter(|| black_box(actor.forward(tensor2(&o, OBS, &dev)).into_data())))
+    });
+    let disc = MlpConfig::new(OBS + ACT, vec![64, 64], 1)
+        .with_activation(Activation::LeakyRelu(0.2))
+        .with_layer_norm(true)
+        .init::<B>(&dev);
+    let rows = data(32 * 96, OBS + ACT, 0.21);
+    c.bench_function(&format!("disc_rescore_3072_{name}"), |b| {
+        pool.install(|| {
+            b.iter(|| black_box(disc.forward(tensor2(&rows, OBS + ACT, &dev)).into_data()))
+        })
     });
 }
 
