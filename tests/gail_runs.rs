@@ -1,6 +1,8 @@
 //! GAIL, TRPO, PPO and BC end to end: learning on InvertedPendulum from the env reward and from
 //! demonstrations, bit-reproducibility, config errors.
 
+mod common;
+
 use sam::algos::{
     AlgoError, BcConfig, CpuAutodiff, GailConfig, GailReport, PolicyOptimizer, RewardSource,
     load_config, resume_gail, train_bc, train_gail,
@@ -86,9 +88,37 @@ fn gail_ppo_imitates_inverted_pendulum_from_four_demonstrations() {
         "policy.mpk",
         "policy.json",
         "obs_norm.json",
+        "policy_best.mpk",
+        "obs_norm_best.json",
     ] {
         assert!(dir.join(f).exists(), "{f} written");
     }
+    // The saved final and best policies replay their evaluation rounds exactly.
+    let rounds = common::eval_rounds(&dir);
+    let mean = |k: usize| {
+        rounds[k]
+            .1
+            .iter()
+            .map(|e| e.0.parse::<f64>().unwrap())
+            .sum::<f64>()
+            / rounds[k].1.len() as f64
+    };
+    let best = (0..rounds.len()).fold(0, |b, k| if mean(k) > mean(b) { k } else { b });
+    let seed = 1;
+    common::replay(
+        &dir,
+        sam::algos::Saved::Final,
+        seed,
+        rounds.len() - 1,
+        "InvertedPendulum-v5",
+    );
+    common::replay(
+        &dir,
+        sam::algos::Saved::Best,
+        seed,
+        best,
+        "InvertedPendulum-v5",
+    );
     std::fs::remove_dir_all(dir).ok();
 }
 

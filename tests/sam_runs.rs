@@ -1,5 +1,8 @@
 //! SAM end to end on tiny budgets: run outputs, bit-reproducibility, config errors.
 
+mod common;
+
+use common::{eval_rounds, replay};
 use sam::algos::{AlgoError, CpuAutodiff, SamConfig, train_sam};
 use sam::data::Demonstrations;
 use std::path::{Path, PathBuf};
@@ -195,4 +198,72 @@ fn the_actor_critic_alone_learns_inverted_pendulum_from_the_env_reward() {
         "best evaluation return {best} ({:?})",
         report.evaluations
     );
+}
+
+#[test]
+fn the_saved_final_and_best_policies_replay_their_evaluations_exactly() {
+    use sam::algos::{Saved, TrainedPolicy};
+    let dir = tmp("saved");
+    let cfg = SamConfig {
+        interactions: 160,
+        ..tiny(3, 2)
+    };
+    run(cfg, &dir).unwrap();
+    let rounds = eval_rounds(&dir);
+    let means: Vec<f64> = rounds
+        .iter()
+        .map(|(_, eps)| {
+            eps.iter().map(|e| e.0.parse::<f64>().unwrap()).sum::<f64>() / eps.len() as f64
+        })
+        .collect();
+    // The first round with the highest mean is the best (later ties do not replace it).
+    let best = (0..means.len()).fold(0, |b, k| if means[k] > means[b] { k } else { b });
+    assert!(means.len() >= 4, "{means:?}");
+    replay(
+        &dir,
+        Saved::Final,
+        3,
+        means.len() - 1,
+        "InvertedPendulum-v5",
+    );
+    replay(&dir, Saved::Best, 3, best, "InvertedPendulum-v5");
+    let p = TrainedPolicy::<sam::algos::Cpu>::load(&dir, Saved::Best, &Default::default()).unwrap();
+    assert!(p.normalizes() && p.obs_dim() == 4);
+    let mut p = p;
+    let err = sam::core::Actor::act(&mut p, &[0.0; 3]).unwrap_err();
+    assert!(err.to_string().contains('4'), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+
+    // Without observation normalisation no normaliser is written or applied.
+    let raw = tmp("saved-raw");
+    run(
+        SamConfig {
+            normalize_obs: false,
+            ..tiny(3, 1)
+        },
+        &raw,
+    )
+    .unwrap();
+    assert!(!raw.join("obs_norm.json").exists() && !raw.join("obs_norm_best.json").exists());
+    replay(
+        &raw,
+        Saved::Final,
+        3,
+        eval_rounds(&raw).len() - 1,
+        "InvertedPendulum-v5",
+    );
+    std::fs::remove_dir_all(&raw).ok();
+
+    // A folder without a policy says what it expected.
+    let empty = tmp("saved-empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    let err = TrainedPolicy::<sam::algos::Cpu>::load(&empty, Saved::Final, &Default::default())
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        err.contains("actor.mpk") && err.contains("policy.mpk"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&empty).ok();
 }

@@ -336,14 +336,14 @@ pub fn train_bc<B: AutodiffBackend>(
             evaluated: true,
         });
     }
-    let gail_like = GailConfig {
-        policy_hidden: cfg.hidden.clone(),
-        activation: cfg.activation,
-        ..GailConfig::default()
-    };
-    crate::gaussian::save_policy(&policy.valid(), &run_dir.join("policy"), &gail_like)?;
-    let norm_json = serde_json::to_string(&norm).map_err(|e| io_err(run_dir, e))?;
-    write_atomic(&run_dir.join("obs_norm.json"), norm_json.as_bytes())?;
+    crate::gaussian::save_policy(
+        &policy.valid(),
+        &run_dir.join("policy"),
+        &cfg.hidden,
+        cfg.activation,
+        &space,
+    )?;
+    crate::files::save_obs_norm(run_dir, "", cfg.normalize_obs.then_some(&norm))?;
     report.seconds = start.elapsed().as_secs_f64();
     Ok(report)
 }

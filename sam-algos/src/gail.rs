@@ -911,6 +911,21 @@ impl<B: AutodiffBackend, G: AllReduce> GailWorker<B, G> {
 impl<B: AutodiffBackend, G: AllReduce> crate::run_loop::RunWorker for GailWorker<B, G> {
     type Group = G;
 
+    fn save_policy(&self, run_dir: &std::path::Path, suffix: &str) -> Result<(), AlgoError> {
+        crate::gaussian::save_policy(
+            &self.acting,
+            &run_dir.join(format!("policy{suffix}")),
+            &self.cfg.policy_hidden,
+            self.cfg.activation,
+            &self.space,
+        )?;
+        crate::files::save_obs_norm(
+            run_dir,
+            suffix,
+            self.cfg.normalize_obs.then_some(&self.obs_norm),
+        )
+    }
+
     fn act_eval(&self, obs: &[f32]) -> Vec<f32> {
         GailWorker::act_eval(self, obs)
     }

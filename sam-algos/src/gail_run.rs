@@ -1,8 +1,7 @@
 //! Running GAIL: worker threads, rollouts with GAE, evaluation, run directory.
 
-use crate::files::{io_err, write_atomic};
 use crate::gail::{GailConfig, GailWorker};
-use crate::run_loop::{RunLog, RunPlan};
+use crate::run_loop::{RunLog, RunPlan, RunWorker};
 use crate::sam::RewardSource;
 use crate::sam_run::Progress;
 use crate::{AlgoError, AllReduce};
@@ -326,10 +325,7 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
     if !log.lead() {
         return Ok(None);
     }
-    let (policy, norm) = worker.policy();
-    crate::gaussian::save_policy(policy, &run_dir.join("policy"), cfg)?;
-    let norm_json = serde_json::to_string(norm).map_err(|e| io_err(run_dir, e))?;
-    write_atomic(&run_dir.join("obs_norm.json"), norm_json.as_bytes())?;
+    worker.save_policy(run_dir, "")?;
     Ok(Some(GailReport {
         seconds: log.wall(),
         evaluations: log.evaluations,

@@ -127,22 +127,34 @@ pub struct PolicySpec {
     pub hidden: Vec<usize>,
     /// Hidden activation.
     pub activation: Activation,
+    /// Lower action bounds the mean action is clipped to (empty in files written before they
+    /// were recorded: no clipping).
+    #[serde(default)]
+    pub action_low: Vec<f32>,
+    /// Upper action bounds.
+    #[serde(default)]
+    pub action_high: Vec<f32>,
 }
 
-/// Saves a policy as `<stem>.mpk` + `<stem>.json`, each through a temporary name and a rename.
+/// Saves a policy as `<stem>.mpk` + `<stem>.json` (architecture and action bounds), each through a
+/// temporary name and a rename.
 ///
 /// # Errors
 /// [`AlgoError::Io`](crate::AlgoError::Io).
 pub fn save_policy<B: Backend>(
     policy: &GaussianPolicy<B>,
     stem: &std::path::Path,
-    cfg: &crate::GailConfig,
+    hidden: &[usize],
+    activation: Activation,
+    space: &sam_core::BoxSpace,
 ) -> Result<(), crate::AlgoError> {
     let spec = PolicySpec {
         obs_dim: policy.net.layers[0].weight.val().dims()[0],
         act_dim: policy.act_dim(),
-        hidden: cfg.policy_hidden.clone(),
-        activation: cfg.activation,
+        hidden: hidden.to_vec(),
+        activation,
+        action_low: space.low().to_vec(),
+        action_high: space.high().to_vec(),
     };
     crate::files::save_record(policy, stem)?;
     let json = stem.with_extension("json");

@@ -46,6 +46,7 @@ mod runner;
 mod sam;
 mod sam_run;
 mod td3;
+mod trained;
 mod trpo;
 mod workers;
 
@@ -74,6 +75,7 @@ pub use sam_run::{Progress, SamReport, resume_sam, train_sam};
 pub use td3::{
     ActorSpec, Td3, Td3Config, Td3Report, Td3Stats, evaluate, load_actor, save_actor, train_td3,
 };
+pub use trained::{Saved, TrainedPolicy};
 pub use trpo::{
     LineSearch, backtracking_line_search, conjugate_gradient, fisher_vector_product,
     trust_region_step,

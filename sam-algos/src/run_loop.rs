@@ -32,6 +32,9 @@ pub(crate) trait RunWorker {
     fn load_state(&mut self, dir: &Path, files: &[FileEntry]) -> Result<(), AlgoError>;
     /// The noise-free action evaluations use.
     fn act_eval(&self, obs: &[f32]) -> Vec<f32>;
+    /// Writes the evaluated policy and its observation normaliser into `run_dir`, the file
+    /// names ending in `suffix` (`""` for the final policy, `"_best"` for the best one).
+    fn save_policy(&self, run_dir: &Path, suffix: &str) -> Result<(), AlgoError>;
 }
 
 /// What a loop logs, when it evaluates and checkpoints, and what its progress counts to.
@@ -67,6 +70,7 @@ pub(crate) struct RunLog<'a, C> {
     eval_round: u64,
     /// `(interactions, mean return)` of every evaluation so far (resumed ones included).
     pub evaluations: Vec<(usize, f64)>,
+    best: f64,
     first: usize,
     interactions: usize,
     meta: &'a RunMeta<C>,
@@ -99,6 +103,7 @@ impl<'a, C: Serialize + Clone> RunLog<'a, C> {
             wall_offset: 0.0,
             eval_round: 0,
             evaluations: Vec::new(),
+            best: f64::NEG_INFINITY,
             first: 1,
             interactions: 0,
             meta,
@@ -112,6 +117,11 @@ impl<'a, C: Serialize + Clone> RunLog<'a, C> {
                 let obs =
                     crate::checkpoint::load_run_state(&r.dir, worker.rank(), &r.meta.files, env)?;
                 log.evaluations = r.meta.evaluations.clone();
+                log.best = log
+                    .evaluations
+                    .iter()
+                    .map(|e| e.1)
+                    .fold(f64::NEG_INFINITY, f64::max);
                 log.eval_round = r.meta.eval_round;
                 log.wall_offset = r.meta.wall_seconds;
                 log.first = r.meta.iteration + 1;
@@ -154,7 +164,8 @@ impl<'a, C: Serialize + Clone> RunLog<'a, C> {
 
     /// Runs the schedule's evaluation episodes of the worker's noise-free actor on `eval_env`
     /// (worker 0; a no-op without an eval env), seeded `seed + 10_000_000 + round`, writes one
-    /// `eval.csv` row per episode, flushes the logs and records the mean.
+    /// `eval.csv` row per episode, flushes the logs and records the mean; a mean above every
+    /// earlier one saves the policy as the run's best (`*_best.*`).
     pub(crate) fn evaluate<W: RunWorker>(
         &mut self,
         worker: &W,
@@ -181,6 +192,10 @@ impl<'a, C: Serialize + Clone> RunLog<'a, C> {
         }
         let mean = done.iter().map(|e| e.0).sum::<f64>() / done.len().max(1) as f64;
         self.evaluations.push((interactions, mean));
+        if mean > self.best {
+            self.best = mean;
+            worker.save_policy(self.run_dir, "_best")?;
+        }
         self.flush()
     }
 

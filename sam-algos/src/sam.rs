@@ -1132,6 +1132,32 @@ impl<B: AutodiffBackend, G: AllReduce> SamWorker<B, G> {
 impl<B: AutodiffBackend, G: AllReduce> crate::run_loop::RunWorker for SamWorker<B, G> {
     type Group = G;
 
+    fn save_policy(&self, run_dir: &Path, suffix: &str) -> Result<(), AlgoError> {
+        let actor = &self.acting;
+        let bounds = |sign: f32| -> Vec<f32> {
+            actor
+                .mid
+                .iter()
+                .zip(&actor.half_range)
+                .map(|(m, h)| m + sign * h)
+                .collect()
+        };
+        let spec = crate::ActorSpec {
+            obs_dim: self.obs_dim,
+            action_low: bounds(-1.0),
+            action_high: bounds(1.0),
+            hidden: self.cfg.actor_hidden.clone(),
+            activation: crate::Activation::LeakyRelu(self.cfg.leaky_slope),
+            layer_norm: self.cfg.layer_norm,
+        };
+        crate::save_actor(actor, &run_dir.join(format!("actor{suffix}")), &spec)?;
+        crate::files::save_obs_norm(
+            run_dir,
+            suffix,
+            self.cfg.normalize_obs.then_some(&self.obs_norm),
+        )
+    }
+
     fn act_eval(&self, obs: &[f32]) -> Vec<f32> {
         SamWorker::act_eval(self, obs)
     }

@@ -1,7 +1,6 @@
 //! Running SAM: worker threads, evaluation, run directory.
 
-use crate::files::{io_err, write_atomic};
-use crate::run_loop::{RunLog, RunPlan};
+use crate::run_loop::{RunLog, RunPlan, RunWorker};
 use crate::{AlgoError, AllReduce, SamConfig, SamNetworks, SamWorker};
 use burn::tensor::backend::AutodiffBackend;
 use sam_core::{Env, EnvError};
@@ -300,28 +299,7 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
     if !log.lead() {
         return Ok(None);
     }
-    let (actor, norm) = worker.policy();
-    let spec = crate::ActorSpec {
-        obs_dim: norm.stats.dim(),
-        action_low: actor
-            .mid
-            .iter()
-            .zip(&actor.half_range)
-            .map(|(m, h)| m - h)
-            .collect(),
-        action_high: actor
-            .mid
-            .iter()
-            .zip(&actor.half_range)
-            .map(|(m, h)| m + h)
-            .collect(),
-        hidden: cfg.actor_hidden.clone(),
-        activation: crate::Activation::LeakyRelu(cfg.leaky_slope),
-        layer_norm: cfg.layer_norm,
-    };
-    crate::save_actor(actor, &run_dir.join("actor"), &spec)?;
-    let norm_json = serde_json::to_string(norm).map_err(|e| io_err(run_dir, e))?;
-    write_atomic(&run_dir.join("obs_norm.json"), norm_json.as_bytes())?;
+    worker.save_policy(run_dir, "")?;
     Ok(Some(SamReport {
         seconds: log.wall(),
         evaluations: log.evaluations,
