@@ -47,7 +47,7 @@ fn main() -> Result<(), Failure> {
         &progress_printer(),
     )?;
     println!(
-        "done in {:.0} s; outputs in {}: config.json, metrics.csv, eval.csv, policy.mpk, obs_norm.json",
+        "done in {:.0} s; outputs in {}: config.json, metrics.csv, eval.csv, policy.mpk, policy_best.mpk, obs_norm.json",
         report.seconds,
         out.display()
     );

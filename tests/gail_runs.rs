@@ -238,6 +238,22 @@ fn behavioural_cloning_clones_inverted_pendulum() {
         "BC evaluations {:?}",
         r.evaluations
     );
+    // Final and best policies replay their evaluations (BC's seed is 0).
+    let rounds = common::eval_rounds(&dir);
+    assert_eq!(rounds.len(), 2);
+    let best = if r.evaluations[1].1 > r.evaluations[0].1 {
+        1
+    } else {
+        0
+    };
+    common::replay(&dir, sam::algos::Saved::Final, 0, 1, "InvertedPendulum-v5");
+    common::replay(
+        &dir,
+        sam::algos::Saved::Best,
+        0,
+        best,
+        "InvertedPendulum-v5",
+    );
     std::fs::remove_dir_all(dir).ok();
 }
 

@@ -75,7 +75,7 @@ pub fn run(
         &progress_printer(),
     )?;
     println!(
-        "done: {} interactions in {:.0} s; outputs in {}: config.json, metrics.csv, eval.csv, actor.mpk, obs_norm.json",
+        "done: {} interactions in {:.0} s; outputs in {}: config.json, metrics.csv, eval.csv, actor.mpk, actor_best.mpk, obs_norm.json",
         report.interactions,
         report.seconds,
         out.display()

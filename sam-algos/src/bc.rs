@@ -218,7 +218,8 @@ pub struct BcReport {
 /// `interactions = 0` for every row (the epoch is in `metrics.csv`).
 ///
 /// Writes `config.json`, `metrics.csv` (`epoch,loss,eval_return,wall_seconds`), `eval.csv`
-/// (`seed,interactions,episode,return,length,epoch`), `policy.{mpk,json}` and `obs_norm.json`.
+/// (`seed,interactions,episode,return,length,epoch`), `policy.{mpk,json}` and `obs_norm.json`
+/// (final), `policy_best.{mpk,json}` and `obs_norm_best.json` (best evaluation).
 ///
 /// # Errors
 /// [`AlgoError`] for bad configs, mismatched demonstrations, env or file failures.
@@ -275,6 +276,12 @@ pub fn train_bc<B: AutodiffBackend>(
         seconds: 0.0,
         run_dir: run_dir.to_path_buf(),
     };
+    // The policy (final, or best evaluation with suffix "_best") and its normaliser.
+    let save = |p: &GaussianPolicy<B::InnerBackend>, suffix: &str| -> Result<(), AlgoError> {
+        let stem = run_dir.join(format!("policy{suffix}"));
+        crate::gaussian::save_policy(p, &stem, &cfg.hidden, cfg.activation, &space)?;
+        crate::files::save_obs_norm(run_dir, suffix, cfg.normalize_obs.then_some(&norm))
+    };
     let mut done = 0;
     let mut round = 0u64;
     while done < cfg.epochs {
@@ -326,6 +333,9 @@ pub fn train_bc<B: AutodiffBackend>(
         eval_csv.flush().map_err(|e| io_err(run_dir, e))?;
         metrics.flush().map_err(|e| io_err(run_dir, e))?;
         report.losses.extend(losses);
+        if report.evaluations.iter().all(|e| mean > e.1) {
+            save(&acting, "_best")?;
+        }
         report.evaluations.push((done, mean));
         progress(&Progress {
             interactions: 0,
@@ -336,14 +346,7 @@ pub fn train_bc<B: AutodiffBackend>(
             evaluated: true,
         });
     }
-    crate::gaussian::save_policy(
-        &policy.valid(),
-        &run_dir.join("policy"),
-        &cfg.hidden,
-        cfg.activation,
-        &space,
-    )?;
-    crate::files::save_obs_norm(run_dir, "", cfg.normalize_obs.then_some(&norm))?;
+    save(&policy.valid(), "")?;
     report.seconds = start.elapsed().as_secs_f64();
     Ok(report)
 }

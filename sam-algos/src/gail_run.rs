@@ -31,7 +31,8 @@ pub struct GailReport {
 ///
 /// Writes into `run_dir`: `config.json`, `metrics.csv` (one row per generator step),
 /// `eval.csv` (`seed,interactions,episode,return,length`), `policy.{mpk,json}` and
-/// `obs_norm.json`.
+/// `obs_norm.json` (final), `policy_best.{mpk,json}` and `obs_norm_best.json` (the best mean
+/// evaluation; load either with [`crate::TrainedPolicy`]).
 ///
 /// # Errors
 /// [`AlgoError`] for bad configs, mismatched demonstrations, env or file failures.

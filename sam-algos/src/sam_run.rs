@@ -62,7 +62,8 @@ pub struct SamReport {
 /// on the calling thread, before training); worker 0 also evaluates on `make_env(usize::MAX)`. Writes into `run_dir`: `config.json`,
 /// `metrics.csv` (one row per iteration), `eval.csv` (`seed,interactions,episode,return,length`),
 /// `actor.{mpk,json}` and `obs_norm.json` (the final noise-free actor and its observation
-/// statistics). `progress` receives a [`Progress`] from worker 0 after every iteration.
+/// statistics), `actor_best.{mpk,json}` and `obs_norm_best.json` (the actor of the best mean
+/// evaluation; load either with [`crate::TrainedPolicy`]). `progress` receives a [`Progress`] from worker 0 after every iteration.
 ///
 /// # Errors
 /// [`AlgoError`] for bad configs, mismatched demonstrations, env or file failures.
