@@ -270,28 +270,65 @@ fn line_complete(text: &str, line: &str) -> bool {
     line.split(',').count() == header_fields
 }
 
-/// What a learner's config must offer to be checkpointed and resumed.
+/// What a learner's config must offer to be run, checkpointed and resumed.
 pub(crate) trait RunConfig: Serialize + serde::de::DeserializeOwned + Clone {
+    /// The name `run.json` and checkpoints record (`"sam"`, `"gail-trpo"`, ...).
+    fn algorithm(&self) -> &'static str;
+    /// The run's seed.
+    fn seed(&self) -> u64;
+    /// Worker threads.
+    fn workers(&self) -> usize;
+    /// The interaction budget (all workers).
+    fn interactions(&self) -> usize;
     /// The interaction budget, to extend it on resume.
     fn interactions_mut(&mut self) -> &mut usize;
+    /// Interactions of all workers per iteration.
+    fn interactions_per_iteration(&self) -> usize;
+    /// Iterations of the whole budget.
+    fn iterations(&self) -> usize {
+        self.interactions()
+            .div_ceil(self.interactions_per_iteration())
+    }
     /// Expert trajectories used.
     fn demos(&self) -> usize;
-    /// Iterations of the whole budget.
-    fn iterations(&self) -> usize;
+    /// When the loop evaluates and checkpoints.
+    fn schedule(&self) -> crate::run_loop::Schedule;
     /// Field checks.
     fn check(&self) -> Result<(), AlgoError>;
 }
 
 impl RunConfig for crate::SamConfig {
+    fn algorithm(&self) -> &'static str {
+        match self.reward_source {
+            crate::RewardSource::Discriminator => "sam",
+            crate::RewardSource::Environment => "ddpg",
+        }
+    }
+    fn seed(&self) -> u64 {
+        self.seed
+    }
+    fn workers(&self) -> usize {
+        self.workers
+    }
+    fn interactions(&self) -> usize {
+        self.interactions
+    }
     fn interactions_mut(&mut self) -> &mut usize {
         &mut self.interactions
+    }
+    fn interactions_per_iteration(&self) -> usize {
+        self.workers * self.rollout_steps
     }
     fn demos(&self) -> usize {
         self.demos
     }
-    fn iterations(&self) -> usize {
-        self.interactions
-            .div_ceil(self.workers * self.rollout_steps)
+    fn schedule(&self) -> crate::run_loop::Schedule {
+        crate::run_loop::Schedule {
+            eval_every: self.eval_every,
+            eval_episodes: self.eval_episodes,
+            checkpoint_every: self.checkpoint_every,
+            keep_checkpoints: self.keep_checkpoints,
+        }
     }
     fn check(&self) -> Result<(), AlgoError> {
         self.validate()
@@ -299,15 +336,40 @@ impl RunConfig for crate::SamConfig {
 }
 
 impl RunConfig for crate::GailConfig {
+    fn algorithm(&self) -> &'static str {
+        use crate::{PolicyOptimizer as O, RewardSource as R};
+        match (self.reward_source, self.optimizer) {
+            (R::Discriminator, O::Trpo) => "gail-trpo",
+            (R::Discriminator, O::Ppo) => "gail-ppo",
+            (R::Environment, O::Trpo) => "trpo",
+            (R::Environment, O::Ppo) => "ppo",
+        }
+    }
+    fn seed(&self) -> u64 {
+        self.seed
+    }
+    fn workers(&self) -> usize {
+        self.workers
+    }
+    fn interactions(&self) -> usize {
+        self.interactions
+    }
     fn interactions_mut(&mut self) -> &mut usize {
         &mut self.interactions
+    }
+    fn interactions_per_iteration(&self) -> usize {
+        crate::GailConfig::interactions_per_iteration(self)
     }
     fn demos(&self) -> usize {
         self.demos
     }
-    fn iterations(&self) -> usize {
-        self.interactions
-            .div_ceil(self.interactions_per_iteration())
+    fn schedule(&self) -> crate::run_loop::Schedule {
+        crate::run_loop::Schedule {
+            eval_every: self.eval_every,
+            eval_episodes: self.eval_episodes,
+            checkpoint_every: self.checkpoint_every,
+            keep_checkpoints: self.keep_checkpoints,
+        }
     }
     fn check(&self) -> Result<(), AlgoError> {
         self.validate()
@@ -484,15 +546,73 @@ pub(crate) struct Resume<C> {
     pub meta: RunMeta<C>,
 }
 
-/// A checkpoint opened for resuming, checked against the env and demonstrations given.
+/// A run ready to train: new (from [`open_new`]) or opened from its newest checkpoint (from
+/// [`open_latest`]), checked against the env and demonstrations given.
 pub(crate) struct Opened<C> {
-    /// Where the run starts again (the checkpoint as stored).
-    pub resume: Resume<C>,
-    /// The metadata of the continued run (the config with the budget given).
+    /// Where a resumed run starts again (the checkpoint as stored); `None` for a new run.
+    pub resume: Option<Resume<C>>,
+    /// The metadata of the run (for a resumed one, the config with the budget given).
     pub meta: RunMeta<C>,
+    /// The validated config.
     pub cfg: C,
+    /// The env's action space.
     pub space: sam_core::BoxSpace,
+    /// The demonstrations used (the config's first `demos`), checked against the env.
     pub expert: Option<Demonstrations>,
+}
+
+/// Starts a new run in `run_dir`: checks `cfg`, probes `make_env(0)`, checks and cuts the
+/// demonstrations, creates the directory and writes `config.json` (atomically) and `run.json`.
+pub(crate) fn open_new<C: RunConfig, F>(
+    make_env: &F,
+    demos: Option<&Demonstrations>,
+    cfg: C,
+    run_dir: &Path,
+) -> Result<Opened<C>, AlgoError>
+where
+    F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
+{
+    cfg.check()?;
+    let algorithm = cfg.algorithm();
+    let probe = make_env(0)?;
+    let expert = match demos {
+        Some(d) => {
+            d.check_env(probe.as_ref())?;
+            Some(d.first(cfg.demos())?)
+        }
+        None => None,
+    };
+    let obs_dim = probe.observation_space().dim();
+    let env_id = probe.spec().id.clone();
+    let space = probe.action_space().clone();
+    drop(probe);
+    std::fs::create_dir_all(run_dir).map_err(|e| io_err(run_dir, e))?;
+    let cfg_json = serde_json::to_string_pretty(&cfg).map_err(|e| io_err(run_dir, e))?;
+    crate::files::write_atomic(&run_dir.join("config.json"), cfg_json.as_bytes())?;
+    crate::RunInfo::new(
+        algorithm,
+        &env_id,
+        cfg.seed(),
+        cfg.workers(),
+        cfg.interactions(),
+        expert.as_ref(),
+    )?
+    .save(run_dir)?;
+    let meta = RunMeta::fresh(
+        algorithm,
+        &env_id,
+        obs_dim,
+        space.dim(),
+        &cfg,
+        expert.as_ref(),
+    );
+    Ok(Opened {
+        resume: None,
+        meta,
+        cfg,
+        space,
+        expert,
+    })
 }
 
 /// Opens the newest complete checkpoint of `run_dir`: reads `meta.json`, checks the format,
@@ -567,7 +687,7 @@ where
         return Err(bad(format!(
             "the checkpoint is at {} interactions, beyond the budget of {}",
             meta.interactions,
-            *cfg.clone().interactions_mut()
+            cfg.interactions()
         )));
     }
     // Rows written after the checkpoint are made again.
@@ -582,7 +702,7 @@ where
     let mut continued = meta.clone();
     continued.config = cfg.clone();
     Ok(Opened {
-        resume: Resume { dir, meta },
+        resume: Some(Resume { dir, meta }),
         meta: continued,
         cfg,
         space,

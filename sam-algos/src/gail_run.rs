@@ -1,27 +1,18 @@
 //! Running GAIL: worker threads, rollouts with GAE, evaluation, run directory.
 
+use crate::checkpoint::RunConfig;
 use crate::gail::{GailConfig, GailWorker};
-use crate::run_loop::{RunLog, RunPlan, RunWorker};
+use crate::run_loop::{RunLog, RunWorker};
 use crate::sam::RewardSource;
 use crate::sam_run::Progress;
 use crate::{AlgoError, AllReduce};
 use burn::tensor::backend::AutodiffBackend;
 use sam_core::{Env, EnvError};
 use sam_data::{Demonstrations, RolloutBuffer, RolloutStep};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// What [`train_gail`] produced.
-#[derive(Debug, Clone, PartialEq)]
-pub struct GailReport {
-    /// `(interactions, mean eval return)` per evaluation.
-    pub evaluations: Vec<(usize, f64)>,
-    /// Interactions of all workers at the end.
-    pub interactions: usize,
-    /// Wall-clock seconds.
-    pub seconds: f64,
-    /// The run directory.
-    pub run_dir: PathBuf,
-}
+pub type GailReport = crate::RunReport;
 
 /// Trains GAIL (or, with `reward_source = Environment`, plain TRPO/PPO) with `cfg.workers`
 /// worker threads. `make_env(rank)` builds each worker's env on the calling thread; worker 0
@@ -48,49 +39,8 @@ where
     B: AutodiffBackend,
     F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
 {
-    cfg.validate()?;
-    let algorithm = match (cfg.reward_source, cfg.optimizer) {
-        (RewardSource::Discriminator, crate::PolicyOptimizer::Trpo) => "gail-trpo",
-        (RewardSource::Discriminator, crate::PolicyOptimizer::Ppo) => "gail-ppo",
-        (RewardSource::Environment, crate::PolicyOptimizer::Trpo) => "trpo",
-        (RewardSource::Environment, crate::PolicyOptimizer::Ppo) => "ppo",
-    };
-    let crate::runner::Prepared {
-        obs_dim,
-        space,
-        expert,
-    } = crate::runner::prepare_run(
-        &make_env,
-        demos,
-        cfg.demos,
-        run_dir,
-        &cfg,
-        algorithm,
-        cfg.seed,
-        cfg.workers,
-        cfg.interactions,
-    )?;
-    let env_id = crate::RunInfo::load(run_dir)?.env;
-    let meta = GailMeta::fresh(
-        algorithm,
-        &env_id,
-        obs_dim,
-        space.dim(),
-        &cfg,
-        expert.as_ref(),
-    );
-    launch::<B, F>(
-        make_env,
-        expert.as_ref(),
-        cfg,
-        &space,
-        obs_dim,
-        run_dir,
-        device,
-        progress,
-        meta,
-        None,
-    )
+    let run = crate::checkpoint::open_new(&make_env, demos, cfg, run_dir)?;
+    launch::<B, F>(make_env, &run, run_dir, device, progress)
 }
 
 /// Continues a GAIL run from the newest complete checkpoint in `run_dir/checkpoints` (written
@@ -114,59 +64,35 @@ where
     B: AutodiffBackend,
     F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
 {
-    let opened =
-        crate::checkpoint::open_latest::<GailConfig, F>(&make_env, demos, run_dir, interactions)?;
-    launch::<B, F>(
-        make_env,
-        opened.expert.as_ref(),
-        opened.cfg,
-        &opened.space,
-        opened.meta.obs_dim,
-        run_dir,
-        device,
-        progress,
-        opened.meta,
-        Some(&opened.resume),
-    )
+    let run = crate::checkpoint::open_latest(&make_env, demos, run_dir, interactions)?;
+    launch::<B, F>(make_env, &run, run_dir, device, progress)
 }
 
-type GailMeta = crate::checkpoint::RunMeta<GailConfig>;
+type Run = crate::checkpoint::Opened<GailConfig>;
 
-type Resume = crate::checkpoint::Resume<GailConfig>;
-
-#[allow(clippy::too_many_arguments)]
 fn launch<B, F>(
     make_env: F,
-    expert: Option<&Demonstrations>,
-    cfg: GailConfig,
-    space: &sam_core::BoxSpace,
-    obs_dim: usize,
+    run: &Run,
     run_dir: &Path,
     device: &B::Device,
     progress: &(dyn Fn(&Progress) + Sync),
-    meta: GailMeta,
-    resume: Option<&Resume>,
 ) -> Result<GailReport, AlgoError>
 where
     B: AutodiffBackend,
     F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
 {
-    let expert = expert.map(|d| d.flat_obs_actions());
-    let iterations = cfg.interactions.div_ceil(cfg.interactions_per_iteration());
+    let cfg = &run.cfg;
+    let expert = run.expert.as_ref().map(|d| d.flat_obs_actions());
     crate::runner::run_workers(cfg.workers, make_env, |group, mut env, eval_env| {
-        let mut worker =
-            GailWorker::<B, _>::new(cfg.clone(), obs_dim, space, expert.clone(), group, device)?;
-        run_worker(
-            &mut worker,
-            env.as_mut(),
-            eval_env,
-            &cfg,
-            iterations,
-            run_dir,
-            progress,
-            &meta,
-            resume,
-        )
+        let mut worker = GailWorker::<B, _>::new(
+            cfg.clone(),
+            run.meta.obs_dim,
+            &run.space,
+            expert.clone(),
+            group,
+            device,
+        )?;
+        run_worker(&mut worker, env.as_mut(), eval_env, run, run_dir, progress)
     })
 }
 
@@ -242,35 +168,23 @@ fn collect<B: AutodiffBackend, G: AllReduce>(
     })
 }
 
-#[allow(clippy::too_many_arguments)]
 fn run_worker<B: AutodiffBackend, G: AllReduce>(
     worker: &mut GailWorker<B, G>,
     env: &mut dyn Env,
     mut eval_env: Option<Box<dyn Env>>,
-    cfg: &GailConfig,
-    iterations: usize,
+    run: &Run,
     run_dir: &Path,
     progress: &(dyn Fn(&Progress) + Sync),
-    meta: &GailMeta,
-    resume: Option<&Resume>,
 ) -> Result<Option<GailReport>, AlgoError> {
+    let cfg = &run.cfg;
+    let iterations = cfg.iterations();
     let (mut log, restored) = RunLog::open(
         worker,
         env,
         run_dir,
-        meta,
-        resume,
+        run,
         progress,
-        RunPlan {
-            metrics_header: "iteration,g_step,interactions,wall_seconds,surrogate,kl,step_info,clip_fraction,value_loss,entropy,policy_std,reward_mean,env_reward_mean,disc_loss,grad_penalty,d_expert,d_policy,env_steps_per_second",
-            iterations,
-            total: iterations * cfg.interactions_per_iteration(),
-            eval_every: cfg.eval_every,
-            eval_episodes: cfg.eval_episodes,
-            seed: cfg.seed,
-            checkpoint_every: cfg.checkpoint_every,
-            keep_checkpoints: cfg.keep_checkpoints,
-        },
+        "iteration,g_step,interactions,wall_seconds,surrogate,kl,step_info,clip_fraction,value_loss,entropy,policy_std,reward_mean,env_reward_mean,disc_loss,grad_penalty,d_expert,d_policy,env_steps_per_second",
     )?;
     let mut interactions = log.resumed_interactions();
     let mut obs = match restored {
@@ -327,7 +241,7 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
         return Ok(None);
     }
     worker.save_policy(run_dir, "")?;
-    Ok(Some(GailReport {
+    Ok(Some(crate::RunReport {
         seconds: log.wall(),
         evaluations: log.evaluations,
         interactions,

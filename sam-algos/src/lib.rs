@@ -71,7 +71,7 @@ pub use sam::{
     SamStats, SamWorker, apply_averaged,
 };
 pub use sam_core;
-pub use sam_run::{Progress, SamReport, resume_sam, train_sam};
+pub use sam_run::{Progress, RunReport, SamReport, resume_sam, train_sam};
 pub use td3::{
     ActorSpec, Td3, Td3Config, Td3Report, Td3Stats, evaluate, load_actor, save_actor, train_td3,
 };

@@ -4,12 +4,11 @@
 //! The loops themselves stay in `sam_run` and `gail_run` and read like their algorithms; this
 //! module holds what is the same in both.
 
-use crate::checkpoint::{FileEntry, Resume, RunMeta};
+use crate::checkpoint::{FileEntry, Opened, RunConfig, RunMeta};
 use crate::files::io_err;
 use crate::sam_run::Progress;
 use crate::{AlgoError, AllReduce};
 use sam_core::Env;
-use serde::Serialize;
 use std::fs::File;
 use std::io::Write;
 use std::path::Path;
@@ -37,25 +36,32 @@ pub(crate) trait RunWorker {
     fn save_policy(&self, run_dir: &Path, suffix: &str) -> Result<(), AlgoError>;
 }
 
-/// What a loop logs, when it evaluates and checkpoints, and what its progress counts to.
+/// When a loop evaluates and checkpoints (the config fields of the same names).
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct RunPlan {
-    /// The `metrics.csv` header (one column per value the loop writes).
-    pub metrics_header: &'static str,
-    /// Iterations of the whole run.
-    pub iterations: usize,
-    /// Interactions of the whole run (for progress).
-    pub total: usize,
+pub(crate) struct Schedule {
     /// Evaluate every this many iterations (and after the last).
     pub eval_every: usize,
     /// Episodes per evaluation.
     pub eval_episodes: usize,
-    /// The run's seed (eval seeds are `seed + 10_000_000 + round`; the `eval.csv` seed column).
-    pub seed: u64,
     /// Checkpoint every this many iterations (0: only after the last).
     pub checkpoint_every: usize,
     /// Checkpoints kept.
     pub keep_checkpoints: usize,
+}
+
+/// What a loop logs, when it evaluates and checkpoints, and what its progress counts to.
+#[derive(Debug, Clone, Copy)]
+struct RunPlan {
+    /// The `metrics.csv` header (one column per value the loop writes).
+    metrics_header: &'static str,
+    /// Iterations of the whole run.
+    iterations: usize,
+    /// Interactions of the whole run (for progress).
+    total: usize,
+    /// The run's seed (eval seeds are `seed + 10_000_000 + round`; the `eval.csv` seed column).
+    seed: u64,
+    /// Evaluations and checkpoints.
+    schedule: Schedule,
 }
 
 /// One worker's side of a run: its logs (worker 0 only), clock, evaluations and checkpoints.
@@ -78,19 +84,28 @@ pub(crate) struct RunLog<'a, C> {
     plan: RunPlan,
 }
 
-impl<'a, C: Serialize + Clone> RunLog<'a, C> {
-    /// Opens the logs (new, or appended to when resuming). When resuming, also restores the
-    /// worker's state and its env from the checkpoint and returns the observation to go on from;
-    /// a fresh run returns `None` and the caller starts its episodes.
+impl<'a, C: RunConfig> RunLog<'a, C> {
+    /// Opens the logs of `run` (new, or appended to when resuming), `metrics.csv` with the
+    /// columns `metrics_header`. When resuming, also restores the worker's state and its env
+    /// from the checkpoint and returns the observation to go on from; a fresh run returns `None`
+    /// and the caller starts its episodes.
     pub(crate) fn open<W: RunWorker>(
         worker: &mut W,
         env: &mut dyn Env,
         run_dir: &'a Path,
-        meta: &'a RunMeta<C>,
-        resume: Option<&Resume<C>>,
+        run: &'a Opened<C>,
         progress: &'a (dyn Fn(&Progress) + Sync),
-        plan: RunPlan,
+        metrics_header: &'static str,
     ) -> Result<(Self, Option<Vec<f32>>), AlgoError> {
+        let (meta, resume) = (&run.meta, run.resume.as_ref());
+        let iterations = run.cfg.iterations();
+        let plan = RunPlan {
+            metrics_header,
+            iterations,
+            total: iterations * run.cfg.interactions_per_iteration(),
+            seed: run.cfg.seed(),
+            schedule: run.cfg.schedule(),
+        };
         let lead = worker.rank() == 0;
         let (metrics, eval_csv) =
             crate::files::open_logs(run_dir, lead, resume.is_some(), plan.metrics_header)?;
@@ -181,7 +196,7 @@ impl<'a, C: Serialize + Clone> RunLog<'a, C> {
         let done = crate::runner::eval_episodes(
             eval.as_mut(),
             &mut |o| worker.act_eval(o),
-            self.plan.eval_episodes,
+            self.plan.schedule.eval_episodes,
             round_seed,
         )?;
         if let Some(f) = self.eval_csv.as_mut() {
@@ -211,7 +226,8 @@ impl<'a, C: Serialize + Clone> RunLog<'a, C> {
         interactions: usize,
     ) -> Result<(), AlgoError> {
         let s = self.plan;
-        let evaluated = self.lead && (it.is_multiple_of(s.eval_every) || it == s.iterations);
+        let evaluated =
+            self.lead && (it.is_multiple_of(s.schedule.eval_every) || it == s.iterations);
         if evaluated {
             self.evaluate(worker, eval_env, interactions)?;
         }
@@ -258,7 +274,10 @@ impl<'a, C: Serialize + Clone> RunLog<'a, C> {
         it: usize,
         interactions: usize,
     ) -> Result<(), AlgoError> {
-        let (every, keep) = (self.plan.checkpoint_every, self.plan.keep_checkpoints);
+        let (every, keep) = (
+            self.plan.schedule.checkpoint_every,
+            self.plan.schedule.keep_checkpoints,
+        );
         let due = every > 0 && it.is_multiple_of(every);
         if !(due || it == self.plan.iterations) {
             return Ok(());

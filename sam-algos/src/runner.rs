@@ -1,9 +1,7 @@
 //! What every learner's run shares: worker threads with their envs, evaluation episodes.
 
 use crate::{AlgoError, AllReduce, ThreadGroup, single_threaded};
-use sam_core::{BoxSpace, Env, EnvError};
-use sam_data::Demonstrations;
-use std::path::Path;
+use sam_core::{Env, EnvError};
 
 /// Builds `workers` envs with `make_env(rank)` and an evaluation env `make_env(usize::MAX)` on
 /// the calling thread (compiling MuJoCo models concurrently is not reproducible), then runs
@@ -100,64 +98,4 @@ pub(crate) fn eval_episodes<E: Env + ?Sized>(
         out.push((ret, len));
     }
     Ok(out)
-}
-
-/// What every trainer learns about its task before training.
-pub(crate) struct Prepared {
-    /// Observation width.
-    pub obs_dim: usize,
-    /// Action space.
-    pub space: BoxSpace,
-    /// The demonstrations used (the first `n_demos`), checked against the env.
-    pub expert: Option<Demonstrations>,
-}
-
-/// The start every trainer shares: probe the env, check and cut the demonstrations, create the
-/// run directory, write `config.json` (atomically) and `run.json`.
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn prepare_run<F, C>(
-    make_env: &F,
-    demos: Option<&Demonstrations>,
-    n_demos: usize,
-    run_dir: &Path,
-    config: &C,
-    algorithm: &str,
-    seed: u64,
-    workers: usize,
-    interactions: usize,
-) -> Result<Prepared, AlgoError>
-where
-    F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
-    C: serde::Serialize,
-{
-    let probe = make_env(0)?;
-    let expert = match demos {
-        Some(d) => {
-            d.check_env(probe.as_ref())?;
-            Some(d.first(n_demos)?)
-        }
-        None => None,
-    };
-    let obs_dim = probe.observation_space().dim();
-    let env_id = probe.spec().id.clone();
-    let space = probe.action_space().clone();
-    drop(probe);
-    std::fs::create_dir_all(run_dir).map_err(|e| crate::files::io_err(run_dir, e))?;
-    let cfg_json =
-        serde_json::to_string_pretty(config).map_err(|e| crate::files::io_err(run_dir, e))?;
-    crate::files::write_atomic(&run_dir.join("config.json"), cfg_json.as_bytes())?;
-    crate::RunInfo::new(
-        algorithm,
-        &env_id,
-        seed,
-        workers,
-        interactions,
-        expert.as_ref(),
-    )?
-    .save(run_dir)?;
-    Ok(Prepared {
-        obs_dim,
-        space,
-        expert,
-    })
 }

@@ -35,6 +35,9 @@ pub enum RewardKind {
     /// `log(D(s, a) + 1e-8)`, always <= 0.
     NonSaturating,
     /// `log D - log(1 - D)`, i.e. the logit itself (the AIRL / DAC form), of either sign.
+    ///
+    /// Unsuitable for tasks that end early without DAC's absorbing states (not implemented):
+    /// on Hopper-v5 the policy learned to fall within 7 steps (docs/RESULTS.md).
     Logit,
 }
 

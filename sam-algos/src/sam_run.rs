@@ -1,6 +1,7 @@
 //! Running SAM: worker threads, evaluation, run directory.
 
-use crate::run_loop::{RunLog, RunPlan, RunWorker};
+use crate::checkpoint::RunConfig;
+use crate::run_loop::{RunLog, RunWorker};
 use crate::{AlgoError, AllReduce, SamConfig, SamNetworks, SamWorker};
 use burn::tensor::backend::AutodiffBackend;
 use sam_core::{Env, EnvError};
@@ -45,8 +46,11 @@ impl std::fmt::Display for Progress {
 }
 
 /// What [`train_sam`] produced.
+pub type SamReport = RunReport;
+
+/// What a training run ([`train_sam`], [`crate::train_gail`], their `resume_*`) produced.
 #[derive(Debug, Clone, PartialEq)]
-pub struct SamReport {
+pub struct RunReport {
     /// `(interactions, mean eval return)` per evaluation.
     pub evaluations: Vec<(usize, f64)>,
     /// Interactions of all workers at the end.
@@ -79,40 +83,8 @@ where
     B: AutodiffBackend,
     F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
 {
-    cfg.validate()?;
-    let algorithm = match cfg.reward_source {
-        crate::RewardSource::Discriminator => "sam",
-        crate::RewardSource::Environment => "ddpg",
-    };
-    let crate::runner::Prepared {
-        obs_dim,
-        space,
-        expert,
-    } = crate::runner::prepare_run(
-        &make_env,
-        demos,
-        cfg.demos,
-        run_dir,
-        &cfg,
-        algorithm,
-        cfg.seed,
-        cfg.workers,
-        cfg.interactions,
-    )?;
-    let env_id = crate::RunInfo::load(run_dir)?.env;
-    let meta = SamMeta::fresh("sam", &env_id, obs_dim, space.dim(), &cfg, expert.as_ref());
-    launch::<B, F>(
-        make_env,
-        expert.as_ref(),
-        cfg,
-        &space,
-        obs_dim,
-        run_dir,
-        device,
-        progress,
-        meta,
-        None,
-    )
+    let run = crate::checkpoint::open_new(&make_env, demos, cfg, run_dir)?;
+    launch::<B, F>(make_env, &run, run_dir, device, progress)
 }
 
 /// Continues a SAM run from the newest complete checkpoint in `run_dir/checkpoints`: networks,
@@ -139,62 +111,38 @@ where
     B: AutodiffBackend,
     F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
 {
-    let opened =
-        crate::checkpoint::open_latest::<SamConfig, F>(&make_env, demos, run_dir, interactions)?;
-    launch::<B, F>(
-        make_env,
-        opened.expert.as_ref(),
-        opened.cfg,
-        &opened.space,
-        opened.meta.obs_dim,
-        run_dir,
-        device,
-        progress,
-        opened.meta,
-        Some(&opened.resume),
-    )
+    let run = crate::checkpoint::open_latest(&make_env, demos, run_dir, interactions)?;
+    launch::<B, F>(make_env, &run, run_dir, device, progress)
 }
 
-type SamMeta = crate::checkpoint::RunMeta<SamConfig>;
+type Run = crate::checkpoint::Opened<SamConfig>;
 
-type Resume = crate::checkpoint::Resume<SamConfig>;
-
-#[allow(clippy::too_many_arguments)]
 fn launch<B, F>(
     make_env: F,
-    expert: Option<&Demonstrations>,
-    cfg: SamConfig,
-    space: &sam_core::BoxSpace,
-    obs_dim: usize,
+    run: &Run,
     run_dir: &Path,
     device: &B::Device,
     progress: &(dyn Fn(&Progress) + Sync),
-    meta: SamMeta,
-    resume: Option<&Resume>,
 ) -> Result<SamReport, AlgoError>
 where
     B: AutodiffBackend,
     F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
 {
-    let per_iter = cfg.workers * cfg.rollout_steps;
-    let iterations = cfg.interactions.div_ceil(per_iter);
+    let (cfg, space, obs_dim) = (&run.cfg, &run.space, run.meta.obs_dim);
     crate::runner::run_workers(cfg.workers, make_env, |group, mut env, eval_env| {
         // Each worker builds its own replica from the same seed: identical values, but separate
         // autodiff leaves (shared leaves would join the workers' autodiff graphs across threads).
-        let nets = SamNetworks::<B>::new(obs_dim, space, &cfg, device);
-        let mut worker =
-            SamWorker::<B, _>::new(nets, obs_dim, space, expert, cfg.clone(), group, device)?;
-        run_worker(
-            &mut worker,
-            env.as_mut(),
-            eval_env,
-            &cfg,
-            iterations,
-            run_dir,
-            progress,
-            &meta,
-            resume,
-        )
+        let nets = SamNetworks::<B>::new(obs_dim, space, cfg, device);
+        let mut worker = SamWorker::<B, _>::new(
+            nets,
+            obs_dim,
+            space,
+            run.expert.as_ref(),
+            cfg.clone(),
+            group,
+            device,
+        )?;
+        run_worker(&mut worker, env.as_mut(), eval_env, run, run_dir, progress)
     })
 }
 
@@ -202,35 +150,23 @@ fn reset_env(env: &mut dyn Env, seed: Option<u64>) -> Result<Vec<f32>, AlgoError
     Ok(env.reset(seed)?)
 }
 
-#[allow(clippy::too_many_arguments)]
 fn run_worker<B: AutodiffBackend, G: AllReduce>(
     worker: &mut SamWorker<B, G>,
     env: &mut dyn Env,
     mut eval_env: Option<Box<dyn Env>>,
-    cfg: &SamConfig,
-    iterations: usize,
+    run: &Run,
     run_dir: &Path,
     progress: &(dyn Fn(&Progress) + Sync),
-    meta: &SamMeta,
-    resume: Option<&Resume>,
 ) -> Result<Option<SamReport>, AlgoError> {
+    let cfg = &run.cfg;
+    let iterations = cfg.iterations();
     let (mut log, restored) = RunLog::open(
         worker,
         env,
         run_dir,
-        meta,
-        resume,
+        run,
         progress,
-        RunPlan {
-            metrics_header: "iteration,interactions,wall_seconds,critic_loss,actor_loss,disc_loss,grad_penalty,d_expert,d_policy,q_mean,reward_mean,param_noise_std,updates_per_second,env_steps_per_second",
-            iterations,
-            total: iterations * cfg.workers * cfg.rollout_steps,
-            eval_every: cfg.eval_every,
-            eval_episodes: cfg.eval_episodes,
-            seed: cfg.seed,
-            checkpoint_every: cfg.checkpoint_every,
-            keep_checkpoints: cfg.keep_checkpoints,
-        },
+        "iteration,interactions,wall_seconds,critic_loss,actor_loss,disc_loss,grad_penalty,d_expert,d_policy,q_mean,reward_mean,param_noise_std,updates_per_second,env_steps_per_second",
     )?;
     let mut obs = match restored {
         Some(obs) => obs,
