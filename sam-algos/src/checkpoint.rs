@@ -297,45 +297,53 @@ pub(crate) trait RunConfig: Serialize + serde::de::DeserializeOwned + Clone {
     fn check(&self) -> Result<(), AlgoError>;
 }
 
+/// The [`RunConfig`] methods both configs answer from fields of the same names.
+macro_rules! run_config_fields {
+    () => {
+        fn seed(&self) -> u64 {
+            self.seed
+        }
+        fn workers(&self) -> usize {
+            self.workers
+        }
+        fn interactions(&self) -> usize {
+            self.interactions
+        }
+        fn interactions_mut(&mut self) -> &mut usize {
+            &mut self.interactions
+        }
+        fn demos(&self) -> usize {
+            self.demos
+        }
+        fn schedule(&self) -> crate::run_loop::Schedule {
+            crate::run_loop::Schedule {
+                eval_every: self.eval_every,
+                eval_episodes: self.eval_episodes,
+                checkpoint_every: self.checkpoint_every,
+                keep_checkpoints: self.keep_checkpoints,
+            }
+        }
+        fn check(&self) -> Result<(), AlgoError> {
+            self.validate()
+        }
+    };
+}
+
 impl RunConfig for crate::SamConfig {
+    run_config_fields!();
     fn algorithm(&self) -> &'static str {
         match self.reward_source {
             crate::RewardSource::Discriminator => "sam",
             crate::RewardSource::Environment => "ddpg",
         }
     }
-    fn seed(&self) -> u64 {
-        self.seed
-    }
-    fn workers(&self) -> usize {
-        self.workers
-    }
-    fn interactions(&self) -> usize {
-        self.interactions
-    }
-    fn interactions_mut(&mut self) -> &mut usize {
-        &mut self.interactions
-    }
     fn interactions_per_iteration(&self) -> usize {
         self.workers * self.rollout_steps
-    }
-    fn demos(&self) -> usize {
-        self.demos
-    }
-    fn schedule(&self) -> crate::run_loop::Schedule {
-        crate::run_loop::Schedule {
-            eval_every: self.eval_every,
-            eval_episodes: self.eval_episodes,
-            checkpoint_every: self.checkpoint_every,
-            keep_checkpoints: self.keep_checkpoints,
-        }
-    }
-    fn check(&self) -> Result<(), AlgoError> {
-        self.validate()
     }
 }
 
 impl RunConfig for crate::GailConfig {
+    run_config_fields!();
     fn algorithm(&self) -> &'static str {
         use crate::{PolicyOptimizer as O, RewardSource as R};
         match (self.reward_source, self.optimizer) {
@@ -345,34 +353,8 @@ impl RunConfig for crate::GailConfig {
             (R::Environment, O::Ppo) => "ppo",
         }
     }
-    fn seed(&self) -> u64 {
-        self.seed
-    }
-    fn workers(&self) -> usize {
-        self.workers
-    }
-    fn interactions(&self) -> usize {
-        self.interactions
-    }
-    fn interactions_mut(&mut self) -> &mut usize {
-        &mut self.interactions
-    }
     fn interactions_per_iteration(&self) -> usize {
         crate::GailConfig::interactions_per_iteration(self)
-    }
-    fn demos(&self) -> usize {
-        self.demos
-    }
-    fn schedule(&self) -> crate::run_loop::Schedule {
-        crate::run_loop::Schedule {
-            eval_every: self.eval_every,
-            eval_episodes: self.eval_episodes,
-            checkpoint_every: self.checkpoint_every,
-            keep_checkpoints: self.keep_checkpoints,
-        }
-    }
-    fn check(&self) -> Result<(), AlgoError> {
-        self.validate()
     }
 }
 
