@@ -14,7 +14,7 @@ use failure::Failure;
 mod cli;
 
 use clap::Parser;
-use cli::{CommonArgs, progress_printer};
+use cli::{CommonArgs, print_outputs, progress_printer};
 use sam::algos::{BcConfig, CpuAutodiff, train_bc};
 
 /// Train the behavioural-cloning baseline from expert demonstrations.
@@ -46,10 +46,6 @@ fn main() -> Result<(), Failure> {
         &Default::default(),
         &progress_printer(),
     )?;
-    println!(
-        "done in {:.0} s; outputs in {}: config.json, metrics.csv, eval.csv, policy.mpk, policy_best.mpk, obs_norm.json",
-        report.seconds,
-        out.display()
-    );
+    print_outputs("behavioural cloning", report.seconds, &out);
     Ok(())
 }

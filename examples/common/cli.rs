@@ -188,6 +188,57 @@ pub fn env_factory(
     }
 }
 
+/// Prints where a finished run's outputs are: the files `dir` holds (checkpoints aside), so the
+/// list is what this run wrote (`obs_norm*.json` only with normalised observations, say).
+#[allow(dead_code)] // not every example uses it
+pub fn print_outputs(what: &str, seconds: f64, dir: &std::path::Path) {
+    let mut files: Vec<String> = std::fs::read_dir(dir)
+        .map(|entries| {
+            entries
+                .filter_map(|e| e.ok())
+                .filter(|e| e.path().is_file())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .collect()
+        })
+        .unwrap_or_default();
+    files.sort();
+    println!(
+        "done: {what} in {seconds:.0} s; outputs in {}: {}",
+        dir.display(),
+        files.join(", ")
+    );
+}
+
+/// `--resume DIR` for a trainer: loads the run's `run.json`, finds its task's demonstrations,
+/// says what it resumes, calls `resume(env_id, demos, interactions)` (the trainer's `resume_*`)
+/// and prints the outputs.
+#[allow(dead_code)] // not every example uses it
+pub fn resume_run(
+    args: &CommonArgs,
+    dir: &std::path::Path,
+    resume: impl FnOnce(
+        &str,
+        &sam::data::Demonstrations,
+        Option<usize>,
+    ) -> Result<sam::algos::RunReport, AlgoError>,
+) -> Result<(), Box<dyn std::error::Error>> {
+    let info = sam::algos::RunInfo::load(dir)?;
+    let demos = args.demos_for(&info.env)?;
+    println!(
+        "resuming {} on {} from {} (newest checkpoint)",
+        info.algorithm,
+        info.env,
+        dir.display()
+    );
+    let report = resume(&info.env, &demos, args.interactions)?;
+    print_outputs(
+        &format!("{} interactions (all sessions)", report.interactions),
+        report.seconds,
+        dir,
+    );
+    Ok(())
+}
+
 /// A live progress line on a terminal; one plain line per evaluation otherwise.
 pub fn progress_printer() -> impl Fn(&Progress) + Sync {
     let tty = std::io::stdout().is_terminal();

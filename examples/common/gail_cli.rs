@@ -1,8 +1,8 @@
 //! The command line shared by `train_gail` and `hopper_gail`.
 
-use crate::cli::{CommonArgs, env_factory, progress_printer};
+use crate::cli::{CommonArgs, env_factory, print_outputs, progress_printer, resume_run};
 use clap::Parser;
-use sam::algos::{CpuAutodiff, GailConfig, PolicyOptimizer, RunInfo, resume_gail, train_gail};
+use sam::algos::{CpuAutodiff, GailConfig, PolicyOptimizer, resume_gail, train_gail};
 
 /// Train GAIL (the seed paper's baseline settings by default) from expert demonstrations.
 #[derive(Parser)]
@@ -29,29 +29,16 @@ pub fn run(
         resume,
     } = Args::parse();
     if let Some(dir) = resume {
-        let info = RunInfo::load(&dir)?;
-        let demos = args.demos_for(&info.env)?;
-        println!(
-            "resuming {} on {} from {} (newest checkpoint)",
-            info.algorithm,
-            info.env,
-            dir.display()
-        );
-        let report = resume_gail::<CpuAutodiff, _>(
-            env_factory(&info.env),
-            Some(&demos),
-            &dir,
-            args.interactions,
-            &Default::default(),
-            &progress_printer(),
-        )?;
-        println!(
-            "done: {} interactions in {:.0} s (all sessions); outputs in {}",
-            report.interactions,
-            report.seconds,
-            dir.display()
-        );
-        return Ok(());
+        return resume_run(&args, &dir, |env_id, demos, interactions| {
+            resume_gail::<CpuAutodiff, _>(
+                env_factory(env_id),
+                Some(demos),
+                &dir,
+                interactions,
+                &Default::default(),
+                &progress_printer(),
+            )
+        });
     }
     let env_id = args.env_id(default_env);
     let mut cfg = args.config(GailConfig {
@@ -87,11 +74,10 @@ pub fn run(
         &Default::default(),
         &progress_printer(),
     )?;
-    println!(
-        "done: {} interactions in {:.0} s; outputs in {}: config.json, metrics.csv, eval.csv, policy.mpk, policy_best.mpk, obs_norm.json",
-        report.interactions,
+    print_outputs(
+        &format!("{} interactions", report.interactions),
         report.seconds,
-        out.display()
+        &out,
     );
     Ok(())
 }

@@ -1,8 +1,8 @@
 //! The command line shared by `train_sam` and `hopper_sam`.
 
-use crate::cli::{CommonArgs, env_factory, progress_printer};
+use crate::cli::{CommonArgs, env_factory, print_outputs, progress_printer, resume_run};
 use clap::Parser;
-use sam::algos::{CpuAutodiff, RunInfo, SamConfig, resume_sam, train_sam};
+use sam::algos::{CpuAutodiff, SamConfig, resume_sam, train_sam};
 
 /// Train SAM (paper settings by default) from expert demonstrations.
 #[derive(Parser)]
@@ -25,28 +25,16 @@ pub fn run(
         resume,
     } = Args::parse();
     if let Some(dir) = resume {
-        let info = RunInfo::load(&dir)?;
-        let demos = args.demos_for(&info.env)?;
-        println!(
-            "resuming SAM on {} from {} (newest checkpoint)",
-            info.env,
-            dir.display()
-        );
-        let report = resume_sam::<CpuAutodiff, _>(
-            env_factory(&info.env),
-            Some(&demos),
-            &dir,
-            args.interactions,
-            &Default::default(),
-            &progress_printer(),
-        )?;
-        println!(
-            "done: {} interactions in {:.0} s (both sessions); outputs in {}",
-            report.interactions,
-            report.seconds,
-            dir.display()
-        );
-        return Ok(());
+        return resume_run(&args, &dir, |env_id, demos, interactions| {
+            resume_sam::<CpuAutodiff, _>(
+                env_factory(env_id),
+                Some(demos),
+                &dir,
+                interactions,
+                &Default::default(),
+                &progress_printer(),
+            )
+        });
     }
     let env_id = args.env_id(default_env);
     let cfg = args.config(SamConfig {
@@ -74,11 +62,10 @@ pub fn run(
         &Default::default(),
         &progress_printer(),
     )?;
-    println!(
-        "done: {} interactions in {:.0} s; outputs in {}: config.json, metrics.csv, eval.csv, actor.mpk, actor_best.mpk, obs_norm.json",
-        report.interactions,
+    print_outputs(
+        &format!("{} interactions", report.interactions),
         report.seconds,
-        out.display()
+        &out,
     );
     Ok(())
 }
