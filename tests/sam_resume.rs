@@ -55,9 +55,21 @@ fn read(dir: &Path, f: &str) -> Vec<u8> {
 
 #[test]
 fn resuming_from_a_checkpoint_equals_an_uninterrupted_run() {
-    let (a, b) = (tmp("a"), tmp("b"));
+    resume_equals_uninterrupted(1);
+}
+
+/// The same with the two collectors split over two learner threads (each thread writes its
+/// collector's files; thread 0 the learner's).
+#[test]
+fn resuming_a_two_thread_run_equals_an_uninterrupted_one() {
+    resume_equals_uninterrupted(2);
+}
+
+fn resume_equals_uninterrupted(threads: usize) {
+    let (a, b) = (tmp(&format!("a{threads}")), tmp(&format!("b{threads}")));
     let d = demos();
     let dev = Default::default();
+    let cfg = || SamConfig { threads, ..cfg() };
     train_sam::<CpuAutodiff, _>(
         env_maker("InvertedPendulum-v5"),
         Some(&d),
@@ -180,7 +192,7 @@ fn damaged_or_mismatched_checkpoints_are_refused_clearly() {
     }
     // A damaged file in the newest checkpoint.
     let newest = dir.join("checkpoints").join("iter-000000008");
-    let p = newest.join("w1-critic.mpk");
+    let p = newest.join("learner-critic.mpk");
     let mut bytes = std::fs::read(&p).unwrap();
     let k = bytes.len() / 2;
     bytes[k] ^= 0x40;
@@ -195,7 +207,32 @@ fn damaged_or_mismatched_checkpoints_are_refused_clearly() {
     ) {
         Err(e @ AlgoError::Checkpoint { .. }) => {
             let m = e.to_string();
-            assert!(m.contains("w1-critic.mpk") && m.contains("damaged"), "{m}")
+            assert!(
+                m.contains("learner-critic.mpk") && m.contains("damaged"),
+                "{m}"
+            )
+        }
+        other => panic!("{other:?}"),
+    }
+    // A checkpoint of the earlier one-thread-per-worker layout (format 1) is refused clearly.
+    let meta = newest.join("meta.json");
+    let text = std::fs::read_to_string(&meta).unwrap();
+    assert!(text.contains("\"format\": 2"), "{text}");
+    std::fs::write(&meta, text.replace("\"format\": 2", "\"format\": 1")).unwrap();
+    match resume_sam::<CpuAutodiff, _>(
+        env_maker("InvertedPendulum-v5"),
+        Some(&d),
+        &dir,
+        Some(96),
+        &dev,
+        &|_| {},
+    ) {
+        Err(e @ AlgoError::Checkpoint { .. }) => {
+            let m = e.to_string();
+            assert!(
+                m.contains("format 1") && m.contains("start the run again"),
+                "{m}"
+            )
         }
         other => panic!("{other:?}"),
     }

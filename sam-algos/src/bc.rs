@@ -4,8 +4,8 @@
 use crate::files::{create_csv, io_err, write_atomic};
 use crate::gaussian::GaussianPolicy;
 use crate::modules::{tensor2, values};
-use crate::sam::apply_averaged;
-use crate::sam_run::Progress;
+use crate::optim::apply_averaged;
+use crate::run_loop::Progress;
 use crate::{AlgoError, AllReduce, GailConfig, ObsNormalizer, Single, adam};
 use burn::module::AutodiffModule;
 use burn::optim::GradientsParams;
@@ -55,8 +55,8 @@ where
         order.shuffle(&mut shuffle);
         let (mut sum, mut count) = (0.0, 0usize);
         for mb in order.chunks(minibatch.max(1)) {
-            let xo = crate::sam::gather_rows(obs, obs_dim, mb);
-            let xa = crate::sam::gather_rows(acts, act_dim, mb);
+            let xo = crate::modules::gather_rows(obs, obs_dim, mb);
+            let xa = crate::modules::gather_rows(acts, act_dim, mb);
             let pred = forward(&module, tensor2::<B>(&xo, obs_dim, device));
             let loss = (pred - tensor2::<B>(&xa, act_dim, device))
                 .powi_scalar(2)

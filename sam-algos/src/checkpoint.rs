@@ -19,9 +19,6 @@ use sam_data::Demonstrations;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// Version of the checkpoint layout; bumped on incompatible changes.
-pub(crate) const FORMAT: u32 = 1;
-
 type Rec = NamedMpkBytesRecorder<FullPrecisionSettings>;
 
 fn ckpt_err(path: &Path, detail: impl std::fmt::Display) -> AlgoError {
@@ -295,6 +292,10 @@ pub(crate) trait RunConfig: Serialize + serde::de::DeserializeOwned + Clone {
     fn schedule(&self) -> crate::run_loop::Schedule;
     /// Field checks.
     fn check(&self) -> Result<(), AlgoError>;
+    /// Version of this learner's checkpoint layout; bumped on incompatible changes.
+    const FORMAT: u32;
+    /// What changed at the current format, for the message refusing an older checkpoint.
+    const FORMAT_CHANGE: &'static str;
 }
 
 /// The [`RunConfig`] methods both configs answer from fields of the same names.
@@ -331,6 +332,10 @@ macro_rules! run_config_fields {
 
 impl RunConfig for crate::SamConfig {
     run_config_fields!();
+    const FORMAT: u32 = 2;
+    const FORMAT_CHANGE: &'static str = "format 2 holds one learner and per-collector files \
+        (format 1, of one thread per worker, is no longer read); start the run again, or finish \
+        it with the version that wrote it";
     fn algorithm(&self) -> &'static str {
         match self.reward_source {
             crate::RewardSource::Discriminator => "sam",
@@ -344,6 +349,8 @@ impl RunConfig for crate::SamConfig {
 
 impl RunConfig for crate::GailConfig {
     run_config_fields!();
+    const FORMAT: u32 = 1;
+    const FORMAT_CHANGE: &'static str = "the first format";
     fn algorithm(&self) -> &'static str {
         use crate::{PolicyOptimizer as O, RewardSource as R};
         match (self.reward_source, self.optimizer) {
@@ -376,7 +383,7 @@ pub(crate) struct RunMeta<C> {
     pub files: Vec<FileEntry>,
 }
 
-impl<C: Clone> RunMeta<C> {
+impl<C: RunConfig> RunMeta<C> {
     /// The description of a run that has not checkpointed yet.
     pub(crate) fn fresh(
         algorithm: &str,
@@ -387,7 +394,7 @@ impl<C: Clone> RunMeta<C> {
         expert: Option<&Demonstrations>,
     ) -> Self {
         Self {
-            format: FORMAT,
+            format: C::FORMAT,
             algorithm: algorithm.into(),
             env: env.to_string(),
             obs_dim,
@@ -625,10 +632,12 @@ where
         )
     })?;
     let bad = |detail: String| ckpt_err(&dir, detail);
-    if meta.format != FORMAT {
+    if meta.format != C::FORMAT {
         return Err(bad(format!(
-            "checkpoint format {} but this version reads format {FORMAT}",
-            meta.format
+            "checkpoint format {} but this version reads format {}: {}",
+            meta.format,
+            C::FORMAT,
+            C::FORMAT_CHANGE
         )));
     }
     let mut cfg = meta.config.clone();

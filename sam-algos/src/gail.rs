@@ -6,12 +6,10 @@
 //! update the policy, fit the value function", then `d_steps` passes of discriminator minibatch
 //! updates over the last rollout.
 
+use crate::adversarial::{DiscStats, DiscTraining, Discriminator, RewardKind, RewardSource};
 use crate::gaussian::{GaussianPolicy, ValueNet};
 use crate::modules::{tensor2, values};
-use crate::optim::{flat_params, set_flat_params};
-use crate::sam::{
-    DiscStats, DiscTraining, Discriminator, RewardKind, RewardSource, apply_averaged,
-};
+use crate::optim::{apply_averaged, flat_params, set_flat_params};
 use crate::trpo::{
     LineSearch, backtracking_line_search, conjugate_gradient, fisher_vector_product,
     trust_region_step,
@@ -406,8 +404,7 @@ pub struct GailWorker<B: AutodiffBackend, G: AllReduce> {
     v_opt: OptimizerAdaptor<Adam, ValueNet<B>, B>,
     disc: Option<Discriminator<B>>,
     obs_norm: ObsNormalizer,
-    expert_obs: Vec<f32>,
-    expert_act: Vec<f32>,
+    expert: crate::adversarial::ExpertRows,
     rng: rand_chacha::ChaCha12Rng,
     updates: usize,
     last: GailStats,
@@ -478,8 +475,7 @@ impl<B: AutodiffBackend, G: AllReduce> GailWorker<B, G> {
             v_opt: adam(),
             disc,
             obs_norm: ObsNormalizer::new(obs_dim),
-            expert_obs,
-            expert_act,
+            expert: crate::adversarial::ExpertRows::new(expert_obs, expert_act, obs_dim, act_dim),
             obs_dim,
             space: space.clone(),
             group,
@@ -716,8 +712,8 @@ impl<B: AutodiffBackend, G: AllReduce> GailWorker<B, G> {
             order.shuffle(&mut self.rng);
             let (mut kl_sum, mut clip_sum, mut surr_sum, mut batches) = (0.0, 0.0, 0.0, 0usize);
             for mb in order.chunks(self.cfg.minibatch) {
-                let xo = crate::sam::gather_rows(obs, self.obs_dim, mb);
-                let xa = crate::sam::gather_rows(acts, act_dim, mb);
+                let xo = crate::modules::gather_rows(obs, self.obs_dim, mb);
+                let xa = crate::modules::gather_rows(acts, act_dim, mb);
                 let lp_old: Vec<f32> = mb.iter().map(|&i| old_logp[i]).collect();
                 let a: Vec<f32> = mb.iter().map(|&i| adv[i]).collect();
                 let dist = self
@@ -786,7 +782,7 @@ impl<B: AutodiffBackend, G: AllReduce> GailWorker<B, G> {
         for _ in 0..self.cfg.vf_epochs {
             order.shuffle(&mut self.rng);
             for mb in order.chunks(self.cfg.minibatch) {
-                let xo = crate::sam::gather_rows(obs, self.obs_dim, mb);
+                let xo = crate::modules::gather_rows(obs, self.obs_dim, mb);
                 let y: Vec<f32> = mb.iter().map(|&i| returns[i]).collect();
                 let v = self
                     .value
@@ -825,43 +821,34 @@ impl<B: AutodiffBackend, G: AllReduce> GailWorker<B, G> {
         };
         let act_dim = self.space.dim();
         let n = env_actions.len() / act_dim;
-        let rows = self.expert_act.len() / act_dim;
         let training = self.cfg.disc_training();
         let mut order: Vec<usize> = (0..n).collect();
         let mut result = Ok(());
         'passes: for _ in 0..self.cfg.d_steps {
             order.shuffle(&mut self.rng);
             for mb in order.chunks(self.cfg.minibatch) {
-                let po = crate::sam::gather_rows(obs, self.obs_dim, mb);
-                let pa = crate::sam::gather_rows(env_actions, act_dim, mb);
-                let idx: Vec<usize> = (0..mb.len())
-                    .map(|_| self.rng.random_range(0..rows))
-                    .collect();
-                let eo = crate::sam::gather_rows(&self.expert_obs, self.obs_dim, &idx);
-                let ea = crate::sam::gather_rows(&self.expert_act, act_dim, &idx);
-                if self.cfg.normalize_obs {
-                    let mut both = po.clone();
-                    both.extend_from_slice(&eo);
-                    for rows in self.group.gather(&both) {
-                        disc.obs_norm.stats.update(&rows);
-                    }
-                }
-                let s = disc.update(
-                    (&eo, &ea),
-                    (&po, &pa),
+                let po = crate::modules::gather_rows(obs, self.obs_dim, mb);
+                let pa = crate::modules::gather_rows(env_actions, act_dim, mb);
+                let (eo, ea) = self.expert.sample(mb.len(), &mut self.rng);
+                let mut parts = [crate::adversarial::DiscPart {
+                    policy_obs: &po,
+                    policy_act: &pa,
+                    expert_obs: &eo,
+                    expert_act: &ea,
+                    rng: &mut self.rng,
+                }];
+                match disc.step(
+                    &mut parts,
                     &training,
                     &self.group,
-                    &mut self.rng,
+                    self.updates,
                     &self.device,
-                );
-                self.last.disc = s;
-                if !(s.loss.is_finite() && s.penalty.is_finite()) {
-                    result = Err(AlgoError::NonFinite {
-                        what: "discriminator loss",
-                        value: s.loss,
-                        update: self.updates,
-                    });
-                    break 'passes;
+                ) {
+                    Ok(s) => self.last.disc = s,
+                    Err(e) => {
+                        result = Err(e);
+                        break 'passes;
+                    }
                 }
             }
         }
@@ -881,19 +868,19 @@ impl<B: AutodiffBackend, G: AllReduce> GailWorker<B, G> {
         let norm = self.cfg.normalize_obs.then_some(&mut self.obs_norm);
         if !crate::bc::prepare_pretraining(
             epochs,
-            &self.expert_obs,
-            &self.expert_act,
+            &self.expert.obs,
+            &self.expert.act,
             norm,
             &self.group,
         )? {
             return Ok(Vec::new());
         }
-        let obs = self.norm(&self.expert_obs.clone());
+        let obs = self.norm(&self.expert.obs.clone());
         let (policy, losses) = crate::bc::behavioural_cloning(
             self.policy.clone(),
             |p: &GaussianPolicy<B>, o| p.mean(o),
             &obs,
-            &self.expert_act,
+            &self.expert.act,
             (self.obs_dim, self.space.dim()),
             epochs,
             self.cfg.bc_lr,

@@ -1,10 +1,10 @@
 //! Running GAIL: worker threads, rollouts with GAE, evaluation, run directory.
 
+use crate::adversarial::RewardSource;
 use crate::checkpoint::RunConfig;
 use crate::gail::{GailConfig, GailWorker};
+use crate::run_loop::Progress;
 use crate::run_loop::{RunLog, RunWorker};
-use crate::sam::RewardSource;
-use crate::sam_run::Progress;
 use crate::{AlgoError, AllReduce};
 use burn::tensor::backend::AutodiffBackend;
 use sam_core::{Env, EnvError};
@@ -180,7 +180,7 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
     let iterations = cfg.iterations();
     let (mut log, restored) = RunLog::open(
         worker,
-        env,
+        Some(&mut *env),
         run_dir,
         run,
         progress,
@@ -235,7 +235,13 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
             last = Some(r);
         }
         drop(last);
-        log.end_iteration(worker, eval_env.as_mut(), env, &obs, it, interactions)?;
+        log.end_iteration(
+            worker,
+            eval_env.as_mut(),
+            Some((&*env, &obs)),
+            it,
+            interactions,
+        )?;
     }
     if !log.lead() {
         return Ok(None);

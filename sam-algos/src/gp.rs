@@ -29,6 +29,23 @@ pub fn gradient_penalty<B: Backend>(
     norm: GpNorm,
     coef: f64,
 ) -> Tensor<B, 1> {
+    gradient_penalty_grouped(disc, x, norm, coef, 1)
+}
+
+/// [`gradient_penalty`] over `groups` equal, consecutive groups of rows (the sub-batches of
+/// several workers stacked into one batch): `PerSample` is the mean over all rows as before;
+/// `Batch` takes one norm per group and averages the groups' penalties, so that the stacked
+/// penalty's gradient is the mean of the per-worker ones.
+///
+/// # Shapes
+/// - `x`: `[batch, input]` with `batch` a multiple of `groups`; result `[1]`
+pub fn gradient_penalty_grouped<B: Backend>(
+    disc: &Mlp<B>,
+    x: Tensor<B, 2>,
+    norm: GpNorm,
+    coef: f64,
+    groups: usize,
+) -> Tensor<B, 1> {
     let (y, trace) = disc.forward_trace(x);
     let g = disc.input_gradient(&trace, y.ones_like());
     match norm {
@@ -36,9 +53,20 @@ pub fn gradient_penalty<B: Backend>(
             let n = g.powi_scalar(2).sum_dim(1).add_scalar(1e-12).sqrt();
             n.sub_scalar(1.0).powi_scalar(2).mean() * coef
         }
-        GpNorm::Batch => {
+        GpNorm::Batch if groups <= 1 => {
             let n = g.powi_scalar(2).sum().add_scalar(1e-12).sqrt();
             n.sub_scalar(1.0).powi_scalar(2) * coef
+        }
+        GpNorm::Batch => {
+            let [rows, cols] = g.dims();
+            let per = rows / groups * cols;
+            let n = g
+                .reshape([groups, per])
+                .powi_scalar(2)
+                .sum_dim(1)
+                .add_scalar(1e-12)
+                .sqrt();
+            n.sub_scalar(1.0).powi_scalar(2).mean() * coef
         }
     }
 }

@@ -27,6 +27,7 @@
 //! ```
 #![warn(missing_docs)]
 
+mod adversarial;
 mod bc;
 mod checkpoint;
 mod error;
@@ -43,35 +44,36 @@ mod optim;
 mod run_info;
 mod run_loop;
 mod runner;
-mod sam;
-mod sam_run;
+pub mod sam;
 mod td3;
 mod trained;
 mod trpo;
 mod workers;
 
+pub use adversarial::{
+    DiscPart, DiscStats, DiscTraining, Discriminator, ExpertRows, RewardKind, RewardSource,
+};
 pub use bc::{BcConfig, BcReport, behavioural_cloning, train_bc};
 pub use error::AlgoError;
 pub use files::load_config;
 pub use gail::{GailConfig, GailStats, GailWorker, PolicyOptimizer, SampledAction};
 pub use gail_run::{GailReport, resume_gail, train_gail};
 pub use gaussian::{GaussianPolicy, PolicySpec, ValueNet, load_policy, save_policy};
-pub use gp::{GpNorm, gradient_penalty};
+pub use gp::{GpNorm, gradient_penalty, gradient_penalty_grouped};
 pub use modules::{DeterministicActor, QNetwork, TwinQ, tensor2, values};
 pub use nn::{Activation, Init, LAYER_NORM_EPS, Mlp, MlpConfig, MlpTrace};
 pub use noise::{AdaptiveParamNoise, GaussianNoise, OuNoise};
 pub use normalize::{ObsNormalizer, PopArt, RunningMeanStd};
 pub use optim::{
-    FlatGrads, ParamLayout, adam, copy_params, flat_params, polyak_update, set_flat_params,
-    step_clipped,
+    FlatGrads, ParamLayout, adam, apply_averaged, copy_params, flat_params, polyak_update,
+    set_flat_params, step_clipped,
 };
 pub use run_info::{ExpertInfo, RunInfo};
+pub use run_loop::{Progress, RunReport};
 pub use sam::{
-    DiscStats, DiscTraining, Discriminator, RewardKind, RewardSource, SamConfig, SamNetworks,
-    SamStats, SamWorker, apply_averaged,
+    Collector, SamConfig, SamLearner, SamNetworks, SamReport, SamStats, resume_sam, train_sam,
 };
 pub use sam_core;
-pub use sam_run::{Progress, RunReport, SamReport, resume_sam, train_sam};
 pub use td3::{
     ActorSpec, Td3, Td3Config, Td3Report, Td3Stats, evaluate, load_actor, save_actor, train_td3,
 };

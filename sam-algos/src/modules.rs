@@ -205,3 +205,10 @@ pub fn tensor2<B: Backend>(data: &[f32], cols: usize, device: &B::Device) -> Ten
 pub fn values<B: Backend, const D: usize>(t: Tensor<B, D>) -> Vec<f32> {
     t.into_data().into_vec::<f32>().unwrap_or_default()
 }
+
+/// Rows `idx` of a row-major `[rows, dim]` array, concatenated.
+pub(crate) fn gather_rows(data: &[f32], dim: usize, idx: &[usize]) -> Vec<f32> {
+    idx.iter()
+        .flat_map(|&i| data[i * dim..(i + 1) * dim].iter().copied())
+        .collect()
+}

@@ -301,3 +301,25 @@ pub fn set_flat_params<B: Backend, M: Module<B>>(module: M, flat: &[f32]) -> M {
     );
     module.map(&mut SetFlat { flat, offset: 0 })
 }
+
+/// Averages gradients over the group (fixed rank order), clips them to a global norm and
+/// applies the optimiser: every member ends with identical parameters.
+pub fn apply_averaged<
+    B: AutodiffBackend,
+    M: AutodiffModule<B>,
+    O: Optimizer<M, B>,
+    G: crate::AllReduce + ?Sized,
+>(
+    opt: &mut O,
+    lr: f64,
+    module: M,
+    grads: &GradientsParams,
+    clip: f64,
+    group: &G,
+    device: &B::Device,
+) -> M {
+    let mut flat = FlatGrads::from_grads::<B, M>(&module, grads);
+    group.mean(&mut flat.values);
+    flat.clip_global_norm(clip);
+    opt.step(lr, module, flat.to_params::<B>(device))
+}

@@ -6,13 +6,61 @@
 
 use crate::checkpoint::{FileEntry, Opened, RunConfig, RunMeta};
 use crate::files::io_err;
-use crate::sam_run::Progress;
 use crate::{AlgoError, AllReduce};
 use sam_core::Env;
 use std::fs::File;
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
+
+/// A progress report from worker 0, sent after every iteration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Progress {
+    /// Interactions of all workers so far.
+    pub interactions: usize,
+    /// Interactions the run will make.
+    pub total: usize,
+    /// Mean return of the latest evaluation, if any.
+    pub last_eval: Option<f64>,
+    /// Seconds since the start.
+    pub wall_seconds: f64,
+    /// Estimated seconds to the end.
+    pub eta_seconds: f64,
+    /// Whether an evaluation just finished (plain-text logs print only these).
+    pub evaluated: bool,
+}
+
+impl std::fmt::Display for Progress {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "interactions {:>8}/{}  eval return ",
+            self.interactions, self.total
+        )?;
+        match self.last_eval {
+            Some(r) => write!(f, "{r:9.2}")?,
+            None => write!(f, "{:>9}", "-")?,
+        }
+        write!(
+            f,
+            "  wall {:7.1}s  eta {:7.1}s",
+            self.wall_seconds, self.eta_seconds
+        )
+    }
+}
+
+/// What a training run ([`crate::train_sam`], [`crate::train_gail`], their `resume_*`) produced.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunReport {
+    /// `(interactions, mean eval return)` per evaluation.
+    pub evaluations: Vec<(usize, f64)>,
+    /// Interactions of all workers at the end.
+    pub interactions: usize,
+    /// Wall-clock seconds.
+    pub seconds: f64,
+    /// The run directory.
+    pub run_dir: PathBuf,
+}
 
 /// A worker a run loop drives: its whole training state can be written into and read back from
 /// a checkpoint, and it acts without noise for evaluations.
@@ -86,12 +134,13 @@ pub(crate) struct RunLog<'a, C> {
 
 impl<'a, C: RunConfig> RunLog<'a, C> {
     /// Opens the logs of `run` (new, or appended to when resuming), `metrics.csv` with the
-    /// columns `metrics_header`. When resuming, also restores the worker's state and its env
-    /// from the checkpoint and returns the observation to go on from; a fresh run returns `None`
-    /// and the caller starts its episodes.
+    /// columns `metrics_header`. When resuming, also restores the worker's state and (when
+    /// given) its env from the checkpoint and returns the observation to go on from (empty
+    /// without an env: a worker that owns its envs restores them itself); a fresh run returns
+    /// `None` and the caller starts its episodes.
     pub(crate) fn open<W: RunWorker>(
         worker: &mut W,
-        env: &mut dyn Env,
+        env: Option<&mut dyn Env>,
         run_dir: &'a Path,
         run: &'a Opened<C>,
         progress: &'a (dyn Fn(&Progress) + Sync),
@@ -129,8 +178,16 @@ impl<'a, C: RunConfig> RunLog<'a, C> {
             None => None,
             Some(r) => {
                 worker.load_state(&r.dir, &r.meta.files)?;
-                let obs =
-                    crate::checkpoint::load_run_state(&r.dir, worker.rank(), &r.meta.files, env)?;
+                // A worker that owns its envs restored them in `load_state`.
+                let obs = match env {
+                    Some(env) => crate::checkpoint::load_run_state(
+                        &r.dir,
+                        worker.rank(),
+                        &r.meta.files,
+                        env,
+                    )?,
+                    None => Vec::new(),
+                };
                 log.evaluations = r.meta.evaluations.clone();
                 log.best = log
                     .evaluations
@@ -220,8 +277,7 @@ impl<'a, C: RunConfig> RunLog<'a, C> {
         &mut self,
         worker: &W,
         eval_env: Option<&mut Box<dyn Env>>,
-        env: &dyn Env,
-        obs: &[f32],
+        env_obs: Option<(&dyn Env, &[f32])>,
         it: usize,
         interactions: usize,
     ) -> Result<(), AlgoError> {
@@ -232,7 +288,7 @@ impl<'a, C: RunConfig> RunLog<'a, C> {
             self.evaluate(worker, eval_env, interactions)?;
         }
         self.report_progress(it, interactions, evaluated);
-        self.checkpoint_if_due(worker, env, obs, it, interactions)
+        self.checkpoint_if_due(worker, env_obs, it, interactions)
     }
 
     fn flush(&mut self) -> Result<(), AlgoError> {
@@ -264,13 +320,12 @@ impl<'a, C: RunConfig> RunLog<'a, C> {
 
     /// Writes a checkpoint after iteration `it` when it is due (every `checkpoint_every`
     /// iterations, 0 = never, and always after the last one): the logs are flushed, every worker
-    /// stages its state, env snapshot and observation, and worker 0 commits, keeping the last
+    /// stages its state (and, when given, its env snapshot and observation), and worker 0 commits, keeping the last
     /// `keep_checkpoints`.
     fn checkpoint_if_due<W: RunWorker>(
         &mut self,
         worker: &W,
-        env: &dyn Env,
-        obs: &[f32],
+        env_obs: Option<(&dyn Env, &[f32])>,
         it: usize,
         interactions: usize,
     ) -> Result<(), AlgoError> {
@@ -293,7 +348,10 @@ impl<'a, C: RunConfig> RunLog<'a, C> {
         };
         crate::checkpoint::write_collective(worker.group(), self.run_dir, &meta, keep, |dir| {
             worker.save_state(dir)?;
-            crate::checkpoint::save_run_state(dir, worker.rank(), env, obs)
+            match env_obs {
+                Some((env, obs)) => crate::checkpoint::save_run_state(dir, worker.rank(), env, obs),
+                None => Ok(()),
+            }
         })
     }
 }

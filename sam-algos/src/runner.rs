@@ -13,10 +13,41 @@ where
     F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
     B: Fn(ThreadGroup, Box<dyn Env>, Option<Box<dyn Env>>) -> Result<Option<R>, AlgoError> + Sync,
 {
-    let groups = ThreadGroup::new(workers);
-    let mut envs = Vec::with_capacity(workers);
-    for rank in 0..workers {
-        envs.push(make_env(rank)?);
+    run_groups(workers, 1, make_env, |group, mut envs, eval| {
+        let env = envs.pop().ok_or_else(|| AlgoError::Io {
+            path: "worker".into(),
+            message: "no env".into(),
+        })?;
+        body(group, env, eval)
+    })
+}
+
+/// Builds `threads * per_thread` envs with `make_env(rank)` (rank = global collector index) and
+/// an evaluation env `make_env(usize::MAX)` on the calling thread (compiling MuJoCo models
+/// concurrently is not reproducible), then runs `body(group, envs, eval_env)` on `threads`
+/// threads, thread `t` with the envs of ranks `t * per_thread..(t + 1) * per_thread`, each inside
+/// a one-thread rayon pool. Thread 0 gets the evaluation env; its `Some` result is returned. A
+/// failing thread aborts the group, so that no other thread waits for it forever.
+pub(crate) fn run_groups<R, F, B>(
+    threads: usize,
+    per_thread: usize,
+    make_env: F,
+    body: B,
+) -> Result<R, AlgoError>
+where
+    R: Send,
+    F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
+    B: Fn(ThreadGroup, Vec<Box<dyn Env>>, Option<Box<dyn Env>>) -> Result<Option<R>, AlgoError>
+        + Sync,
+{
+    let groups = ThreadGroup::new(threads);
+    let mut envs = Vec::with_capacity(threads);
+    for t in 0..threads {
+        let mut mine = Vec::with_capacity(per_thread);
+        for k in 0..per_thread {
+            mine.push(make_env(t * per_thread + k)?);
+        }
+        envs.push(mine);
     }
     let mut eval_env = Some(make_env(usize::MAX)?);
     let results: Vec<Result<Option<R>, AlgoError>> = std::thread::scope(|s| {
@@ -34,7 +65,7 @@ where
                     let handle = group.clone();
                     let r = single_threaded(|| body(group, env, eval)).and_then(|r| r);
                     if r.is_err() {
-                        // The others would wait for this worker forever.
+                        // The others would wait for this thread forever.
                         handle.abort();
                     }
                     r
@@ -45,7 +76,7 @@ where
             .into_iter()
             .map(|h| match h.join() {
                 Ok(r) => Some(r),
-                // Unwound because another worker failed: that worker's error is reported.
+                // Unwound because another thread failed: that thread's error is reported.
                 Err(p) if p.is::<crate::workers::GroupAborted>() => None,
                 Err(_) => Some(Err(AlgoError::Io {
                     path: "worker thread".into(),

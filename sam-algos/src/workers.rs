@@ -4,7 +4,7 @@
 //! default [`ThreadGroup`] joins worker threads of one process. Reductions always combine
 //! contributions in rank order, so results are bit-identical on every worker and reproducible.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
 
 /// Collective operations among `size()` workers. Every worker must call the same operations in
@@ -49,17 +49,28 @@ pub struct GroupAborted;
 
 /// A reusable barrier that can be aborted, so that one worker's error cannot leave the others
 /// blocked forever.
+///
+/// Waiters first spin briefly on the generation counter, then yield, and only then sleep on the
+/// condition variable: with one thread per core the others usually arrive within microseconds,
+/// and a futex sleep and wake-up per barrier cost more than the work between two barriers.
 struct AbortableBarrier {
     state: Mutex<(usize, u64)>,
+    generation: AtomicU64,
     cv: Condvar,
     size: usize,
     aborted: AtomicBool,
 }
 
+/// Busy-wait rounds (`spin_loop` hints) before a waiter starts yielding.
+const SPINS: u32 = 200;
+/// `yield_now` rounds before a waiter sleeps on the condition variable.
+const YIELDS: u32 = 100;
+
 impl AbortableBarrier {
     fn new(size: usize) -> Self {
         Self {
             state: Mutex::new((0, 0)),
+            generation: AtomicU64::new(0),
             cv: Condvar::new(),
             size,
             aborted: AtomicBool::new(false),
@@ -82,9 +93,27 @@ impl AbortableBarrier {
         if g.0 == self.size {
             g.0 = 0;
             g.1 += 1;
+            self.generation.store(g.1, Ordering::SeqCst);
             self.cv.notify_all();
             return;
         }
+        drop(g);
+        let passed = || {
+            self.generation.load(Ordering::SeqCst) != generation
+                || self.aborted.load(Ordering::SeqCst)
+        };
+        for k in 0..SPINS + YIELDS {
+            if passed() {
+                self.check();
+                return;
+            }
+            if k < SPINS {
+                std::hint::spin_loop();
+            } else {
+                std::thread::yield_now();
+            }
+        }
+        let mut g = self.state.lock().unwrap_or_else(|p| p.into_inner());
         while g.1 == generation && !self.aborted.load(Ordering::SeqCst) {
             g = self.cv.wait(g).unwrap_or_else(|p| p.into_inner());
         }
@@ -184,6 +213,32 @@ impl AllReduce for ThreadGroup {
     }
 }
 
+/// Every member's `parts` (any number each, of any lengths), flattened in rank order and, within
+/// a member, in part order: the global order of the collectors when each member owns a
+/// consecutive range of them. With one member this is just `parts`.
+pub(crate) fn gather_parts<G: AllReduce + ?Sized>(group: &G, parts: &[Vec<f32>]) -> Vec<Vec<f32>> {
+    if group.size() == 1 {
+        return parts.to_vec();
+    }
+    // Length-prefixed parts in one message (lengths below 2^24 are exact in f32).
+    let mut msg = Vec::with_capacity(parts.iter().map(|p| p.len() + 1).sum::<usize>() + 1);
+    msg.push(parts.len() as f32);
+    for p in parts {
+        msg.push(p.len() as f32);
+        msg.extend_from_slice(p);
+    }
+    let mut out = Vec::new();
+    for m in group.gather(&msg) {
+        let mut k = 1;
+        for _ in 0..m[0] as usize {
+            let n = m[k] as usize;
+            out.push(m[k + 1..k + 1 + n].to_vec());
+            k += 1 + n;
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -207,5 +262,30 @@ mod tests {
             assert_eq!(v, vec![1.0, 1.0]);
             assert_eq!(all, vec![vec![0.0], vec![10.0], vec![20.0]]);
         }
+    }
+
+    #[test]
+    fn parts_are_gathered_in_rank_then_part_order() {
+        let group = ThreadGroup::new(2);
+        let handles: Vec<_> = group
+            .into_iter()
+            .map(|g| {
+                std::thread::spawn(move || {
+                    let r = g.rank() as f32;
+                    // Rank 0 holds parts 0 and 1, rank 1 parts 2 and 3, of different lengths.
+                    gather_parts(&g, &[vec![2.0 * r; 1], vec![2.0 * r + 1.0; 3]])
+                })
+            })
+            .collect();
+        for h in handles {
+            assert_eq!(
+                h.join().unwrap(),
+                vec![vec![0.0], vec![1.0; 3], vec![2.0], vec![3.0; 3]]
+            );
+        }
+        assert_eq!(
+            gather_parts(&Single, &[vec![5.0], vec![]]),
+            vec![vec![5.0], vec![]]
+        );
     }
 }

@@ -1,0 +1,394 @@
+//! The adversarial reward model SAM and GAIL share: a discriminator over normalised `(s, a)`
+//! trained with the logistic loss (expert = 1), one-sided label smoothing and a gradient
+//! penalty, its reward variants, and the one discriminator step both learners call.
+
+use crate::modules::{gather_rows, tensor2, values};
+use crate::optim::apply_averaged;
+use crate::{
+    Activation, AlgoError, AllReduce, GpNorm, Init, Mlp, MlpConfig, ObsNormalizer, adam,
+    gp::gradient_penalty_grouped,
+};
+use burn::module::AutodiffModule;
+use burn::optim::{Adam, GradientsParams, adaptor::OptimizerAdaptor};
+use burn::tensor::{Tensor, activation, backend::AutodiffBackend};
+use rand::Rng;
+use sam_core::RewardModel;
+use serde::{Deserialize, Serialize};
+
+/// Which function of the discriminator's output `D = sigmoid(logit)` is the reward (seed,
+/// section 2; `Logit` is not in the paper).
+///
+/// The sign matters on tasks that end early: a reward that is always positive (`Saturating`)
+/// pays for surviving, one that is always negative (`NonSaturating`) pays for ending the episode
+/// (Kostrikov et al. 2019); `Logit` is positive where the expert is likelier and negative
+/// elsewhere.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum RewardKind {
+    /// `-log(1 - D(s, a) + 1e-8)`, always >= 0 (the paper's choice).
+    Saturating,
+    /// `log(D(s, a) + 1e-8)`, always <= 0.
+    NonSaturating,
+    /// `log D - log(1 - D)`, i.e. the logit itself (the AIRL / DAC form), of either sign.
+    ///
+    /// Unsuitable for tasks that end early without DAC's absorbing states (not implemented):
+    /// on Hopper-v5 the policy learned to fall within 7 steps (docs/RESULTS.md).
+    Logit,
+}
+
+/// Where the actor-critic's reward comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum RewardSource {
+    /// The discriminator (adversarial imitation: SAM).
+    Discriminator,
+    /// The environment's own reward: the same learner as plain DDPG-style RL (no
+    /// discriminator, no demonstrations needed).
+    Environment,
+}
+
+/// How a [`Discriminator`] is trained (SAM and GAIL fill it from their configs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DiscTraining {
+    /// Adam learning rate.
+    pub lr: f64,
+    /// One-sided label smoothing: expert labels drawn from `U(0.7, 1.2)`.
+    pub label_smoothing: bool,
+    /// Gradient penalty coefficient (0 disables).
+    pub gp_coef: f64,
+    /// Which gradient norm the penalty pulls towards 1.
+    pub gp_norm: GpNorm,
+    /// Global gradient-norm clip after averaging over workers.
+    pub clip_norm: f64,
+}
+
+/// Losses of one discriminator update.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct DiscStats {
+    /// Logistic loss.
+    pub loss: f64,
+    /// Gradient penalty (already times its coefficient).
+    pub penalty: f64,
+    /// Mean `D` on expert rows.
+    pub d_expert: f64,
+    /// Mean `D` on policy rows.
+    pub d_policy: f64,
+}
+
+/// The expert `(s, a)` rows a discriminator is trained against.
+#[derive(Debug, Clone, Default)]
+pub struct ExpertRows {
+    /// Observations, row-major `[rows, obs_dim]`.
+    pub obs: Vec<f32>,
+    /// Actions, row-major `[rows, act_dim]`.
+    pub act: Vec<f32>,
+    obs_dim: usize,
+    act_dim: usize,
+}
+
+impl ExpertRows {
+    /// Rows from flat observations and actions.
+    pub fn new(obs: Vec<f32>, act: Vec<f32>, obs_dim: usize, act_dim: usize) -> Self {
+        Self {
+            obs,
+            act,
+            obs_dim,
+            act_dim,
+        }
+    }
+
+    /// Number of rows.
+    pub fn len(&self) -> usize {
+        self.act.len() / self.act_dim.max(1)
+    }
+
+    /// Whether there are no rows.
+    pub fn is_empty(&self) -> bool {
+        self.act.is_empty()
+    }
+
+    /// `n` rows drawn uniformly with replacement: `(obs, act)`.
+    pub fn sample<R: Rng + ?Sized>(&self, n: usize, rng: &mut R) -> (Vec<f32>, Vec<f32>) {
+        let rows = self.len();
+        let idx: Vec<usize> = (0..n).map(|_| rng.random_range(0..rows)).collect();
+        (
+            gather_rows(&self.obs, self.obs_dim, &idx),
+            gather_rows(&self.act, self.act_dim, &idx),
+        )
+    }
+}
+
+/// One group's part of a discriminator step: its policy rows and as many expert rows, with the
+/// generator its random draws (labels, interpolation) come from.
+pub struct DiscPart<'a, R: Rng + ?Sized> {
+    /// Policy observations.
+    pub policy_obs: &'a [f32],
+    /// Policy actions.
+    pub policy_act: &'a [f32],
+    /// Expert observations.
+    pub expert_obs: &'a [f32],
+    /// Expert actions.
+    pub expert_act: &'a [f32],
+    /// This part's generator.
+    pub rng: &'a mut R,
+}
+
+/// The adversarial reward model: an [`Mlp`] discriminator over normalised `(s, a)`, trained with
+/// the logistic loss (expert = 1), one-sided label smoothing and a gradient penalty. Shared by
+/// SAM and GAIL.
+#[derive(Clone)]
+pub struct Discriminator<B: AutodiffBackend> {
+    /// The network (one logit per row).
+    pub net: Mlp<B>,
+    /// Its own observation statistics.
+    pub obs_norm: ObsNormalizer,
+    opt: OptimizerAdaptor<Adam, Mlp<B>, B>,
+    obs_dim: usize,
+    act_dim: usize,
+    kind: RewardKind,
+    normalize_obs: bool,
+}
+
+impl<B: AutodiffBackend> Discriminator<B> {
+    /// A discriminator for these dimensions.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        obs_dim: usize,
+        act_dim: usize,
+        hidden: &[usize],
+        slope: f64,
+        layer_norm: bool,
+        kind: RewardKind,
+        normalize_obs: bool,
+        device: &B::Device,
+    ) -> Self {
+        let net = MlpConfig::new(obs_dim + act_dim, hidden.to_vec(), 1)
+            .with_activation(Activation::LeakyRelu(slope))
+            .with_layer_norm(layer_norm)
+            .with_init(Init::HeNormal)
+            .init(device);
+        Self::from_net(net, obs_dim, act_dim, kind, normalize_obs)
+    }
+
+    /// A discriminator around an existing network over `obs_dim + act_dim` inputs.
+    pub fn from_net(
+        net: Mlp<B>,
+        obs_dim: usize,
+        act_dim: usize,
+        kind: RewardKind,
+        normalize_obs: bool,
+    ) -> Self {
+        Self {
+            net,
+            obs_norm: ObsNormalizer::new(obs_dim),
+            opt: adam(),
+            obs_dim,
+            act_dim,
+            kind,
+            normalize_obs,
+        }
+    }
+
+    fn inputs(&self, obs: &[f32], act: &[f32]) -> Vec<f32> {
+        let obs = if self.normalize_obs {
+            self.obs_norm.normalized(obs)
+        } else {
+            obs.to_vec()
+        };
+        let mut x = Vec::with_capacity(obs.len() + act.len());
+        for (o, a) in obs
+            .chunks_exact(self.obs_dim)
+            .zip(act.chunks_exact(self.act_dim))
+        {
+            x.extend_from_slice(o);
+            x.extend_from_slice(a);
+        }
+        x
+    }
+
+    /// The Adam state (for checkpoints).
+    pub(crate) fn optimizer(&self) -> &OptimizerAdaptor<Adam, Mlp<B>, B> {
+        &self.opt
+    }
+
+    /// Replaces the Adam state (when restoring a checkpoint).
+    pub(crate) fn set_optimizer(&mut self, opt: OptimizerAdaptor<Adam, Mlp<B>, B>) {
+        self.opt = opt;
+    }
+
+    /// Rewards for flat `(obs, act)` rows, computed without autodiff.
+    pub fn rewards(&self, obs: &[f32], act: &[f32], device: &B::Device) -> Vec<f32> {
+        let x = self.inputs(obs, act);
+        let net = self.net.valid();
+        let logits = net.forward(tensor2(&x, self.obs_dim + self.act_dim, device));
+        values(reward_from_logits(logits, self.kind))
+    }
+
+    /// The discriminator step SAM and GAIL share: merge each part's policy and expert
+    /// observations into the discriminator's statistics (in part order, over `group` in rank
+    /// order), then one update on all parts stacked (see [`Discriminator::update`]), then the
+    /// non-finite check. `update_index` only labels the error.
+    ///
+    /// # Errors
+    /// [`AlgoError::NonFinite`] when the loss or the penalty is not finite.
+    pub fn step<G: AllReduce + ?Sized, R: Rng + ?Sized>(
+        &mut self,
+        parts: &mut [DiscPart<'_, R>],
+        cfg: &DiscTraining,
+        group: &G,
+        update_index: usize,
+        device: &B::Device,
+    ) -> Result<DiscStats, AlgoError> {
+        if self.normalize_obs {
+            let chunks: Vec<Vec<f32>> = parts
+                .iter()
+                .map(|p| [p.policy_obs, p.expert_obs].concat())
+                .collect();
+            for rows in crate::workers::gather_parts(group, &chunks) {
+                self.obs_norm.stats.update(&rows);
+            }
+        }
+        let stats = self.update(parts, cfg, group, device);
+        if !(stats.loss.is_finite() && stats.penalty.is_finite()) {
+            return Err(AlgoError::NonFinite {
+                what: "discriminator loss",
+                value: stats.loss,
+                update: update_index,
+            });
+        }
+        Ok(stats)
+    }
+
+    /// One update on the stacked parts (each with as many expert as policy rows), gradients
+    /// averaged over `group` before clipping and Adam. The loss is the mean over all rows, which
+    /// equals the mean of the per-part losses for equal-sized parts; the gradient penalty's
+    /// interpolates pair each part's rows, and a `GpNorm::Batch` norm is taken per part and
+    /// averaged. Each part draws its expert labels (with label smoothing), then its
+    /// interpolation coefficients, from its own generator.
+    pub fn update<G: AllReduce + ?Sized, R: Rng + ?Sized>(
+        &mut self,
+        parts: &mut [DiscPart<'_, R>],
+        cfg: &DiscTraining,
+        group: &G,
+        device: &B::Device,
+    ) -> DiscStats {
+        let w = self.obs_dim + self.act_dim;
+        let (mut xe, mut xp, mut labels, mut interp) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for p in parts.iter_mut() {
+            let e = self.inputs(p.expert_obs, p.expert_act);
+            let q = self.inputs(p.policy_obs, p.policy_act);
+            let (n_e, n_p) = (e.len() / w, q.len() / w);
+            labels.extend((0..n_e).map(|_| {
+                if cfg.label_smoothing {
+                    p.rng.random_range(0.7..1.2)
+                } else {
+                    1.0f32
+                }
+            }));
+            let n = n_e.min(n_p);
+            for r in 0..n {
+                let eps: f32 = p.rng.random();
+                for c in r * w..(r + 1) * w {
+                    interp.push(eps * e[c] + (1.0 - eps) * q[c]);
+                }
+            }
+            xe.extend_from_slice(&e);
+            xp.extend_from_slice(&q);
+        }
+        let le = self.net.forward(tensor2::<B>(&xe, w, device));
+        let lp = self.net.forward(tensor2::<B>(&xp, w, device));
+        let y = tensor2::<B>(&labels, 1, device);
+        // BCE with logits: y * softplus(-l) + (1 - y) * softplus(l).
+        let loss_e = (y.clone() * activation::softplus(-le.clone(), 1.0)
+            + (y.neg().add_scalar(1.0)) * activation::softplus(le.clone(), 1.0))
+        .mean();
+        let loss_p = activation::softplus(lp.clone(), 1.0).mean();
+        let loss = loss_e + loss_p;
+        let penalty = gradient_penalty_grouped(
+            &self.net,
+            tensor2::<B>(&interp, w, device),
+            cfg.gp_norm,
+            cfg.gp_coef,
+            parts.len().max(1),
+        );
+        let stats = DiscStats {
+            loss: f64::from(values(loss.clone().inner())[0]),
+            penalty: f64::from(values(penalty.clone().inner().unsqueeze_dim::<2>(0))[0]),
+            d_expert: mean(&values(activation::sigmoid(le).inner())),
+            d_policy: mean(&values(activation::sigmoid(lp).inner())),
+        };
+        let total = loss + penalty.unsqueeze_dim::<2>(0).mean();
+        let grads = GradientsParams::from_grads(total.backward(), &self.net);
+        self.net = apply_averaged(
+            &mut self.opt,
+            cfg.lr,
+            self.net.clone(),
+            &grads,
+            cfg.clip_norm,
+            group,
+            device,
+        );
+        stats
+    }
+}
+
+impl<B: AutodiffBackend> RewardModel<B::InnerBackend> for Discriminator<B> {
+    fn reward(
+        &self,
+        obs: Tensor<B::InnerBackend, 2>,
+        action: Tensor<B::InnerBackend, 2>,
+    ) -> Tensor<B::InnerBackend, 2> {
+        let device = obs.device();
+        let r = self.rewards(&values(obs), &values(action), &device);
+        tensor2(&r, 1, &device)
+    }
+}
+
+pub(crate) fn reward_from_logits<B: burn::tensor::backend::Backend>(
+    logits: Tensor<B, 2>,
+    kind: RewardKind,
+) -> Tensor<B, 2> {
+    match kind {
+        RewardKind::Saturating => (activation::sigmoid(logits).neg().add_scalar(1.0 + 1e-8))
+            .log()
+            .neg(),
+        RewardKind::NonSaturating => activation::sigmoid(logits).add_scalar(1e-8).log(),
+        RewardKind::Logit => logits,
+    }
+}
+
+fn mean(v: &[f32]) -> f64 {
+    v.iter().map(|&x| f64::from(x)).sum::<f64>() / v.len().max(1) as f64
+}
+
+#[cfg(test)]
+mod reward_tests {
+    use super::*;
+
+    type B = burn::backend::NdArray;
+
+    fn rewards(kind: RewardKind, logits: &[f32]) -> Vec<f32> {
+        let dev = Default::default();
+        values(reward_from_logits(tensor2::<B>(logits, 1, &dev), kind))
+    }
+
+    #[test]
+    fn reward_variants_match_their_formulas() {
+        let logits = [-2.0_f32, 0.0, 3.0];
+        let sig = |l: f32| 1.0 / (1.0 + (-l).exp());
+        let sat = rewards(RewardKind::Saturating, &logits);
+        let non = rewards(RewardKind::NonSaturating, &logits);
+        let logit = rewards(RewardKind::Logit, &logits);
+        for (i, &l) in logits.iter().enumerate() {
+            let d = sig(l);
+            assert!((sat[i] - -(1.0 - d + 1e-8).ln()).abs() < 1e-6, "{sat:?}");
+            assert!((non[i] - (d + 1e-8).ln()).abs() < 1e-6, "{non:?}");
+            assert_eq!(logit[i], l);
+            // log D - log(1 - D) is the sum of the other two.
+            assert!((logit[i] - (non[i] + sat[i])).abs() < 1e-5);
+        }
+        // At D = 1/2: ln 2, -ln 2 and 0.
+        assert!((sat[1] - std::f32::consts::LN_2).abs() < 1e-6);
+        assert!((non[1] + std::f32::consts::LN_2).abs() < 1e-6);
+        assert!(sat.iter().all(|&r| r >= 0.0) && non.iter().all(|&r| r <= 0.0));
+    }
+}

@@ -1,0 +1,231 @@
+//! A SAM worker's interaction side: its env, seed, replay memory (with its own priorities and
+//! importance weights), parameter-noise copy of the actor and OU process.
+//!
+//! The paper's W workers differ only in what they collect: their networks are identical at all
+//! times. So a collector holds no networks of its own but the perturbed acting copy; the
+//! [`super::SamLearner`] owns the one set of networks and updates it on the collectors' stacked
+//! sub-batches.
+
+use crate::modules::{DeterministicActor, tensor2, values};
+use crate::{AdaptiveParamNoise, AlgoError, ObsNormalizer, OuNoise};
+use burn::tensor::backend::Backend;
+use rand::SeedableRng;
+use rand_chacha::ChaCha12Rng;
+use sam_core::{BoxSpace, Env, EnvError};
+use sam_data::{PrioritizedReplay, Transition};
+
+use super::SamConfig;
+
+/// One worker's env interaction state (see the module docs).
+pub struct Collector<B: Backend> {
+    rank: usize,
+    seed: u64,
+    env: Box<dyn Env>,
+    obs: Vec<f32>,
+    pub(crate) replay: PrioritizedReplay,
+    pub(crate) ou: OuNoise,
+    pub(crate) perturbed: DeterministicActor<B>,
+    // ChaCha12 is StdRng's algorithm (same stream from the same seed) with an exposed position,
+    // so that checkpoints can save it.
+    pub(crate) rng: ChaCha12Rng,
+    new_obs: Vec<f32>,
+    device: B::Device,
+    /// Discriminator rewards of stored transitions, valid where `reward_stamp` equals the
+    /// learner's current discriminator version (0: never valid).
+    pub(crate) reward_cache: Vec<f32>,
+    pub(crate) reward_stamp: Vec<u64>,
+}
+
+impl<B: Backend> Collector<B> {
+    /// Collector `rank` (global over all threads and processes) on `env`, seeded
+    /// `cfg.seed + 1_000_000 * rank`, acting with `acting` until its first perturbation. The
+    /// env is not reset yet ([`Collector::start`]).
+    ///
+    /// # Errors
+    /// [`AlgoError::Data`] for a bad buffer size.
+    pub fn new(
+        rank: usize,
+        env: Box<dyn Env>,
+        acting: &DeterministicActor<B>,
+        cfg: &SamConfig,
+        device: &B::Device,
+    ) -> Result<Self, AlgoError> {
+        let obs_dim = env.observation_space().dim();
+        let act_dim = env.action_space().dim();
+        let seed = cfg.seed.wrapping_add(1_000_000 * rank as u64);
+        Ok(Self {
+            rank,
+            seed,
+            env,
+            obs: Vec::new(),
+            replay: PrioritizedReplay::new(cfg.buffer_size, obs_dim, act_dim, cfg.per_alpha)?,
+            ou: OuNoise::new(act_dim, cfg.ou_sigma, cfg.ou_theta, cfg.ou_dt),
+            perturbed: acting.clone(),
+            rng: ChaCha12Rng::seed_from_u64(seed),
+            new_obs: Vec::new(),
+            device: device.clone(),
+            reward_cache: Vec::new(),
+            reward_stamp: Vec::new(),
+        })
+    }
+
+    /// This collector's global rank.
+    pub fn rank(&self) -> usize {
+        self.rank
+    }
+
+    /// The seed of its env's first reset and of its generator.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// Its env.
+    pub fn env(&self) -> &dyn Env {
+        self.env.as_ref()
+    }
+
+    /// The observation it acts on next.
+    pub fn obs(&self) -> &[f32] {
+        &self.obs
+    }
+
+    /// Its replay memory.
+    pub fn replay(&self) -> &PrioritizedReplay {
+        &self.replay
+    }
+
+    /// Starts the first episode (reset seeded with [`Collector::seed`]) and draws the first
+    /// perturbation.
+    ///
+    /// # Errors
+    /// Env failures.
+    pub fn start(
+        &mut self,
+        acting: &DeterministicActor<B>,
+        noise: &AdaptiveParamNoise,
+        cfg: &SamConfig,
+    ) -> Result<(), AlgoError> {
+        self.obs = self.env.reset(Some(self.seed))?;
+        self.reset_noise(acting, noise, cfg);
+        Ok(())
+    }
+
+    /// Restores the env and the observation to act on (from a checkpoint).
+    pub(crate) fn restore_env(
+        &mut self,
+        snapshot: &sam_core::EnvSnapshot,
+        obs: Vec<f32>,
+    ) -> Result<(), AlgoError> {
+        self.env.restore(snapshot)?;
+        self.obs = obs;
+        Ok(())
+    }
+
+    /// Re-draws the parameter perturbation of `acting` and resets the OU process (at episode
+    /// starts).
+    pub fn reset_noise(
+        &mut self,
+        acting: &DeterministicActor<B>,
+        noise: &AdaptiveParamNoise,
+        cfg: &SamConfig,
+    ) {
+        self.ou.reset();
+        if cfg.param_noise_std > 0.0 {
+            self.perturbed = perturb(acting, noise, &mut self.rng);
+        }
+    }
+
+    /// The exploring action: perturbed actor plus OU noise, clipped to the action box.
+    fn act_explore(
+        &mut self,
+        acting: &DeterministicActor<B>,
+        obs_norm: Option<&ObsNormalizer>,
+        space: &BoxSpace,
+        cfg: &SamConfig,
+    ) -> Vec<f32> {
+        let o = match obs_norm {
+            Some(n) => n.normalized(&self.obs),
+            None => self.obs.clone(),
+        };
+        let net = if cfg.param_noise_std > 0.0 {
+            &self.perturbed
+        } else {
+            acting
+        };
+        let mut a = values(net.forward(tensor2(&o, self.obs.len(), &self.device)));
+        if cfg.ou_sigma > 0.0 {
+            self.ou.apply(&mut a, &mut self.rng);
+        }
+        space.clip(&mut a);
+        a
+    }
+
+    /// `cfg.rollout_steps` env steps with the exploring actor, each stored in the replay memory;
+    /// the observations acted on are kept for the shared statistics ([`Collector::take_new_obs`]).
+    /// A diverged simulation ends its episode and stores nothing of the failing step.
+    ///
+    /// # Errors
+    /// Env and buffer failures.
+    pub fn rollout(
+        &mut self,
+        acting: &DeterministicActor<B>,
+        obs_norm: Option<&ObsNormalizer>,
+        noise: &AdaptiveParamNoise,
+        cfg: &SamConfig,
+    ) -> Result<(), AlgoError> {
+        let space = self.env.action_space().clone();
+        for _ in 0..cfg.rollout_steps {
+            let action = self.act_explore(acting, obs_norm, &space, cfg);
+            let step = match self.env.step(&action) {
+                Ok(s) => s,
+                Err(EnvError::Unstable { .. }) => {
+                    self.obs = self.env.reset(None)?;
+                    self.reset_noise(acting, noise, cfg);
+                    continue;
+                }
+                Err(e) => return Err(e.into()),
+            };
+            let i = self.replay.push(Transition {
+                obs: &self.obs,
+                action: &action,
+                reward: step.reward as f32,
+                next_obs: &step.obs,
+                terminated: step.terminated,
+                truncated: step.truncated,
+            })?;
+            // A new transition in slot `i`: its cached reward (if any) was another's.
+            if let Some(stamp) = self.reward_stamp.get_mut(i) {
+                *stamp = 0;
+            }
+            self.new_obs.extend_from_slice(&self.obs);
+            self.obs = if step.done() {
+                self.reset_noise(acting, noise, cfg);
+                self.env.reset(None)?
+            } else {
+                step.obs
+            };
+        }
+        Ok(())
+    }
+
+    /// Forgets every cached reward (after its replay memory was replaced).
+    pub(crate) fn clear_reward_cache(&mut self) {
+        self.reward_stamp.iter_mut().for_each(|s| *s = 0);
+    }
+
+    /// The observations acted on since the last call.
+    pub fn take_new_obs(&mut self) -> Vec<f32> {
+        std::mem::take(&mut self.new_obs)
+    }
+}
+
+/// `acting` with its parameters perturbed by the adaptive parameter noise.
+pub(crate) fn perturb<B: Backend>(
+    acting: &DeterministicActor<B>,
+    noise: &AdaptiveParamNoise,
+    rng: &mut ChaCha12Rng,
+) -> DeterministicActor<B> {
+    let mut p = acting.clone();
+    p.net = noise.perturb(&acting.net, rng);
+    p
+}

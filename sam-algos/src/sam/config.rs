@@ -1,0 +1,308 @@
+//! SAM's hyper-parameters, validated once.
+
+use crate::adversarial::{DiscTraining, RewardKind, RewardSource};
+use crate::{AlgoError, GpNorm};
+use serde::{Deserialize, Serialize};
+
+/// SAM hyperparameters. `Default` is the paper's setting.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SamConfig {
+    /// Parallel workers (collectors), each with its own env, seed, replay buffer, priorities
+    /// and noise (4). Their networks are one learner that updates on their stacked sub-batches.
+    pub workers: usize,
+    /// Learner threads the workers are split over (1). Each thread updates on its workers'
+    /// sub-batches and averages gradients and statistics with the others, as MPI processes
+    /// would; `threads = workers` is the engine of one thread per worker. One thread is fastest
+    /// on a small machine (docs/BENCHMARKS.md); `workers` must be a multiple of it.
+    pub threads: usize,
+    /// Seed; worker `k` uses `seed + 1_000_000 * k`.
+    pub seed: u64,
+    /// Total environment interactions over all workers.
+    pub interactions: usize,
+    /// Expert trajectories used (the first N of the demonstration file).
+    pub demos: usize,
+    /// Env steps per worker per iteration (4).
+    pub rollout_steps: usize,
+    /// Training steps per iteration (20).
+    pub train_steps: usize,
+    /// Discriminator updates per training step (1).
+    pub d_steps: usize,
+    /// Actor-critic updates per training step (3).
+    pub g_steps: usize,
+    /// Actor hidden widths (64, 64).
+    pub actor_hidden: Vec<usize>,
+    /// Critic hidden widths (64, 64).
+    pub critic_hidden: Vec<usize>,
+    /// Discriminator hidden widths (64, 64).
+    pub disc_hidden: Vec<usize>,
+    /// Leaky ReLU slope of all three networks (0.2).
+    pub leaky_slope: f64,
+    /// Layer norm after hidden activations in all three networks (true).
+    pub layer_norm: bool,
+    /// Actor learning rate (1e-4).
+    pub actor_lr: f64,
+    /// Critic learning rate (1e-3).
+    pub critic_lr: f64,
+    /// Discriminator learning rate (3e-4).
+    pub disc_lr: f64,
+    /// Polyak rate of the target networks (0.01).
+    pub tau: f64,
+    /// Discount (0.99).
+    pub gamma: f32,
+    /// Minibatch size (32).
+    pub batch_size: usize,
+    /// Replay capacity per worker (100 000).
+    pub buffer_size: usize,
+    /// n-step lookahead (96).
+    pub nstep: usize,
+    /// Weight of the 1-step TD loss (1).
+    pub td1_weight: f64,
+    /// Weight of the n-step TD loss (1).
+    pub tdn_weight: f64,
+    /// L2 weight decay on the critic's hidden weights (1e-3).
+    pub critic_weight_decay: f64,
+    /// Global gradient-norm clip after averaging over workers (5).
+    pub clip_norm: f64,
+    /// Normalise returns: critic targets are standardised with running statistics (true).
+    pub normalize_returns: bool,
+    /// Pop-Art: rescale the critic's output layer when the statistics move (true).
+    pub popart: bool,
+    /// Normalise observations with running statistics shared across workers, clipped to +-5.
+    pub normalize_obs: bool,
+    /// Reward scaling factor (1).
+    pub reward_scale: f32,
+    /// Prioritised replay (true, as the original launcher).
+    pub prioritized_replay: bool,
+    /// Priority exponent (0.3).
+    pub per_alpha: f64,
+    /// Importance-sampling exponent (1.0).
+    pub per_beta: f64,
+    /// Added to `|td_1 + td_n|` to form priorities (1e-6).
+    pub per_eps: f64,
+    /// Target action-space std of adaptive parameter noise (0.2; 0 disables).
+    pub param_noise_std: f64,
+    /// Training steps between parameter-noise adaptations (40).
+    pub param_noise_adapt_every: usize,
+    /// Ornstein-Uhlenbeck sigma (0.2; 0 disables).
+    pub ou_sigma: f64,
+    /// Ornstein-Uhlenbeck theta (0.15).
+    pub ou_theta: f64,
+    /// Ornstein-Uhlenbeck dt (0.01).
+    pub ou_dt: f64,
+    /// Gradient penalty coefficient (10).
+    pub gp_coef: f64,
+    /// Gradient norm of the penalty (per sample; `Batch` reproduces the original).
+    pub gp_norm: GpNorm,
+    /// One-sided label smoothing: expert labels drawn from `U(0.7, 1.2)` (true).
+    pub label_smoothing: bool,
+    /// Reward variant: `Saturating` (the paper), `NonSaturating` or `Logit`.
+    pub reward: RewardKind,
+    /// Reward source: the discriminator (imitation, default) or the env (plain RL).
+    pub reward_source: RewardSource,
+    /// Treat time-limit truncations as terminal, like the original code (false: bootstrap).
+    pub truncation_as_terminal: bool,
+    /// Behavioural-cloning epochs of the actor over the demonstrations before training (0; the
+    /// seed found no consistent benefit for SAM).
+    pub bc_epochs: usize,
+    /// Behavioural-cloning learning rate (1e-3).
+    pub bc_lr: f64,
+    /// Evaluate every this many iterations (100).
+    pub eval_every: usize,
+    /// Evaluation episodes of the noise-free actor (10).
+    pub eval_episodes: usize,
+    /// Write a checkpoint every this many iterations, and at the end (500 iterations = 8 000
+    /// interactions with 4 workers, a few minutes of training; 0: only at the end).
+    pub checkpoint_every: usize,
+    /// Complete checkpoints kept; older ones are deleted (2).
+    pub keep_checkpoints: usize,
+    /// Include the replay memories in checkpoints (true; without them a resumed run refills
+    /// its buffers and is no longer bit-identical to an uninterrupted one).
+    pub checkpoint_replay: bool,
+}
+
+impl Default for SamConfig {
+    fn default() -> Self {
+        Self {
+            workers: 4,
+            threads: 1,
+            seed: 0,
+            interactions: 1_000_000,
+            demos: 4,
+            rollout_steps: 4,
+            train_steps: 20,
+            d_steps: 1,
+            g_steps: 3,
+            actor_hidden: vec![64, 64],
+            critic_hidden: vec![64, 64],
+            disc_hidden: vec![64, 64],
+            leaky_slope: 0.2,
+            layer_norm: true,
+            actor_lr: 1e-4,
+            critic_lr: 1e-3,
+            disc_lr: 3e-4,
+            tau: 0.01,
+            gamma: 0.99,
+            batch_size: 32,
+            buffer_size: 100_000,
+            nstep: 96,
+            td1_weight: 1.0,
+            tdn_weight: 1.0,
+            critic_weight_decay: 1e-3,
+            clip_norm: 5.0,
+            normalize_returns: true,
+            popart: true,
+            normalize_obs: true,
+            reward_scale: 1.0,
+            prioritized_replay: true,
+            per_alpha: 0.3,
+            per_beta: 1.0,
+            per_eps: 1e-6,
+            param_noise_std: 0.2,
+            param_noise_adapt_every: 40,
+            ou_sigma: 0.2,
+            ou_theta: 0.15,
+            ou_dt: 0.01,
+            gp_coef: 10.0,
+            gp_norm: GpNorm::PerSample,
+            label_smoothing: true,
+            reward: RewardKind::Saturating,
+            reward_source: RewardSource::Discriminator,
+            truncation_as_terminal: false,
+            bc_epochs: 0,
+            bc_lr: 1e-3,
+            eval_every: 100,
+            eval_episodes: 10,
+            checkpoint_every: 500,
+            keep_checkpoints: 2,
+            checkpoint_replay: true,
+        }
+    }
+}
+
+impl SamConfig {
+    /// The discriminator's training settings from this config.
+    pub fn disc_training(&self) -> DiscTraining {
+        DiscTraining {
+            lr: self.disc_lr,
+            label_smoothing: self.label_smoothing,
+            gp_coef: self.gp_coef,
+            gp_norm: self.gp_norm,
+            clip_norm: self.clip_norm,
+        }
+    }
+
+    /// Checks every field; the error names the first bad one.
+    ///
+    /// # Errors
+    /// [`AlgoError::Config`] naming the field.
+    pub fn validate(&self) -> Result<(), AlgoError> {
+        let bad = |field, value: String, expected| {
+            Err(AlgoError::Config {
+                field,
+                value,
+                expected,
+            })
+        };
+        if !(self.bc_lr.is_finite() && self.bc_lr > 0.0) {
+            return bad("bc_lr", self.bc_lr.to_string(), "a finite value > 0");
+        }
+        for (field, v) in [
+            ("workers", self.workers),
+            ("interactions", self.interactions),
+            ("demos", self.demos),
+            ("rollout_steps", self.rollout_steps),
+            ("train_steps", self.train_steps),
+            ("g_steps", self.g_steps),
+            ("batch_size", self.batch_size),
+            ("buffer_size", self.buffer_size),
+            ("nstep", self.nstep),
+            ("param_noise_adapt_every", self.param_noise_adapt_every),
+            ("eval_every", self.eval_every),
+            ("keep_checkpoints", self.keep_checkpoints),
+            ("eval_episodes", self.eval_episodes),
+        ] {
+            if v == 0 {
+                return bad(field, "0".into(), "at least 1");
+            }
+        }
+        for (field, h) in [
+            ("actor_hidden", &self.actor_hidden),
+            ("critic_hidden", &self.critic_hidden),
+            ("disc_hidden", &self.disc_hidden),
+        ] {
+            if h.is_empty() || h.contains(&0) {
+                return bad(field, format!("{h:?}"), "non-empty, positive widths");
+            }
+        }
+        for (field, v) in [
+            ("actor_lr", self.actor_lr),
+            ("critic_lr", self.critic_lr),
+            ("disc_lr", self.disc_lr),
+            ("clip_norm", self.clip_norm),
+        ] {
+            if !(v > 0.0 && v.is_finite()) {
+                return bad(field, v.to_string(), "a positive, finite value");
+            }
+        }
+        for (field, v) in [
+            ("td1_weight", self.td1_weight),
+            ("tdn_weight", self.tdn_weight),
+            ("critic_weight_decay", self.critic_weight_decay),
+            ("param_noise_std", self.param_noise_std),
+            ("ou_sigma", self.ou_sigma),
+            ("ou_theta", self.ou_theta),
+            ("gp_coef", self.gp_coef),
+            ("per_eps", self.per_eps),
+        ] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return bad(field, v.to_string(), "a non-negative, finite value");
+            }
+        }
+        if self.threads == 0 || !self.workers.is_multiple_of(self.threads) {
+            return bad(
+                "threads",
+                self.threads.to_string(),
+                "a divisor of workers (at least 1)",
+            );
+        }
+        if !(self.leaky_slope >= 0.0 && self.leaky_slope < 1.0) {
+            return bad(
+                "leaky_slope",
+                self.leaky_slope.to_string(),
+                "a slope in [0, 1)",
+            );
+        }
+        if !(self.tau > 0.0 && self.tau <= 1.0) {
+            return bad("tau", self.tau.to_string(), "a Polyak rate in (0, 1]");
+        }
+        if !(0.0..=1.0).contains(&self.gamma) {
+            return bad("gamma", self.gamma.to_string(), "a discount in [0, 1]");
+        }
+        if !(0.0..=1.0).contains(&self.per_alpha) || !(0.0..=1.0).contains(&self.per_beta) {
+            return bad(
+                "per_alpha/per_beta",
+                format!("{}/{}", self.per_alpha, self.per_beta),
+                "exponents in [0, 1]",
+            );
+        }
+        if !(self.ou_dt > 0.0 && self.ou_dt.is_finite()) {
+            return bad("ou_dt", self.ou_dt.to_string(), "a positive time step");
+        }
+        if !(self.reward_scale.is_finite() && self.reward_scale > 0.0) {
+            return bad(
+                "reward_scale",
+                self.reward_scale.to_string(),
+                "a positive scale",
+            );
+        }
+        if self.td1_weight == 0.0 && self.tdn_weight == 0.0 {
+            return bad(
+                "td1_weight",
+                "0".into(),
+                "at least one of td1_weight and tdn_weight > 0",
+            );
+        }
+        Ok(())
+    }
+}

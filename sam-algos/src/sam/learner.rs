@@ -1,0 +1,855 @@
+//! SAM's learner: one actor, critic and discriminator (with their targets and Adam states) that
+//! update once per step on the stacked sub-batches of all its collectors.
+//!
+//! W workers whose gradients are averaged are one learner over W sub-batches: every loss here is
+//! a mean over equal-sized per-sample terms, so the gradient of the mean over the stacked
+//! `W x batch_size` rows equals the mean of the W per-worker gradients (the gradient penalty's
+//! batch-level norm is taken per sub-batch). What stays per worker is what the paper keeps per
+//! worker: its replay memory and priorities, importance weights, noise and random draws (each
+//! collector's own generator). Across learner threads or processes (the `group`), gradients are
+//! averaged and statistics gathered in collector order, so a run depends on the total number of
+//! collectors and the seed, not on how they are split.
+
+use crate::adversarial::{DiscPart, Discriminator, ExpertRows, RewardSource};
+use crate::modules::{DeterministicActor, QNetwork, tensor2, values};
+use crate::optim::apply_averaged;
+use crate::workers::gather_parts;
+use crate::{
+    Activation, AdaptiveParamNoise, AlgoError, AllReduce, Init, Mlp, MlpConfig, ObsNormalizer,
+    PopArt, adam, polyak_update,
+};
+use burn::module::AutodiffModule;
+use burn::optim::{Adam, GradientsParams, adaptor::OptimizerAdaptor};
+use burn::tensor::{Tensor, backend::AutodiffBackend};
+use rand::{SeedableRng, rngs::StdRng};
+use sam_core::BoxSpace;
+use sam_data::{Batch, Demonstrations, NStep, NStepWindows};
+use serde::{Deserialize, Serialize};
+
+use super::SamConfig;
+use super::collector::{Collector, perturb};
+
+/// Statistics of the latest training step.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct SamStats {
+    /// Last critic loss.
+    pub critic_loss: f64,
+    /// Last actor loss.
+    pub actor_loss: f64,
+    /// Last discriminator statistics.
+    pub disc: crate::DiscStats,
+    /// Mean (de-normalised) `Q(s, a)` on the last batch.
+    pub q_mean: f64,
+    /// Mean discriminator reward on the last batch.
+    pub reward_mean: f64,
+    /// Current parameter-noise std.
+    pub param_noise_std: f64,
+}
+
+/// Freshly initialised networks (from `cfg.seed`, with our own generator, so that every learner
+/// thread or process starts from the same values).
+#[derive(Debug, Clone)]
+pub struct SamNetworks<B: AutodiffBackend> {
+    /// Actor.
+    pub actor: DeterministicActor<B>,
+    /// Critic.
+    pub critic: QNetwork<B>,
+    /// Discriminator network.
+    pub disc: Mlp<B>,
+}
+
+impl<B: AutodiffBackend> SamNetworks<B> {
+    /// Initialises the three networks from `cfg.seed`.
+    pub fn new(obs_dim: usize, space: &BoxSpace, cfg: &SamConfig, device: &B::Device) -> Self {
+        let mut rng = StdRng::seed_from_u64(cfg.seed ^ 0x5a5a_5a5a);
+        let act = Activation::LeakyRelu(cfg.leaky_slope);
+        let actor = DeterministicActor::with_rng(
+            obs_dim,
+            space,
+            &cfg.actor_hidden,
+            act,
+            cfg.layer_norm,
+            Init::HeNormal,
+            device,
+            &mut rng,
+        );
+        let critic = QNetwork::with_rng(
+            obs_dim,
+            space.dim(),
+            &cfg.critic_hidden,
+            act,
+            cfg.layer_norm,
+            Init::HeNormal,
+            device,
+            &mut rng,
+        );
+        let disc = MlpConfig::new(obs_dim + space.dim(), cfg.disc_hidden.clone(), 1)
+            .with_activation(act)
+            .with_layer_norm(cfg.layer_norm)
+            .with_init(Init::HeNormal)
+            .init_with_rng(device, &mut rng);
+        Self {
+            actor,
+            critic,
+            disc,
+        }
+    }
+}
+
+/// The sampled sub-batch of one collector with its n-step windows.
+struct SubBatch {
+    batch: Batch,
+    windows: NStepWindows,
+    lasts: Batch,
+}
+
+/// Critic targets of the stacked sub-batches (see [`SamLearner::td_targets`]).
+struct Targets {
+    /// 1-step targets `r_t + gamma * (1 - d) * Q'(s', mu'(s'))`.
+    y1: Vec<f32>,
+    /// n-step targets `sum_i gamma^i r_{t+i} + gamma^n (1 - d) * Q'(s_n, mu'(s_n))`.
+    yn: Vec<f32>,
+    /// The 1-step rewards (for statistics).
+    r1: Vec<f32>,
+}
+
+/// SAM's learner (see the module docs).
+pub struct SamLearner<B: AutodiffBackend, G: AllReduce> {
+    pub(crate) cfg: SamConfig,
+    nstep: NStep,
+    pub(crate) group: G,
+    device: B::Device,
+    obs_dim: usize,
+    act_dim: usize,
+    pub(crate) actor: DeterministicActor<B>,
+    pub(crate) actor_target: DeterministicActor<B::InnerBackend>,
+    pub(crate) acting: DeterministicActor<B::InnerBackend>,
+    pub(crate) critic: QNetwork<B>,
+    pub(crate) critic_target: QNetwork<B::InnerBackend>,
+    pub(crate) actor_opt: OptimizerAdaptor<Adam, DeterministicActor<B>, B>,
+    pub(crate) critic_opt: OptimizerAdaptor<Adam, QNetwork<B>, B>,
+    pub(crate) disc: Discriminator<B>,
+    pub(crate) obs_norm: ObsNormalizer,
+    pub(crate) popart: PopArt,
+    pub(crate) param_noise: AdaptiveParamNoise,
+    expert: ExpertRows,
+    pub(crate) train_steps: usize,
+    pub(crate) last: SamStats,
+    /// Incremented by every discriminator update (the reward cache's validity stamp).
+    disc_version: u64,
+}
+
+fn huber<B: burn::tensor::backend::Backend>(x: Tensor<B, 2>) -> Tensor<B, 2> {
+    let a = x.abs();
+    let q = a.clone().clamp_max(1.0);
+    q.clone().powi_scalar(2) * 0.5 + a - q
+}
+
+fn mean(v: &[f32]) -> f64 {
+    v.iter().map(|&x| f64::from(x)).sum::<f64>() / v.len().max(1) as f64
+}
+
+impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
+    /// A learner with networks `nets`, averaging with `group`.
+    ///
+    /// # Errors
+    /// [`AlgoError::Config`] for a bad config or for the discriminator reward without
+    /// demonstrations.
+    pub fn new(
+        nets: SamNetworks<B>,
+        obs_dim: usize,
+        space: &BoxSpace,
+        expert: Option<&Demonstrations>,
+        cfg: SamConfig,
+        group: G,
+        device: &B::Device,
+    ) -> Result<Self, AlgoError> {
+        cfg.validate()?;
+        let act_dim = space.dim();
+        let (expert_obs, expert_act) = match (expert, cfg.reward_source) {
+            (Some(d), _) => d.flat_obs_actions(),
+            (None, RewardSource::Environment) => (Vec::new(), Vec::new()),
+            (None, RewardSource::Discriminator) => {
+                return Err(AlgoError::Config {
+                    field: "reward_source",
+                    value: "Discriminator".into(),
+                    expected: "expert demonstrations (or reward_source = Environment)",
+                });
+            }
+        };
+        let disc =
+            Discriminator::from_net(nets.disc, obs_dim, act_dim, cfg.reward, cfg.normalize_obs);
+        Ok(Self {
+            nstep: NStep::new(cfg.nstep, cfg.gamma)?,
+            obs_dim,
+            act_dim,
+            actor_target: nets.actor.valid(),
+            acting: nets.actor.valid(),
+            critic_target: nets.critic.valid(),
+            actor: nets.actor,
+            critic: nets.critic,
+            actor_opt: adam(),
+            critic_opt: adam(),
+            disc,
+            obs_norm: ObsNormalizer::new(obs_dim),
+            popart: PopArt::default(),
+            param_noise: AdaptiveParamNoise::new(cfg.param_noise_std, cfg.param_noise_std),
+            expert: ExpertRows::new(expert_obs, expert_act, obs_dim, act_dim),
+            train_steps: 0,
+            last: SamStats::default(),
+            disc_version: 1,
+            group,
+            device: device.clone(),
+            cfg,
+        })
+    }
+
+    /// The config.
+    pub fn config(&self) -> &SamConfig {
+        &self.cfg
+    }
+
+    /// The group it averages with.
+    pub fn group(&self) -> &G {
+        &self.group
+    }
+
+    /// Latest statistics.
+    pub fn stats(&self) -> SamStats {
+        SamStats {
+            param_noise_std: self.param_noise.std,
+            ..self.last
+        }
+    }
+
+    /// The noise-free actor (acting copy) and the observation normaliser it expects.
+    pub fn policy(&self) -> (&DeterministicActor<B::InnerBackend>, &ObsNormalizer) {
+        (&self.acting, &self.obs_norm)
+    }
+
+    /// The adaptive parameter noise collectors perturb the actor with.
+    pub fn param_noise(&self) -> &AdaptiveParamNoise {
+        &self.param_noise
+    }
+
+    /// The normaliser collectors apply before acting (`None` without `normalize_obs`).
+    pub fn acting_norm(&self) -> Option<&ObsNormalizer> {
+        self.cfg.normalize_obs.then_some(&self.obs_norm)
+    }
+
+    fn norm_obs(&self, obs: &[f32]) -> Vec<f32> {
+        if self.cfg.normalize_obs {
+            self.obs_norm.normalized(obs)
+        } else {
+            obs.to_vec()
+        }
+    }
+
+    /// The noise-free action (evaluation).
+    pub fn act_eval(&self, obs: &[f32]) -> Vec<f32> {
+        let o = self.norm_obs(obs);
+        values(self.acting.forward(tensor2(&o, self.obs_dim, &self.device)))
+    }
+
+    /// One iteration's interaction: every collector makes its `rollout_steps` env steps, then
+    /// the observations they acted on are merged into the shared normaliser in collector order.
+    ///
+    /// # Errors
+    /// Env and buffer failures.
+    pub fn collect(
+        &mut self,
+        collectors: &mut [Collector<B::InnerBackend>],
+    ) -> Result<(), AlgoError> {
+        let norm = self.cfg.normalize_obs.then_some(&self.obs_norm);
+        for c in collectors.iter_mut() {
+            c.rollout(&self.acting, norm, &self.param_noise, &self.cfg)?;
+        }
+        let new_obs: Vec<Vec<f32>> = collectors.iter_mut().map(|c| c.take_new_obs()).collect();
+        if self.cfg.normalize_obs {
+            for rows in gather_parts(&self.group, &new_obs) {
+                self.obs_norm.stats.update(&rows);
+            }
+        }
+        Ok(())
+    }
+
+    /// Starts every collector's first episode.
+    ///
+    /// # Errors
+    /// Env failures.
+    pub fn start(&self, collectors: &mut [Collector<B::InnerBackend>]) -> Result<(), AlgoError> {
+        for c in collectors {
+            c.start(&self.acting, &self.param_noise, &self.cfg)?;
+        }
+        Ok(())
+    }
+
+    /// Behavioural cloning of the actor onto the expert actions (`bc_epochs` epochs of
+    /// minibatch Adam on the squared error, batch 128), after the observation statistics absorb
+    /// the expert observations. The actor's target and acting copies are reset to the result.
+    /// Returns each epoch's mean loss.
+    ///
+    /// # Errors
+    /// [`AlgoError::Config`] without demonstrations; [`AlgoError::NonFinite`] on divergence.
+    pub fn behavioural_cloning(&mut self, epochs: usize) -> Result<Vec<f64>, AlgoError> {
+        let norm = self.cfg.normalize_obs.then_some(&mut self.obs_norm);
+        if !crate::bc::prepare_pretraining(
+            epochs,
+            &self.expert.obs,
+            &self.expert.act,
+            norm,
+            &self.group,
+        )? {
+            return Ok(Vec::new());
+        }
+        let obs = self.norm_obs(&self.expert.obs.clone());
+        let (actor, losses) = crate::bc::behavioural_cloning(
+            self.actor.clone(),
+            |a: &DeterministicActor<B>, o| a.forward(o),
+            &obs,
+            &self.expert.act,
+            (self.obs_dim, self.act_dim),
+            epochs,
+            self.cfg.bc_lr,
+            128,
+            self.cfg.seed,
+            &self.group,
+            &self.device,
+        )?;
+        self.actor = actor;
+        self.acting = self.actor.valid();
+        self.actor_target = self.actor.valid();
+        Ok(losses)
+    }
+
+    /// One training step (seed figure 3): `d_steps` discriminator updates, then `g_steps`
+    /// actor-critic updates (each followed by the target updates), and parameter-noise
+    /// adaptation every `param_noise_adapt_every` steps.
+    ///
+    /// # Errors
+    /// [`AlgoError::Data`] when a buffer is empty, [`AlgoError::NonFinite`] on divergence.
+    pub fn train_step(
+        &mut self,
+        collectors: &mut [Collector<B::InnerBackend>],
+    ) -> Result<(), AlgoError> {
+        if self.cfg.reward_source == RewardSource::Discriminator {
+            for _ in 0..self.cfg.d_steps {
+                self.disc_update(collectors)?;
+            }
+        }
+        for _ in 0..self.cfg.g_steps {
+            self.ac_update(collectors)?;
+        }
+        self.train_steps += 1;
+        if self.cfg.param_noise_std > 0.0
+            && self
+                .train_steps
+                .is_multiple_of(self.cfg.param_noise_adapt_every)
+        {
+            self.adapt_param_noise(collectors)?;
+        }
+        Ok(())
+    }
+
+    /// The discriminator update: each collector contributes a uniform policy batch from its
+    /// replay and as many uniformly drawn expert rows; one shared step on all of them.
+    fn disc_update(
+        &mut self,
+        collectors: &mut [Collector<B::InnerBackend>],
+    ) -> Result<(), AlgoError> {
+        let n = self.cfg.batch_size;
+        let mut drawn = Vec::with_capacity(collectors.len());
+        for c in collectors.iter_mut() {
+            let batch = c.replay.buffer().sample(n, None, &mut c.rng)?;
+            let (eo, ea) = self.expert.sample(n, &mut c.rng);
+            drawn.push((batch, eo, ea));
+        }
+        let mut parts: Vec<DiscPart<'_, _>> = drawn
+            .iter()
+            .zip(collectors.iter_mut())
+            .map(|((b, eo, ea), c)| DiscPart {
+                policy_obs: &b.obs,
+                policy_act: &b.actions,
+                expert_obs: eo,
+                expert_act: ea,
+                rng: &mut c.rng,
+            })
+            .collect();
+        let training = self.cfg.disc_training();
+        self.disc_version += 1;
+        self.last.disc = self.disc.step(
+            &mut parts,
+            &training,
+            &self.group,
+            self.train_steps,
+            &self.device,
+        )?;
+        Ok(())
+    }
+
+    /// One actor-critic update, the steps of the paper's figure 3 on the stacked sub-batches.
+    fn ac_update(
+        &mut self,
+        collectors: &mut [Collector<B::InnerBackend>],
+    ) -> Result<(), AlgoError> {
+        // Each collector samples its batch (prioritised, with importance weights) and the
+        // n-step windows that start at its rows.
+        let subs = self.sample_windows(collectors)?;
+        // The current discriminator re-scores every member of every window (original code:
+        // rewards are recomputed at sample time), in one forward over all sub-batches.
+        let rewards = self.rescore(collectors, &subs)?;
+        // 1-step and n-step TD targets from the target networks.
+        let targets = self.td_targets(&subs, &rewards);
+        // Pop-Art: update the return statistics, rescale the critic's output layer, normalise.
+        let (t1, tn) = self.popart_targets(&subs, &targets);
+        // Critic: weighted Huber loss on both targets plus weight decay; new priorities.
+        let obs = self.stacked_obs(&subs);
+        let td_errors = self.critic_step(&subs, obs.clone(), &t1, &tn)?;
+        self.update_priorities(collectors, &subs, &td_errors)?;
+        self.last.reward_mean = mean(&targets.r1);
+        // Actor: ascend Q(s, mu(s)) through the updated critic.
+        self.actor_step(obs);
+        // Polyak averaging of the targets; the acting copy follows the actor.
+        self.update_targets();
+        Ok(())
+    }
+
+    fn sample_windows(
+        &self,
+        collectors: &mut [Collector<B::InnerBackend>],
+    ) -> Result<Vec<SubBatch>, AlgoError> {
+        let n = self.cfg.batch_size;
+        let mut subs = Vec::with_capacity(collectors.len());
+        for c in collectors.iter_mut() {
+            let batch = if self.cfg.prioritized_replay {
+                c.replay.sample(n, self.cfg.per_beta, None, &mut c.rng)?
+            } else {
+                c.replay.buffer().sample(n, None, &mut c.rng)?
+            };
+            let buf = c.replay.buffer();
+            let windows = buf.nstep_windows(&batch.indices, self.nstep)?;
+            let lasts = buf.gather(&windows.last, None)?;
+            subs.push(SubBatch {
+                batch,
+                windows,
+                lasts,
+            });
+        }
+        Ok(subs)
+    }
+
+    /// Rewards (times `reward_scale`) of every window member, sub-batch after sub-batch.
+    ///
+    /// The discriminator only changes in its own update, so a transition's reward is scored
+    /// once per discriminator version: members scored since the last discriminator update (by
+    /// an earlier actor-critic update of this training step, or by an overlapping window) are
+    /// read from their collector's cache; the rest of all sub-batches are scored in one forward.
+    fn rescore(
+        &self,
+        collectors: &mut [Collector<B::InnerBackend>],
+        subs: &[SubBatch],
+    ) -> Result<Vec<f32>, AlgoError> {
+        let scale = self.cfg.reward_scale;
+        if self.cfg.reward_source == RewardSource::Environment {
+            let mut out = Vec::new();
+            for (c, s) in collectors.iter().zip(subs) {
+                let m = c.replay.buffer().gather(&s.windows.members, None)?;
+                out.extend(m.rewards.iter().map(|r| r * scale));
+            }
+            return Ok(out);
+        }
+        let version = self.disc_version;
+        let (mut obs, mut act) = (Vec::new(), Vec::new());
+        let mut needed = Vec::with_capacity(collectors.len());
+        for (c, s) in collectors.iter_mut().zip(subs) {
+            let cap = c.replay.buffer().capacity();
+            if c.reward_stamp.len() != cap {
+                c.reward_stamp = vec![0; cap];
+                c.reward_cache = vec![0.0; cap];
+            }
+            let mut need = Vec::new();
+            for &i in &s.windows.members {
+                if c.reward_stamp[i] != version {
+                    c.reward_stamp[i] = version;
+                    need.push(i);
+                }
+            }
+            if !need.is_empty() {
+                let rows = c.replay.buffer().gather(&need, None)?;
+                obs.extend_from_slice(&rows.obs);
+                act.extend_from_slice(&rows.actions);
+            }
+            needed.push(need);
+        }
+        if !obs.is_empty() {
+            let scored = self.disc.rewards(&obs, &act, &self.device);
+            let mut at = 0;
+            for (c, need) in collectors.iter_mut().zip(&needed) {
+                for &i in need {
+                    c.reward_cache[i] = scored[at] * scale;
+                    at += 1;
+                }
+            }
+        }
+        let mut out = Vec::new();
+        for (c, s) in collectors.iter().zip(subs) {
+            out.extend(s.windows.members.iter().map(|&i| c.reward_cache[i]));
+        }
+        Ok(out)
+    }
+
+    /// `Q'(s, mu'(s))` in return units.
+    fn target_value(&self, obs: &[f32]) -> Vec<f32> {
+        let o = tensor2::<B::InnerBackend>(&self.norm_obs(obs), self.obs_dim, &self.device);
+        let q = self
+            .critic_target
+            .forward(o.clone(), self.actor_target.forward(o));
+        self.value_of(q)
+    }
+
+    fn td_targets(&self, subs: &[SubBatch], rewards: &[f32]) -> Targets {
+        let cfg = &self.cfg;
+        let cut = |truncated: bool| cfg.truncation_as_terminal && truncated;
+        // Bootstrap observations of both targets in one forward: 1-step rows, then n-step rows.
+        let mut boot = Vec::new();
+        for s in subs {
+            boot.extend_from_slice(&s.batch.next_obs);
+        }
+        for s in subs {
+            boot.extend_from_slice(&s.lasts.next_obs);
+        }
+        let q = self.target_value(&boot);
+        let rows: usize = subs.iter().map(|s| s.batch.size).sum();
+        let (q1, qn) = q.split_at(rows);
+        let (mut y1, mut yn, mut r1) = (
+            Vec::with_capacity(rows),
+            Vec::with_capacity(rows),
+            Vec::with_capacity(rows),
+        );
+        let mut at = 0;
+        for s in subs {
+            let m = s.windows.members.len();
+            let r_members = &rewards[at..at + m];
+            at += m;
+            let rn = s.windows.discounted_sums(r_members);
+            let base = y1.len();
+            for i in 0..s.batch.size {
+                let r = r_members[s.windows.offsets[i]];
+                let cont1 = if s.batch.terminated[i] || cut(s.batch.truncated[i]) {
+                    0.0
+                } else {
+                    1.0
+                };
+                let nstep_discount = if cut(s.lasts.truncated[i]) {
+                    0.0
+                } else {
+                    s.windows.discounts[i]
+                };
+                r1.push(r);
+                y1.push(r + cfg.gamma * cont1 * q1[base + i]);
+                yn.push(rn[i] + nstep_discount * qn[base + i]);
+            }
+        }
+        Targets { y1, yn, r1 }
+    }
+
+    /// With `normalize_returns`: merges each sub-batch's targets into the return statistics (in
+    /// collector order), rescales the critic and its target when they moved (`popart`), and
+    /// returns the normalised targets.
+    fn popart_targets(&mut self, subs: &[SubBatch], t: &Targets) -> (Vec<f32>, Vec<f32>) {
+        if !self.cfg.normalize_returns {
+            return (t.y1.clone(), t.yn.clone());
+        }
+        let mut parts = Vec::with_capacity(subs.len());
+        let mut at = 0;
+        for s in subs {
+            let k = s.batch.size;
+            parts.push([&t.y1[at..at + k], &t.yn[at..at + k]].concat());
+            at += k;
+        }
+        let old = self.popart.mean_std();
+        for rows in gather_parts(&self.group, &parts) {
+            self.popart.stats.update(&rows);
+        }
+        let new = self.popart.mean_std();
+        if self.cfg.popart && old != new {
+            let mut critic = self.critic.clone();
+            critic.net = PopArt::rescale(critic.net, old, new);
+            self.critic = critic;
+            let mut target = self.critic_target.clone();
+            target.net = PopArt::rescale(target.net, old, new);
+            self.critic_target = target;
+        }
+        (self.popart.normalize(&t.y1), self.popart.normalize(&t.yn))
+    }
+
+    fn stacked_obs(&self, subs: &[SubBatch]) -> Tensor<B, 2> {
+        let obs: Vec<f32> = subs
+            .iter()
+            .flat_map(|s| s.batch.obs.iter().copied())
+            .collect();
+        tensor2::<B>(&self.norm_obs(&obs), self.obs_dim, &self.device)
+    }
+
+    /// The critic update; returns the TD errors `(td_err_1, td_err_n)` per stacked row.
+    fn critic_step(
+        &mut self,
+        subs: &[SubBatch],
+        obs: Tensor<B, 2>,
+        t1: &[f32],
+        tn: &[f32],
+    ) -> Result<(Vec<f32>, Vec<f32>), AlgoError> {
+        let cfg = &self.cfg;
+        let dev = &self.device;
+        let act: Vec<f32> = subs
+            .iter()
+            .flat_map(|s| s.batch.actions.iter().copied())
+            .collect();
+        let weights: Vec<f32> = subs
+            .iter()
+            .flat_map(|s| s.batch.weights.iter().copied())
+            .collect();
+        let pred = self
+            .critic
+            .forward(obs, tensor2::<B>(&act, self.act_dim, dev));
+        let td_err_1 = pred.clone() - tensor2::<B>(t1, 1, dev);
+        let td_err_n = pred.clone() - tensor2::<B>(tn, 1, dev);
+        let w = tensor2::<B>(&weights, 1, dev);
+        let td_loss = (w
+            * (huber(td_err_1.clone()) * cfg.td1_weight
+                + huber(td_err_n.clone()) * cfg.tdn_weight))
+            .mean();
+        let loss = td_loss
+            + self
+                .critic
+                .net
+                .hidden_weight_l2()
+                .unsqueeze_dim::<2>(0)
+                .mean()
+                * cfg.critic_weight_decay;
+        let critic_loss = f64::from(values(loss.clone().inner())[0]);
+        if !critic_loss.is_finite() {
+            return Err(AlgoError::NonFinite {
+                what: "critic loss",
+                value: critic_loss,
+                update: self.train_steps,
+            });
+        }
+        let pred_v = values(pred.inner());
+        self.last.q_mean = mean(&self.value_of(tensor2(&pred_v, 1, dev)));
+        self.last.critic_loss = critic_loss;
+        let errors = (values(td_err_1.inner()), values(td_err_n.inner()));
+        let grads = GradientsParams::from_grads(loss.backward(), &self.critic);
+        self.critic = apply_averaged(
+            &mut self.critic_opt,
+            self.cfg.critic_lr,
+            self.critic.clone(),
+            &grads,
+            self.cfg.clip_norm,
+            &self.group,
+            dev,
+        );
+        Ok(errors)
+    }
+
+    /// Prioritised replay: each collector's rows get `|td_err_1 + td_err_n| + eps`.
+    fn update_priorities(
+        &self,
+        collectors: &mut [Collector<B::InnerBackend>],
+        subs: &[SubBatch],
+        (td_err_1, td_err_n): &(Vec<f32>, Vec<f32>),
+    ) -> Result<(), AlgoError> {
+        if !self.cfg.prioritized_replay {
+            return Ok(());
+        }
+        let mut at = 0;
+        for (c, s) in collectors.iter_mut().zip(subs) {
+            let k = s.batch.size;
+            let pr: Vec<f64> = td_err_1[at..at + k]
+                .iter()
+                .zip(&td_err_n[at..at + k])
+                .map(|(x, y)| f64::from((x + y).abs()) + self.cfg.per_eps)
+                .collect();
+            c.replay.update_priorities(&s.batch.indices, &pr)?;
+            at += k;
+        }
+        Ok(())
+    }
+
+    fn actor_step(&mut self, obs: Tensor<B, 2>) {
+        let a = self.actor.forward(obs.clone());
+        // The critic is a constant here: only the actor's parameters get gradients (the
+        // backward pass still flows through the critic to the actions).
+        let critic = burn::module::Module::no_grad(self.critic.clone());
+        let actor_loss = -critic.forward(obs, a).mean();
+        self.last.actor_loss = f64::from(values(actor_loss.clone().inner())[0]);
+        let grads = GradientsParams::from_grads(actor_loss.backward(), &self.actor);
+        self.actor = apply_averaged(
+            &mut self.actor_opt,
+            self.cfg.actor_lr,
+            self.actor.clone(),
+            &grads,
+            self.cfg.clip_norm,
+            &self.group,
+            &self.device,
+        );
+    }
+
+    fn update_targets(&mut self) {
+        let tau = self.cfg.tau;
+        self.actor_target = polyak_update::<B, _>(self.actor_target.clone(), &self.actor, tau);
+        self.critic_target = polyak_update::<B, _>(self.critic_target.clone(), &self.critic, tau);
+        self.acting = self.actor.valid();
+    }
+
+    fn value_of(&self, q: Tensor<B::InnerBackend, 2>) -> Vec<f32> {
+        let v = values(q);
+        if self.cfg.normalize_returns {
+            self.popart.denormalize(&v)
+        } else {
+            v
+        }
+    }
+
+    /// Adaptive parameter noise (Plappert et al. 2018): each collector measures the action
+    /// distance of a fresh perturbation on a batch of its replay; the std adapts to the mean.
+    fn adapt_param_noise(
+        &mut self,
+        collectors: &mut [Collector<B::InnerBackend>],
+    ) -> Result<(), AlgoError> {
+        let mut distances = Vec::with_capacity(collectors.len());
+        for c in collectors.iter_mut() {
+            let batch = c
+                .replay
+                .buffer()
+                .sample(self.cfg.batch_size, None, &mut c.rng)?;
+            let o =
+                tensor2::<B::InnerBackend>(&self.norm_obs(&batch.obs), self.obs_dim, &self.device);
+            let probe = perturb(&self.acting, &self.param_noise, &mut c.rng);
+            let a = values(self.acting.forward(o.clone()));
+            let b = values(probe.forward(o));
+            distances.push(vec![AdaptiveParamNoise::distance(&a, &b) as f32]);
+        }
+        let all = gather_parts(&self.group, &distances);
+        let sum = all.iter().fold(0.0f32, |s, d| s + d[0]);
+        self.param_noise
+            .adapt(f64::from(sum / all.len().max(1) as f32));
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{CpuAutodiff, Single, ThreadGroup, flat_params};
+    use sam_core::testing::PointEnv;
+    use sam_data::Trajectory;
+
+    type B = CpuAutodiff;
+
+    fn cfg() -> SamConfig {
+        SamConfig {
+            workers: 2,
+            batch_size: 8,
+            buffer_size: 200,
+            nstep: 4,
+            rollout_steps: 12,
+            ..SamConfig::default()
+        }
+    }
+
+    fn expert() -> Demonstrations {
+        let steps = 10;
+        let obs: Vec<f32> = (0..=steps).flat_map(|t| [t as f32 * 0.1, -0.05]).collect();
+        let traj = Trajectory {
+            obs: obs[..steps * 2].to_vec(),
+            actions: (0..steps).map(|t| (t as f32 * 0.3).sin()).collect(),
+            rewards: vec![0.0; steps],
+            next_obs: obs[2..].to_vec(),
+            terminated: vec![false; steps],
+            truncated: (0..steps).map(|t| t + 1 == steps).collect(),
+            episode_return: 0.0,
+            episode_length: steps,
+        };
+        Demonstrations {
+            env_id: None,
+            obs_dim: 2,
+            act_dim: 1,
+            observation_space: None,
+            action_space: None,
+            trajectories: vec![traj],
+        }
+    }
+
+    /// The learner of collectors `ranks` after one rollout and `steps` training steps.
+    fn trained<G: AllReduce>(
+        group: G,
+        ranks: std::ops::Range<usize>,
+        steps: usize,
+    ) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
+        let dev = Default::default();
+        let c = cfg();
+        let env = PointEnv::new();
+        let space = sam_core::Env::action_space(&env).clone();
+        let nets = SamNetworks::<B>::new(2, &space, &c, &dev);
+        let demos = expert();
+        let mut learner =
+            SamLearner::<B, G>::new(nets, 2, &space, Some(&demos), c.clone(), group, &dev).unwrap();
+        let mut collectors: Vec<_> = ranks
+            .map(|k| {
+                Collector::new(k, Box::new(PointEnv::new()), &learner.acting, &c, &dev).unwrap()
+            })
+            .collect();
+        learner.start(&mut collectors).unwrap();
+        learner.collect(&mut collectors).unwrap();
+        for _ in 0..steps {
+            learner.train_step(&mut collectors).unwrap();
+        }
+        (
+            flat_params(&learner.actor),
+            flat_params(&learner.critic),
+            flat_params(&learner.disc.net),
+        )
+    }
+
+    fn max_diff(a: &[f32], b: &[f32]) -> f32 {
+        assert_eq!(a.len(), b.len());
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f32::max)
+    }
+
+    /// One learner over both collectors' stacked sub-batches equals two learner threads (one
+    /// collector each) averaging their gradients: the same parameters after a training step
+    /// (1 discriminator and 3 actor-critic updates, Pop-Art on), to float rounding.
+    #[test]
+    fn the_batched_learner_equals_averaged_per_worker_gradients() {
+        let batched = trained(Single, 0..2, 1);
+        let per_worker: Vec<_> = std::thread::scope(|s| {
+            let handles: Vec<_> = ThreadGroup::new(2)
+                .into_iter()
+                .map(|g| {
+                    s.spawn(move || {
+                        let r = g.rank();
+                        trained(g, r..r + 1, 1)
+                    })
+                })
+                .collect();
+            handles.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        // The two threads hold identical replicas.
+        assert_eq!(per_worker[0], per_worker[1]);
+        let untrained = trained(Single, 0..2, 0);
+        for (name, a, b, init) in [
+            ("actor", &batched.0, &per_worker[0].0, &untrained.0),
+            ("critic", &batched.1, &per_worker[0].1, &untrained.1),
+            ("discriminator", &batched.2, &per_worker[0].2, &untrained.2),
+        ] {
+            let d = max_diff(a, b);
+            assert!(d < 1e-6, "{name}: max difference {d}");
+            // ... and the step did move them (Adam: ~lr per parameter).
+            assert!(max_diff(a, init) > 1e-5, "{name} unchanged");
+        }
+    }
+}

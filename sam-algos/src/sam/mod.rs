@@ -1,0 +1,22 @@
+//! SAM (Blondé & Kalousis, AISTATS 2019): off-policy adversarial imitation. A DDPG-style
+//! actor-critic (layer norm, 1-step + n-step TD, Pop-Art, prioritised replay, parameter + OU
+//! noise) learns from the reward of a discriminator trained to tell expert from policy
+//! `(s, a)` pairs (gradient penalty, one-sided label smoothing).
+//!
+//! - [`config`]: [`SamConfig`], every default the paper's (seed supplementary, figure 3) or
+//!   the original code's (`sam-reference-defaults.md`).
+//! - [`collector`]: a worker's env, replay memory, noise and generator ([`Collector`]).
+//! - [`learner`]: the one set of networks, updated on all collectors' stacked sub-batches
+//!   ([`SamLearner`]).
+//! - [`run`]: [`train_sam`] / [`resume_sam`] (threads, evaluation, logs, checkpoints).
+
+pub mod collector;
+pub mod config;
+pub mod learner;
+pub mod run;
+mod state;
+
+pub use collector::Collector;
+pub use config::SamConfig;
+pub use learner::{SamLearner, SamNetworks, SamStats};
+pub use run::{SamReport, resume_sam, train_sam};

@@ -1,0 +1,185 @@
+//! Running SAM: collectors and learner threads, evaluation, the run directory.
+
+use crate::checkpoint::RunConfig;
+use crate::run_loop::{Progress, RunLog, RunReport};
+use crate::{AlgoError, AllReduce};
+use burn::tensor::backend::AutodiffBackend;
+use sam_core::Env;
+use sam_data::Demonstrations;
+use std::path::Path;
+use std::time::Instant;
+
+use super::SamConfig;
+use super::collector::Collector;
+use super::learner::{SamLearner, SamNetworks};
+use super::state::SamAgent;
+
+/// What [`train_sam`] produced.
+pub type SamReport = RunReport;
+
+/// Trains SAM: `cfg.workers` collectors feeding one learner (split over `cfg.threads` learner
+/// threads; `demos` may be `None` only with `reward_source = Environment`). `make_env(rank)`
+/// builds collector `rank`'s env (all on the calling thread, before training); the evaluation
+/// env is `make_env(usize::MAX)`. Writes into `run_dir`: `config.json`, `run.json`,
+/// `metrics.csv` (one row per iteration), `eval.csv` (`seed,interactions,episode,return,length`),
+/// `actor.{mpk,json}` and `obs_norm.json` (the final noise-free actor and its observation
+/// statistics), `actor_best.{mpk,json}` and `obs_norm_best.json` (the actor of the best mean
+/// evaluation; load either with [`crate::TrainedPolicy`]) and `checkpoints/`. `progress`
+/// receives a [`Progress`] after every iteration.
+///
+/// # Errors
+/// [`AlgoError`] for bad configs, mismatched demonstrations, env or file failures.
+pub fn train_sam<B, F>(
+    make_env: F,
+    demos: Option<&Demonstrations>,
+    cfg: SamConfig,
+    run_dir: &Path,
+    device: &B::Device,
+    progress: &(dyn Fn(&Progress) + Sync),
+) -> Result<SamReport, AlgoError>
+where
+    B: AutodiffBackend,
+    F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
+{
+    let run = crate::checkpoint::open_new(&make_env, demos, cfg, run_dir)?;
+    launch::<B, F>(make_env, &run, run_dir, device, progress)
+}
+
+/// Continues a SAM run from the newest complete checkpoint in `run_dir/checkpoints`: networks,
+/// target networks, Adam states, normalisers, Pop-Art statistics, noise and generator states,
+/// replay memories, envs and counters are restored, `metrics.csv` and `eval.csv` are cut back to
+/// the checkpoint, and training goes on to the configured budget. With the replay memories in
+/// the checkpoint (the default) the result is bit-identical to an uninterrupted run.
+///
+/// `interactions`, if given, replaces the budget (to extend a finished run); every other field
+/// comes from the checkpoint. `make_env` and `demos` must be the ones the run was started with.
+///
+/// # Errors
+/// [`AlgoError::Checkpoint`] when there is no complete checkpoint, when it is damaged (a file
+/// fails its checksum) or of an older format, or when the env or the demonstrations do not
+/// match.
+pub fn resume_sam<B, F>(
+    make_env: F,
+    demos: Option<&Demonstrations>,
+    run_dir: &Path,
+    interactions: Option<usize>,
+    device: &B::Device,
+    progress: &(dyn Fn(&Progress) + Sync),
+) -> Result<SamReport, AlgoError>
+where
+    B: AutodiffBackend,
+    F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
+{
+    let run = crate::checkpoint::open_latest(&make_env, demos, run_dir, interactions)?;
+    launch::<B, F>(make_env, &run, run_dir, device, progress)
+}
+
+type Run = crate::checkpoint::Opened<SamConfig>;
+
+fn launch<B, F>(
+    make_env: F,
+    run: &Run,
+    run_dir: &Path,
+    device: &B::Device,
+    progress: &(dyn Fn(&Progress) + Sync),
+) -> Result<SamReport, AlgoError>
+where
+    B: AutodiffBackend,
+    F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
+{
+    let (cfg, space, obs_dim) = (&run.cfg, &run.space, run.meta.obs_dim);
+    let per_thread = cfg.workers / cfg.threads;
+    crate::runner::run_groups(
+        cfg.threads,
+        per_thread,
+        make_env,
+        |group, envs, eval_env| {
+            // Each thread builds the networks from the same seed: identical values, but separate
+            // autodiff leaves (shared leaves would join the threads' autodiff graphs).
+            let nets = SamNetworks::<B>::new(obs_dim, space, cfg, device);
+            let first = group.rank() * per_thread;
+            let learner = SamLearner::<B, _>::new(
+                nets,
+                obs_dim,
+                space,
+                run.expert.as_ref(),
+                cfg.clone(),
+                group,
+                device,
+            )?;
+            let collectors = envs
+                .into_iter()
+                .enumerate()
+                .map(|(k, env)| Collector::new(first + k, env, learner.policy().0, cfg, device))
+                .collect::<Result<Vec<_>, _>>()?;
+            let mut agent = SamAgent {
+                learner,
+                collectors,
+                device: device.clone(),
+            };
+            run_agent(&mut agent, eval_env, run, run_dir, progress)
+        },
+    )
+}
+
+fn run_agent<B: AutodiffBackend, G: AllReduce>(
+    agent: &mut SamAgent<B, G>,
+    mut eval_env: Option<Box<dyn Env>>,
+    run: &Run,
+    run_dir: &Path,
+    progress: &(dyn Fn(&Progress) + Sync),
+) -> Result<Option<SamReport>, AlgoError> {
+    let cfg = &run.cfg;
+    let iterations = cfg.iterations();
+    let (mut log, resumed) = RunLog::open(
+        agent,
+        None,
+        run_dir,
+        run,
+        progress,
+        "iteration,interactions,wall_seconds,critic_loss,actor_loss,disc_loss,grad_penalty,d_expert,d_policy,q_mean,reward_mean,param_noise_std,updates_per_second,env_steps_per_second",
+    )?;
+    if resumed.is_none() {
+        agent.learner.behavioural_cloning(cfg.bc_epochs)?;
+        agent.learner.start(&mut agent.collectors)?;
+    }
+    let total = iterations * cfg.interactions_per_iteration();
+    for it in log.first_iteration()..=iterations {
+        // Every collector steps its env `rollout_steps` times; shared observation statistics.
+        agent.learner.collect(&mut agent.collectors)?;
+        // `train_steps` training steps of the one learner on all collectors' sub-batches.
+        let t_train = Instant::now();
+        for _ in 0..cfg.train_steps {
+            agent.learner.train_step(&mut agent.collectors)?;
+        }
+        let train_secs = t_train.elapsed().as_secs_f64();
+        let interactions = it * cfg.interactions_per_iteration();
+        let s = agent.learner.stats();
+        let wall = log.wall();
+        let ups = (cfg.train_steps * (cfg.g_steps + cfg.d_steps)) as f64 / train_secs.max(1e-9);
+        log.metrics_row(format_args!(
+            "{it},{interactions},{wall:.3},{},{},{},{},{},{},{},{},{},{ups:.1},{:.1}",
+            s.critic_loss,
+            s.actor_loss,
+            s.disc.loss,
+            s.disc.penalty,
+            s.disc.d_expert,
+            s.disc.d_policy,
+            s.q_mean,
+            s.reward_mean,
+            s.param_noise_std,
+            interactions as f64 / wall
+        ))?;
+        log.end_iteration(agent, eval_env.as_mut(), None, it, interactions)?;
+    }
+    if !log.lead() {
+        return Ok(None);
+    }
+    crate::run_loop::RunWorker::save_policy(agent, run_dir, "")?;
+    Ok(Some(SamReport {
+        seconds: log.wall(),
+        evaluations: log.evaluations,
+        interactions: total,
+        run_dir: run_dir.to_path_buf(),
+    }))
+}

@@ -1,0 +1,239 @@
+//! A SAM run's trainable state as the run loop sees it: the learner and the collectors it
+//! owns, with their checkpoint files.
+//!
+//! Checkpoint layout (format 2): the learner's files once, written by learner thread 0
+//! (`learner-*.mpk` for the online and target networks and the three Adam states,
+//! `learner-state.msgpack` for normalisers, Pop-Art statistics, parameter noise and counters),
+//! and per collector `k` (global rank) `c{k}-state.msgpack` (replay memory with priorities, OU
+//! state, the generator's exact position, the env snapshot and the observation to act on) and
+//! `c{k}-perturbed.mpk`.
+
+use crate::checkpoint::{
+    FileEntry, RngState, from_msgpack, module_bytes, module_from_bytes, optim_bytes,
+    optim_from_bytes, read_file, to_msgpack, write_file,
+};
+use crate::modules::{DeterministicActor, QNetwork};
+use crate::{AdaptiveParamNoise, AlgoError, AllReduce, Mlp, ObsNormalizer, OuNoise, PopArt};
+use burn::tensor::backend::AutodiffBackend;
+use sam_core::EnvSnapshot;
+use sam_data::PrioritizedReplay;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+use super::SamStats;
+use super::collector::Collector;
+use super::learner::SamLearner;
+
+/// The learner and this thread's collectors.
+pub(crate) struct SamAgent<B: AutodiffBackend, G: AllReduce> {
+    pub learner: SamLearner<B, G>,
+    pub collectors: Vec<Collector<B::InnerBackend>>,
+    pub device: B::Device,
+}
+
+#[derive(Serialize, Deserialize)]
+struct LearnerState {
+    workers: usize,
+    obs_dim: usize,
+    obs_norm: ObsNormalizer,
+    disc_obs_norm: ObsNormalizer,
+    popart: PopArt,
+    param_noise: AdaptiveParamNoise,
+    train_steps: usize,
+    last: SamStats,
+}
+
+#[derive(Serialize, Deserialize)]
+struct CollectorState {
+    rank: usize,
+    replay: Option<PrioritizedReplay>,
+    ou: OuNoise,
+    rng: RngState,
+    env: EnvSnapshot,
+    obs: Vec<f32>,
+}
+
+impl<B: AutodiffBackend, G: AllReduce> crate::run_loop::RunWorker for SamAgent<B, G> {
+    type Group = G;
+
+    fn group(&self) -> &G {
+        &self.learner.group
+    }
+
+    fn act_eval(&self, obs: &[f32]) -> Vec<f32> {
+        self.learner.act_eval(obs)
+    }
+
+    fn save_policy(&self, run_dir: &Path, suffix: &str) -> Result<(), AlgoError> {
+        let l = &self.learner;
+        let actor = &l.acting;
+        let bounds = |sign: f32| -> Vec<f32> {
+            actor
+                .mid
+                .iter()
+                .zip(&actor.half_range)
+                .map(|(m, h)| m + sign * h)
+                .collect()
+        };
+        let spec = crate::ActorSpec {
+            obs_dim: l.obs_norm.stats.dim(),
+            action_low: bounds(-1.0),
+            action_high: bounds(1.0),
+            hidden: l.cfg.actor_hidden.clone(),
+            activation: crate::Activation::LeakyRelu(l.cfg.leaky_slope),
+            layer_norm: l.cfg.layer_norm,
+        };
+        crate::save_actor(actor, &run_dir.join(format!("actor{suffix}")), &spec)?;
+        crate::files::save_obs_norm(run_dir, suffix, l.cfg.normalize_obs.then_some(&l.obs_norm))
+    }
+
+    /// Writes the learner's files (thread 0 only: every thread holds the same values) and
+    /// this thread's collectors' files into a staging directory.
+    fn save_state(&self, dir: &Path) -> Result<(), AlgoError> {
+        let l = &self.learner;
+        if l.group.rank() == 0 {
+            let state = LearnerState {
+                workers: l.cfg.workers,
+                obs_dim: l.obs_norm.stats.dim(),
+                obs_norm: l.obs_norm.clone(),
+                disc_obs_norm: l.disc.obs_norm.clone(),
+                popart: l.popart.clone(),
+                param_noise: l.param_noise.clone(),
+                train_steps: l.train_steps,
+                last: l.last,
+            };
+            write_file(dir, "learner-state.msgpack", &to_msgpack(&state)?)?;
+            write_file(dir, "learner-actor.mpk", &module_bytes(&l.actor)?)?;
+            write_file(dir, "learner-critic.mpk", &module_bytes(&l.critic)?)?;
+            write_file(
+                dir,
+                "learner-actor_target.mpk",
+                &module_bytes(&l.actor_target)?,
+            )?;
+            write_file(
+                dir,
+                "learner-critic_target.mpk",
+                &module_bytes(&l.critic_target)?,
+            )?;
+            write_file(dir, "learner-disc.mpk", &module_bytes(&l.disc.net)?)?;
+            write_file(
+                dir,
+                "learner-actor_opt.mpk",
+                &optim_bytes::<B, DeterministicActor<B>, _>(&l.actor_opt)?,
+            )?;
+            write_file(
+                dir,
+                "learner-critic_opt.mpk",
+                &optim_bytes::<B, QNetwork<B>, _>(&l.critic_opt)?,
+            )?;
+            write_file(
+                dir,
+                "learner-disc_opt.mpk",
+                &optim_bytes::<B, Mlp<B>, _>(l.disc.optimizer())?,
+            )?;
+        }
+        for c in &self.collectors {
+            let k = c.rank();
+            let state = CollectorState {
+                rank: k,
+                replay: l.cfg.checkpoint_replay.then(|| c.replay.clone()),
+                ou: c.ou.clone(),
+                rng: RngState::of(&c.rng),
+                env: c.env().snapshot()?,
+                obs: c.obs().to_vec(),
+            };
+            write_file(dir, &format!("c{k}-state.msgpack"), &to_msgpack(&state)?)?;
+            write_file(
+                dir,
+                &format!("c{k}-perturbed.mpk"),
+                &module_bytes(&c.perturbed)?,
+            )?;
+        }
+        Ok(())
+    }
+
+    /// Restores the learner and this thread's collectors, every file checked against its
+    /// checksum.
+    fn load_state(&mut self, dir: &Path, files: &[FileEntry]) -> Result<(), AlgoError> {
+        let d = self.device.clone();
+        let file = |name: String| -> Result<(Vec<u8>, PathBuf), AlgoError> {
+            Ok((read_file(dir, &name, files)?, dir.join(name)))
+        };
+        let l = &mut self.learner;
+        let (bytes, p) = file("learner-state.msgpack".into())?;
+        let state: LearnerState = from_msgpack(&bytes, &p)?;
+        let mismatch = |p: &Path, detail: String| AlgoError::Checkpoint {
+            path: p.display().to_string(),
+            detail,
+        };
+        if state.workers != l.cfg.workers || state.obs_dim != l.obs_norm.stats.dim() {
+            return Err(mismatch(
+                &p,
+                format!(
+                    "{} workers with {} observation dimensions, expected {} with {}",
+                    state.workers,
+                    state.obs_dim,
+                    l.cfg.workers,
+                    l.obs_norm.stats.dim()
+                ),
+            ));
+        }
+        let (b, p) = file("learner-actor.mpk".into())?;
+        l.actor = module_from_bytes(l.actor.clone(), b, &p, &d)?;
+        let (b, p) = file("learner-critic.mpk".into())?;
+        l.critic = module_from_bytes(l.critic.clone(), b, &p, &d)?;
+        let (b, p) = file("learner-actor_target.mpk".into())?;
+        l.actor_target = module_from_bytes(l.actor_target.clone(), b, &p, &d)?;
+        let (b, p) = file("learner-critic_target.mpk".into())?;
+        l.critic_target = module_from_bytes(l.critic_target.clone(), b, &p, &d)?;
+        let (b, p) = file("learner-disc.mpk".into())?;
+        l.disc.net = module_from_bytes(l.disc.net.clone(), b, &p, &d)?;
+        let (b, p) = file("learner-actor_opt.mpk".into())?;
+        l.actor_opt =
+            optim_from_bytes::<B, DeterministicActor<B>, _>(l.actor_opt.clone(), b, &p, &d)?;
+        let (b, p) = file("learner-critic_opt.mpk".into())?;
+        l.critic_opt = optim_from_bytes::<B, QNetwork<B>, _>(l.critic_opt.clone(), b, &p, &d)?;
+        let (b, p) = file("learner-disc_opt.mpk".into())?;
+        let opt = optim_from_bytes::<B, Mlp<B>, _>(l.disc.optimizer().clone(), b, &p, &d)?;
+        l.disc.set_optimizer(opt);
+        l.acting = burn::module::AutodiffModule::valid(&l.actor);
+        l.obs_norm = state.obs_norm;
+        l.disc.obs_norm = state.disc_obs_norm;
+        l.popart = state.popart;
+        l.param_noise = state.param_noise;
+        l.train_steps = state.train_steps;
+        l.last = state.last;
+        let capacity = l.cfg.buffer_size;
+        for c in &mut self.collectors {
+            let k = c.rank();
+            let (bytes, p) = file(format!("c{k}-state.msgpack"))?;
+            let s: CollectorState = from_msgpack(&bytes, &p)?;
+            if s.rank != k {
+                return Err(mismatch(
+                    &p,
+                    format!("collector {} where {k} was expected", s.rank),
+                ));
+            }
+            if let Some(replay) = s.replay {
+                replay.validate()?;
+                if replay.buffer().capacity() != capacity {
+                    return Err(mismatch(
+                        &p,
+                        format!(
+                            "replay capacity {} but the config says {capacity}",
+                            replay.buffer().capacity()
+                        ),
+                    ));
+                }
+                c.replay = replay;
+                c.clear_reward_cache();
+            }
+            c.ou = s.ou;
+            c.rng = s.rng.restore();
+            c.restore_env(&s.env, s.obs)?;
+            let (b, p) = file(format!("c{k}-perturbed.mpk"))?;
+            c.perturbed = module_from_bytes(c.perturbed.clone(), b, &p, &d)?;
+        }
+        Ok(())
+    }
+}
