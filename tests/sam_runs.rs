@@ -42,10 +42,19 @@ fn tmp(name: &str) -> PathBuf {
 
 #[test]
 fn same_seed_and_workers_give_identical_runs() {
-    let (a, b, c) = (tmp("a"), tmp("b"), tmp("c"));
+    let (a, b, c, d) = (tmp("a"), tmp("b"), tmp("c"), tmp("d"));
     run(tiny(3, 2), &a).unwrap();
     run(tiny(3, 2), &b).unwrap();
     run(tiny(4, 2), &c).unwrap();
+    // The compute pool's size is a speed setting only (default 2; 1 runs every step in turn).
+    run(
+        SamConfig {
+            update_threads: 1,
+            ..tiny(3, 2)
+        },
+        &d,
+    )
+    .unwrap();
     let read = |d: &Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
     let eval_a = read(&a, "eval.csv");
     assert!(eval_a.starts_with("seed,interactions,episode,return,length\n"));
@@ -55,6 +64,11 @@ fn same_seed_and_workers_give_identical_runs() {
         "evaluations at iterations 4, 8, 12"
     );
     assert_eq!(eval_a, read(&b, "eval.csv"));
+    assert_eq!(
+        eval_a,
+        read(&d, "eval.csv"),
+        "one compute thread: the same run"
+    );
     let strip = |m: String| {
         m.lines()
             .map(|l| {
@@ -68,6 +82,11 @@ fn same_seed_and_workers_give_identical_runs() {
         strip(read(&b, "metrics.csv")),
         "metrics equal except timings"
     );
+    assert_eq!(
+        strip(read(&a, "metrics.csv")),
+        strip(read(&d, "metrics.csv")),
+        "one compute thread: the same metrics"
+    );
     assert_ne!(
         strip(read(&a, "metrics.csv")),
         strip(read(&c, "metrics.csv")),
@@ -76,7 +95,7 @@ fn same_seed_and_workers_give_identical_runs() {
     for f in ["config.json", "actor.mpk", "actor.json", "obs_norm.json"] {
         assert!(a.join(f).exists(), "{f} written");
     }
-    for d in [a, b, c] {
+    for d in [a, b, c, d] {
         std::fs::remove_dir_all(d).ok();
     }
 }

@@ -216,10 +216,19 @@ impl<B: AutodiffBackend> Discriminator<B> {
 
     /// Rewards for flat `(obs, act)` rows, computed without autodiff.
     pub fn rewards(&self, obs: &[f32], act: &[f32], device: &B::Device) -> Vec<f32> {
-        let x = self.inputs(obs, act);
-        let net = self.net.valid();
-        let logits = net.forward(tensor2(&x, self.obs_dim + self.act_dim, device));
-        values(reward_from_logits(logits, self.kind))
+        self.scorer().rewards(obs, act, device)
+    }
+
+    /// A non-autodiff snapshot of the current reward function (network and statistics), which
+    /// can score rows on another thread while the discriminator trains.
+    pub fn scorer(&self) -> RewardScorer<B::InnerBackend> {
+        RewardScorer {
+            net: self.net.valid(),
+            obs_norm: self.normalize_obs.then(|| self.obs_norm.clone()),
+            obs_dim: self.obs_dim,
+            act_dim: self.act_dim,
+            kind: self.kind,
+        }
     }
 
     /// The discriminator step SAM and GAIL share: merge each part's policy and expert
@@ -328,6 +337,38 @@ impl<B: AutodiffBackend> Discriminator<B> {
             device,
         );
         stats
+    }
+}
+
+/// A snapshot of a [`Discriminator`]'s reward function on the inner (non-autodiff) backend.
+#[derive(Debug, Clone)]
+pub struct RewardScorer<B: burn::tensor::backend::Backend> {
+    net: Mlp<B>,
+    obs_norm: Option<ObsNormalizer>,
+    obs_dim: usize,
+    act_dim: usize,
+    kind: RewardKind,
+}
+
+impl<B: burn::tensor::backend::Backend> RewardScorer<B> {
+    /// Rewards for flat `(obs, act)` rows.
+    pub fn rewards(&self, obs: &[f32], act: &[f32], device: &B::Device) -> Vec<f32> {
+        let obs = match &self.obs_norm {
+            Some(n) => n.normalized(obs),
+            None => obs.to_vec(),
+        };
+        let mut x = Vec::with_capacity(obs.len() + act.len());
+        for (o, a) in obs
+            .chunks_exact(self.obs_dim)
+            .zip(act.chunks_exact(self.act_dim))
+        {
+            x.extend_from_slice(o);
+            x.extend_from_slice(a);
+        }
+        let logits = self
+            .net
+            .forward(tensor2(&x, self.obs_dim + self.act_dim, device));
+        values(reward_from_logits(logits, self.kind))
     }
 }
 

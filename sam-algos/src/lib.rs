@@ -103,8 +103,16 @@ pub type CpuAutodiff = burn::backend::Autodiff<Cpu>;
 /// # Errors
 /// [`AlgoError::Io`] if the pool cannot be built.
 pub fn single_threaded<T: Send>(f: impl FnOnce() -> T + Send) -> Result<T, AlgoError> {
+    in_pool(1, f)
+}
+
+/// Runs `f` inside a rayon pool of `threads` threads (see [`single_threaded`]).
+///
+/// # Errors
+/// [`AlgoError::Io`] if the pool cannot be built.
+pub fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> Result<T, AlgoError> {
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
+        .num_threads(threads.max(1))
         .build()
         .map_err(|e| AlgoError::Io {
             path: "rayon pool".into(),

@@ -318,7 +318,25 @@ pub fn apply_averaged<
     group: &G,
     device: &B::Device,
 ) -> M {
-    let mut flat = FlatGrads::from_grads::<B, M>(&module, grads);
+    let flat = FlatGrads::from_grads::<B, M>(&module, grads);
+    apply_flat_averaged(opt, lr, module, flat, clip, group, device)
+}
+
+/// [`apply_averaged`] for gradients already flattened (e.g. computed on another thread).
+pub fn apply_flat_averaged<
+    B: AutodiffBackend,
+    M: AutodiffModule<B>,
+    O: Optimizer<M, B>,
+    G: crate::AllReduce + ?Sized,
+>(
+    opt: &mut O,
+    lr: f64,
+    module: M,
+    mut flat: FlatGrads,
+    clip: f64,
+    group: &G,
+    device: &B::Device,
+) -> M {
     group.mean(&mut flat.values);
     flat.clip_global_norm(clip);
     opt.step(lr, module, flat.to_params::<B>(device))

@@ -1,6 +1,6 @@
 //! What every learner's run shares: worker threads with their envs, evaluation episodes.
 
-use crate::{AlgoError, AllReduce, ThreadGroup, single_threaded};
+use crate::{AlgoError, AllReduce, ThreadGroup};
 use sam_core::{Env, EnvError};
 
 /// Builds `workers` envs with `make_env(rank)` and an evaluation env `make_env(usize::MAX)` on
@@ -13,7 +13,7 @@ where
     F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
     B: Fn(ThreadGroup, Box<dyn Env>, Option<Box<dyn Env>>) -> Result<Option<R>, AlgoError> + Sync,
 {
-    run_groups(workers, 1, make_env, |group, mut envs, eval| {
+    run_groups(workers, 1, 1, make_env, |group, mut envs, eval| {
         let env = envs.pop().ok_or_else(|| AlgoError::Io {
             path: "worker".into(),
             message: "no env".into(),
@@ -26,11 +26,13 @@ where
 /// an evaluation env `make_env(usize::MAX)` on the calling thread (compiling MuJoCo models
 /// concurrently is not reproducible), then runs `body(group, envs, eval_env)` on `threads`
 /// threads, thread `t` with the envs of ranks `t * per_thread..(t + 1) * per_thread`, each inside
-/// a one-thread rayon pool. Thread 0 gets the evaluation env; its `Some` result is returned. A
+/// its own rayon pool of `pool_threads` threads (burn's CPU backends hand operations to rayon;
+/// for networks this small a one-thread pool avoids the hand-offs, burn-notes). Thread 0 gets the evaluation env; its `Some` result is returned. A
 /// failing thread aborts the group, so that no other thread waits for it forever.
 pub(crate) fn run_groups<R, F, B>(
     threads: usize,
     per_thread: usize,
+    pool_threads: usize,
     make_env: F,
     body: B,
 ) -> Result<R, AlgoError>
@@ -63,7 +65,7 @@ where
                 };
                 s.spawn(move || {
                     let handle = group.clone();
-                    let r = single_threaded(|| body(group, env, eval)).and_then(|r| r);
+                    let r = crate::in_pool(pool_threads, || body(group, env, eval)).and_then(|r| r);
                     if r.is_err() {
                         // The others would wait for this thread forever.
                         handle.abort();

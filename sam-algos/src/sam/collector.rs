@@ -94,6 +94,19 @@ impl<B: Backend> Collector<B> {
         &self.replay
     }
 
+    /// Stores a transition collected elsewhere (e.g. to pre-fill the replay memory); rollouts
+    /// store their own.
+    ///
+    /// # Errors
+    /// [`AlgoError::Data`] for wrong dimensions.
+    pub fn store(&mut self, t: Transition<'_>) -> Result<(), AlgoError> {
+        let i = self.replay.push(t)?;
+        if let Some(stamp) = self.reward_stamp.get_mut(i) {
+            *stamp = 0;
+        }
+        Ok(())
+    }
+
     /// Starts the first episode (reset seeded with [`Collector::seed`]) and draws the first
     /// perturbation.
     ///

@@ -16,6 +16,10 @@ pub struct SamConfig {
     /// would; `threads = workers` is the engine of one thread per worker. One thread is fastest
     /// on a small machine (docs/BENCHMARKS.md); `workers` must be a multiple of it.
     pub threads: usize,
+    /// Threads of each learner thread's compute pool (2): within an update the actor's and the
+    /// critic's gradients, and the window rewards and the bootstrap values, are computed
+    /// concurrently. A speed setting only: runs are identical for every value.
+    pub update_threads: usize,
     /// Seed; worker `k` uses `seed + 1_000_000 * k`.
     pub seed: u64,
     /// Total environment interactions over all workers.
@@ -126,6 +130,7 @@ impl Default for SamConfig {
         Self {
             workers: 4,
             threads: 1,
+            update_threads: 2,
             seed: 0,
             interactions: 1_000_000,
             demos: 4,
@@ -209,6 +214,7 @@ impl SamConfig {
         }
         for (field, v) in [
             ("workers", self.workers),
+            ("update_threads", self.update_threads),
             ("interactions", self.interactions),
             ("demos", self.demos),
             ("rollout_steps", self.rollout_steps),

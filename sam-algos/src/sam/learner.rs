@@ -10,13 +10,13 @@
 //! averaged and statistics gathered in collector order, so a run depends on the total number of
 //! collectors and the seed, not on how they are split.
 
-use crate::adversarial::{DiscPart, Discriminator, ExpertRows, RewardSource};
+use crate::adversarial::{DiscPart, Discriminator, ExpertRows, RewardScorer, RewardSource};
 use crate::modules::{DeterministicActor, QNetwork, tensor2, values};
-use crate::optim::apply_averaged;
+use crate::optim::apply_flat_averaged;
 use crate::workers::gather_parts;
 use crate::{
-    Activation, AdaptiveParamNoise, AlgoError, AllReduce, Init, Mlp, MlpConfig, ObsNormalizer,
-    PopArt, adam, polyak_update,
+    Activation, AdaptiveParamNoise, AlgoError, AllReduce, FlatGrads, Init, Mlp, MlpConfig,
+    ObsNormalizer, PopArt, adam, polyak_update,
 };
 use burn::module::AutodiffModule;
 use burn::optim::{Adam, GradientsParams, adaptor::OptimizerAdaptor};
@@ -397,18 +397,61 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
         let subs = self.sample_windows(collectors)?;
         // The current discriminator re-scores every member of every window (original code:
         // rewards are recomputed at sample time), in one forward over all sub-batches.
-        let rewards = self.rescore(collectors, &subs)?;
-        // 1-step and n-step TD targets from the target networks.
-        let targets = self.td_targets(&subs, &rewards);
+        // Concurrently, the target networks' values at the bootstrap observations.
+        let scorer =
+            (self.cfg.reward_source == RewardSource::Discriminator).then(|| self.disc.scorer());
+        let (version, scale, device) = (self.disc_version, self.cfg.reward_scale, &self.device);
+        let targets_nets = TargetNets {
+            actor: &self.actor_target,
+            critic: &self.critic_target,
+            obs_norm: self.cfg.normalize_obs.then_some(&self.obs_norm),
+            popart: self.cfg.normalize_returns.then_some(&self.popart),
+            obs_dim: self.obs_dim,
+        };
+        let (rewards, q) = rayon::join(
+            || Self::rescore(scorer.as_ref(), version, scale, collectors, &subs, device),
+            || targets_nets.bootstrap_values(&subs, device),
+        );
+        // 1-step and n-step TD targets.
+        let targets = self.td_targets(&subs, &rewards?, &q);
         // Pop-Art: update the return statistics, rescale the critic's output layer, normalise.
         let (t1, tn) = self.popart_targets(&subs, &targets);
+        // Actor and critic gradients, both through the current (Pop-Art-rescaled) critic as
+        // in the original code (which computes both before applying either), concurrently.
+        let rows = self.stack_rows(&subs);
+        let (actor_grads, critic) = self.gradients(&rows, &t1, &tn);
         // Critic: weighted Huber loss on both targets plus weight decay; new priorities.
-        let obs = self.stacked_obs(&subs);
-        let td_errors = self.critic_step(&subs, obs.clone(), &t1, &tn)?;
-        self.update_priorities(collectors, &subs, &td_errors)?;
+        if !critic.loss.is_finite() {
+            return Err(AlgoError::NonFinite {
+                what: "critic loss",
+                value: critic.loss,
+                update: self.train_steps,
+            });
+        }
+        self.last.q_mean = mean(&self.popart_values(critic.pred));
+        self.last.critic_loss = critic.loss;
         self.last.reward_mean = mean(&targets.r1);
-        // Actor: ascend Q(s, mu(s)) through the updated critic.
-        self.actor_step(obs);
+        self.critic = apply_flat_averaged(
+            &mut self.critic_opt,
+            self.cfg.critic_lr,
+            self.critic.clone(),
+            critic.grads,
+            self.cfg.clip_norm,
+            &self.group,
+            &self.device,
+        );
+        self.update_priorities(collectors, &subs, &(critic.td_err_1, critic.td_err_n))?;
+        // Actor: ascend Q(s, mu(s)).
+        self.last.actor_loss = actor_grads.1;
+        self.actor = apply_flat_averaged(
+            &mut self.actor_opt,
+            self.cfg.actor_lr,
+            self.actor.clone(),
+            actor_grads.0,
+            self.cfg.clip_norm,
+            &self.group,
+            &self.device,
+        );
         // Polyak averaging of the targets; the acting copy follows the actor.
         self.update_targets();
         Ok(())
@@ -445,20 +488,21 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
     /// an earlier actor-critic update of this training step, or by an overlapping window) are
     /// read from their collector's cache; the rest of all sub-batches are scored in one forward.
     fn rescore(
-        &self,
+        scorer: Option<&RewardScorer<B::InnerBackend>>,
+        version: u64,
+        scale: f32,
         collectors: &mut [Collector<B::InnerBackend>],
         subs: &[SubBatch],
+        device: &B::Device,
     ) -> Result<Vec<f32>, AlgoError> {
-        let scale = self.cfg.reward_scale;
-        if self.cfg.reward_source == RewardSource::Environment {
+        let Some(scorer) = scorer else {
             let mut out = Vec::new();
             for (c, s) in collectors.iter().zip(subs) {
                 let m = c.replay.buffer().gather(&s.windows.members, None)?;
                 out.extend(m.rewards.iter().map(|r| r * scale));
             }
             return Ok(out);
-        }
-        let version = self.disc_version;
+        };
         let (mut obs, mut act) = (Vec::new(), Vec::new());
         let mut needed = Vec::with_capacity(collectors.len());
         for (c, s) in collectors.iter_mut().zip(subs) {
@@ -482,7 +526,7 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
             needed.push(need);
         }
         if !obs.is_empty() {
-            let scored = self.disc.rewards(&obs, &act, &self.device);
+            let scored = scorer.rewards(&obs, &act, device);
             let mut at = 0;
             for (c, need) in collectors.iter_mut().zip(&needed) {
                 for &i in need {
@@ -498,27 +542,9 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
         Ok(out)
     }
 
-    /// `Q'(s, mu'(s))` in return units.
-    fn target_value(&self, obs: &[f32]) -> Vec<f32> {
-        let o = tensor2::<B::InnerBackend>(&self.norm_obs(obs), self.obs_dim, &self.device);
-        let q = self
-            .critic_target
-            .forward(o.clone(), self.actor_target.forward(o));
-        self.value_of(q)
-    }
-
-    fn td_targets(&self, subs: &[SubBatch], rewards: &[f32]) -> Targets {
+    fn td_targets(&self, subs: &[SubBatch], rewards: &[f32], q: &[f32]) -> Targets {
         let cfg = &self.cfg;
         let cut = |truncated: bool| cfg.truncation_as_terminal && truncated;
-        // Bootstrap observations of both targets in one forward: 1-step rows, then n-step rows.
-        let mut boot = Vec::new();
-        for s in subs {
-            boot.extend_from_slice(&s.batch.next_obs);
-        }
-        for s in subs {
-            boot.extend_from_slice(&s.lasts.next_obs);
-        }
-        let q = self.target_value(&boot);
         let rows: usize = subs.iter().map(|s| s.batch.size).sum();
         let (q1, qn) = q.split_at(rows);
         let (mut y1, mut yn, mut r1) = (
@@ -583,73 +609,48 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
         (self.popart.normalize(&t.y1), self.popart.normalize(&t.yn))
     }
 
-    fn stacked_obs(&self, subs: &[SubBatch]) -> Tensor<B, 2> {
+    /// The stacked (normalised) observations, actions and importance weights of all sub-batches.
+    fn stack_rows(&self, subs: &[SubBatch]) -> StackedRows {
         let obs: Vec<f32> = subs
             .iter()
             .flat_map(|s| s.batch.obs.iter().copied())
             .collect();
-        tensor2::<B>(&self.norm_obs(&obs), self.obs_dim, &self.device)
+        StackedRows {
+            obs: self.norm_obs(&obs),
+            act: subs
+                .iter()
+                .flat_map(|s| s.batch.actions.iter().copied())
+                .collect(),
+            weights: subs
+                .iter()
+                .flat_map(|s| s.batch.weights.iter().copied())
+                .collect(),
+        }
     }
 
-    /// The critic update; returns the TD errors `(td_err_1, td_err_n)` per stacked row.
-    fn critic_step(
-        &mut self,
-        subs: &[SubBatch],
-        obs: Tensor<B, 2>,
+    /// The actor's gradient `-grad mean Q(s, mu(s))` (through a constant copy of the critic)
+    /// and the critic's gradient, on two threads of the update pool (`update_threads`).
+    fn gradients(
+        &self,
+        rows: &StackedRows,
         t1: &[f32],
         tn: &[f32],
-    ) -> Result<(Vec<f32>, Vec<f32>), AlgoError> {
-        let cfg = &self.cfg;
-        let dev = &self.device;
-        let act: Vec<f32> = subs
-            .iter()
-            .flat_map(|s| s.batch.actions.iter().copied())
-            .collect();
-        let weights: Vec<f32> = subs
-            .iter()
-            .flat_map(|s| s.batch.weights.iter().copied())
-            .collect();
-        let pred = self
-            .critic
-            .forward(obs, tensor2::<B>(&act, self.act_dim, dev));
-        let td_err_1 = pred.clone() - tensor2::<B>(t1, 1, dev);
-        let td_err_n = pred.clone() - tensor2::<B>(tn, 1, dev);
-        let w = tensor2::<B>(&weights, 1, dev);
-        let td_loss = (w
-            * (huber(td_err_1.clone()) * cfg.td1_weight
-                + huber(td_err_n.clone()) * cfg.tdn_weight))
-            .mean();
-        let loss = td_loss
-            + self
-                .critic
-                .net
-                .hidden_weight_l2()
-                .unsqueeze_dim::<2>(0)
-                .mean()
-                * cfg.critic_weight_decay;
-        let critic_loss = f64::from(values(loss.clone().inner())[0]);
-        if !critic_loss.is_finite() {
-            return Err(AlgoError::NonFinite {
-                what: "critic loss",
-                value: critic_loss,
-                update: self.train_steps,
-            });
-        }
-        let pred_v = values(pred.inner());
-        self.last.q_mean = mean(&self.value_of(tensor2(&pred_v, 1, dev)));
-        self.last.critic_loss = critic_loss;
-        let errors = (values(td_err_1.inner()), values(td_err_n.inner()));
-        let grads = GradientsParams::from_grads(loss.backward(), &self.critic);
-        self.critic = apply_averaged(
-            &mut self.critic_opt,
-            self.cfg.critic_lr,
-            self.critic.clone(),
-            &grads,
-            self.cfg.clip_norm,
-            &self.group,
-            dev,
-        );
-        Ok(errors)
+    ) -> ((FlatGrads, f64), CriticGrads) {
+        let (od, ad) = (self.obs_dim, self.act_dim);
+        let device = self.device.clone();
+        let actor = self.actor.clone();
+        let constant_critic = QNetwork::<B>::from_inner(self.critic.valid());
+        let critic = self.critic.clone();
+        let loss = CriticLoss {
+            td1_weight: self.cfg.td1_weight,
+            tdn_weight: self.cfg.tdn_weight,
+            weight_decay: self.cfg.critic_weight_decay,
+        };
+        let dev = device.clone();
+        rayon::join(
+            move || actor_gradients(actor, constant_critic, &rows.obs, od, &device),
+            move || critic_gradients(critic, rows, (od, ad), t1, tn, loss, &dev),
+        )
     }
 
     /// Prioritised replay: each collector's rows get `|td_err_1 + td_err_n| + eps`.
@@ -676,25 +677,6 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
         Ok(())
     }
 
-    fn actor_step(&mut self, obs: Tensor<B, 2>) {
-        let a = self.actor.forward(obs.clone());
-        // The critic is a constant here: only the actor's parameters get gradients (the
-        // backward pass still flows through the critic to the actions).
-        let critic = burn::module::Module::no_grad(self.critic.clone());
-        let actor_loss = -critic.forward(obs, a).mean();
-        self.last.actor_loss = f64::from(values(actor_loss.clone().inner())[0]);
-        let grads = GradientsParams::from_grads(actor_loss.backward(), &self.actor);
-        self.actor = apply_averaged(
-            &mut self.actor_opt,
-            self.cfg.actor_lr,
-            self.actor.clone(),
-            &grads,
-            self.cfg.clip_norm,
-            &self.group,
-            &self.device,
-        );
-    }
-
     fn update_targets(&mut self) {
         let tau = self.cfg.tau;
         self.actor_target = polyak_update::<B, _>(self.actor_target.clone(), &self.actor, tau);
@@ -702,8 +684,8 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
         self.acting = self.actor.valid();
     }
 
-    fn value_of(&self, q: Tensor<B::InnerBackend, 2>) -> Vec<f32> {
-        let v = values(q);
+    /// Critic outputs in return units.
+    fn popart_values(&self, v: Vec<f32>) -> Vec<f32> {
         if self.cfg.normalize_returns {
             self.popart.denormalize(&v)
         } else {
@@ -735,6 +717,119 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
         self.param_noise
             .adapt(f64::from(sum / all.len().max(1) as f32));
         Ok(())
+    }
+}
+
+/// What the bootstrap values need: the target networks and the statistics they see.
+struct TargetNets<'a, B: burn::tensor::backend::Backend> {
+    actor: &'a DeterministicActor<B>,
+    critic: &'a QNetwork<B>,
+    obs_norm: Option<&'a ObsNormalizer>,
+    popart: Option<&'a PopArt>,
+    obs_dim: usize,
+}
+
+impl<B: burn::tensor::backend::Backend> TargetNets<'_, B> {
+    /// `Q'(s', mu'(s'))` in return units at the bootstrap observations of both targets, 1-step
+    /// rows (every sub-batch's `next_obs`) then n-step rows (each window's last `next_obs`), in
+    /// one forward.
+    fn bootstrap_values(&self, subs: &[SubBatch], device: &B::Device) -> Vec<f32> {
+        let mut boot = Vec::new();
+        for s in subs {
+            boot.extend_from_slice(&s.batch.next_obs);
+        }
+        for s in subs {
+            boot.extend_from_slice(&s.lasts.next_obs);
+        }
+        if let Some(n) = self.obs_norm {
+            n.normalize(&mut boot);
+        }
+        let o = tensor2::<B>(&boot, self.obs_dim, device);
+        let q = values(self.critic.forward(o.clone(), self.actor.forward(o)));
+        match self.popart {
+            Some(p) => p.denormalize(&q),
+            None => q,
+        }
+    }
+}
+
+/// The rows of one actor-critic update, all sub-batches stacked.
+struct StackedRows {
+    obs: Vec<f32>,
+    act: Vec<f32>,
+    weights: Vec<f32>,
+}
+
+/// The critic loss's weights.
+#[derive(Clone, Copy)]
+struct CriticLoss {
+    td1_weight: f64,
+    tdn_weight: f64,
+    weight_decay: f64,
+}
+
+/// The critic's gradient with what the update reports and the priorities need.
+struct CriticGrads {
+    grads: FlatGrads,
+    loss: f64,
+    /// Critic outputs before the update (normalised units).
+    pred: Vec<f32>,
+    td_err_1: Vec<f32>,
+    td_err_n: Vec<f32>,
+}
+
+/// DDPG's actor gradient: `-mean Q(s, mu(s))` through `critic` (a constant: only the actor's
+/// parameters get gradients). Returns the flat gradient and the loss.
+fn actor_gradients<B: AutodiffBackend>(
+    actor: DeterministicActor<B>,
+    critic: QNetwork<B>,
+    obs: &[f32],
+    obs_dim: usize,
+    device: &B::Device,
+) -> (FlatGrads, f64) {
+    let o = tensor2::<B>(obs, obs_dim, device);
+    let actor_loss = -critic.forward(o.clone(), actor.forward(o)).mean();
+    let loss = f64::from(values(actor_loss.clone().inner())[0]);
+    let grads = GradientsParams::from_grads(actor_loss.backward(), &actor);
+    (FlatGrads::from_grads::<B, _>(&actor, &grads), loss)
+}
+
+/// The critic's gradient: importance-weighted Huber losses towards the 1-step and n-step
+/// targets plus L2 weight decay on its hidden weights.
+fn critic_gradients<B: AutodiffBackend>(
+    critic: QNetwork<B>,
+    rows: &StackedRows,
+    (obs_dim, act_dim): (usize, usize),
+    t1: &[f32],
+    tn: &[f32],
+    w: CriticLoss,
+    device: &B::Device,
+) -> CriticGrads {
+    let pred = critic.forward(
+        tensor2::<B>(&rows.obs, obs_dim, device),
+        tensor2::<B>(&rows.act, act_dim, device),
+    );
+    let td_err_1 = pred.clone() - tensor2::<B>(t1, 1, device);
+    let td_err_n = pred.clone() - tensor2::<B>(tn, 1, device);
+    let weights = tensor2::<B>(&rows.weights, 1, device);
+    let td_loss = (weights
+        * (huber(td_err_1.clone()) * w.td1_weight + huber(td_err_n.clone()) * w.tdn_weight))
+        .mean();
+    let loss =
+        td_loss + critic.net.hidden_weight_l2().unsqueeze_dim::<2>(0).mean() * w.weight_decay;
+    let loss_value = f64::from(values(loss.clone().inner())[0]);
+    let out = (
+        values(pred.inner()),
+        values(td_err_1.inner()),
+        values(td_err_n.inner()),
+    );
+    let grads = GradientsParams::from_grads(loss.backward(), &critic);
+    CriticGrads {
+        grads: FlatGrads::from_grads::<B, _>(&critic, &grads),
+        loss: loss_value,
+        pred: out.0,
+        td_err_1: out.1,
+        td_err_n: out.2,
     }
 }
 

@@ -92,6 +92,7 @@ where
     crate::runner::run_groups(
         cfg.threads,
         per_thread,
+        cfg.update_threads,
         make_env,
         |group, envs, eval_env| {
             // Each thread builds the networks from the same seed: identical values, but separate
