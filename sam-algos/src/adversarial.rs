@@ -340,7 +340,8 @@ impl<B: AutodiffBackend> Discriminator<B> {
     }
 }
 
-/// A snapshot of a [`Discriminator`]'s reward function on the inner (non-autodiff) backend.
+/// A snapshot of a [`Discriminator`]'s reward function on the inner (non-autodiff) backend
+/// ([`Discriminator::scorer`]).
 #[derive(Debug, Clone)]
 pub struct RewardScorer<B: burn::tensor::backend::Backend> {
     net: Mlp<B>,
@@ -384,7 +385,7 @@ impl<B: AutodiffBackend> RewardModel<B::InnerBackend> for Discriminator<B> {
     }
 }
 
-pub(crate) fn reward_from_logits<B: burn::tensor::backend::Backend>(
+fn reward_from_logits<B: burn::tensor::backend::Backend>(
     logits: Tensor<B, 2>,
     kind: RewardKind,
 ) -> Tensor<B, 2> {
