@@ -188,20 +188,8 @@ impl<B: AutodiffBackend> Discriminator<B> {
     }
 
     fn inputs(&self, obs: &[f32], act: &[f32]) -> Vec<f32> {
-        let obs = if self.normalize_obs {
-            self.obs_norm.normalized(obs)
-        } else {
-            obs.to_vec()
-        };
-        let mut x = Vec::with_capacity(obs.len() + act.len());
-        for (o, a) in obs
-            .chunks_exact(self.obs_dim)
-            .zip(act.chunks_exact(self.act_dim))
-        {
-            x.extend_from_slice(o);
-            x.extend_from_slice(a);
-        }
-        x
+        let norm = self.normalize_obs.then_some(&self.obs_norm);
+        disc_inputs(norm, obs, act, self.obs_dim, self.act_dim)
     }
 
     /// The Adam state (for checkpoints).
@@ -354,18 +342,7 @@ pub struct RewardScorer<B: burn::tensor::backend::Backend> {
 impl<B: burn::tensor::backend::Backend> RewardScorer<B> {
     /// Rewards for flat `(obs, act)` rows.
     pub fn rewards(&self, obs: &[f32], act: &[f32], device: &B::Device) -> Vec<f32> {
-        let obs = match &self.obs_norm {
-            Some(n) => n.normalized(obs),
-            None => obs.to_vec(),
-        };
-        let mut x = Vec::with_capacity(obs.len() + act.len());
-        for (o, a) in obs
-            .chunks_exact(self.obs_dim)
-            .zip(act.chunks_exact(self.act_dim))
-        {
-            x.extend_from_slice(o);
-            x.extend_from_slice(a);
-        }
+        let x = disc_inputs(self.obs_norm.as_ref(), obs, act, self.obs_dim, self.act_dim);
         let logits = self
             .net
             .forward(tensor2(&x, self.obs_dim + self.act_dim, device));
@@ -383,6 +360,26 @@ impl<B: AutodiffBackend> RewardModel<B::InnerBackend> for Discriminator<B> {
         let r = self.rewards(&values(obs), &values(action), &device);
         tensor2(&r, 1, &device)
     }
+}
+
+/// The discriminator's input rows `[normalised obs, action]` from flat observations and actions.
+fn disc_inputs(
+    norm: Option<&ObsNormalizer>,
+    obs: &[f32],
+    act: &[f32],
+    obs_dim: usize,
+    act_dim: usize,
+) -> Vec<f32> {
+    let obs = match norm {
+        Some(n) => n.normalized(obs),
+        None => obs.to_vec(),
+    };
+    let mut x = Vec::with_capacity(obs.len() + act.len());
+    for (o, a) in obs.chunks_exact(obs_dim).zip(act.chunks_exact(act_dim)) {
+        x.extend_from_slice(o);
+        x.extend_from_slice(a);
+    }
+    x
 }
 
 fn reward_from_logits<B: burn::tensor::backend::Backend>(
