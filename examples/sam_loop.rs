@@ -6,8 +6,9 @@
 //! cargo run --release --example sam_loop            # InvertedPendulum-v5, 10 000 interactions
 //! ```
 //!
-//! Prints the noise-free actor's mean return every 1 600 interactions; it reaches the expert's
-//! 1 000 within the budget (the shipped demonstrations' seed-0 run: docs/RESULTS.md).
+//! Prints the noise-free actor's mean return every 1 600 interactions. Measured: 1 000 (the
+//! expert's level) at 1 600 and at every evaluation after, 125 s for the 10 000 interactions with
+//! another run sharing the 2 cores.
 
 use sam::algos::{Collector, CpuAutodiff, SamConfig, SamLearner, SamNetworks, Single, in_pool};
 use sam::core::Env;

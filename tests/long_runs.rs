@@ -53,8 +53,9 @@ fn first_at(evals: &[(usize, f64)], target: f64) -> Option<usize> {
 }
 
 /// The aim "InvertedPendulum >= 900 within 10k interactions", on seeds 5-9 (seeds 0-4 are the
-/// benchmark's). Measured: 900 first at 1 600, 3 200, 3 200, 3 200, 3 200; the whole test took
-/// 714 s alone on 2 cores.
+/// benchmark's). Measured with the previous engine: 900 first at 1 600, 3 200, 3 200, 3 200,
+/// 3 200, the whole test 714 s alone on 2 cores; with the batched learner it passes in 615 s with
+/// a Hopper run sharing the cores.
 #[test]
 #[ignore = "about 12 minutes; run with --release --ignored"]
 fn sam_reaches_900_on_inverted_pendulum_within_10k_interactions_on_five_seeds() {
