@@ -101,6 +101,7 @@ impl<B: Backend> Collector<B> {
     /// [`AlgoError::Data`] for wrong dimensions.
     pub fn store(&mut self, t: Transition<'_>) -> Result<(), AlgoError> {
         let i = self.replay.push(t)?;
+        // A new transition in slot `i`: its cached reward (if any) was another's.
         if let Some(stamp) = self.reward_stamp.get_mut(i) {
             *stamp = 0;
         }
@@ -198,18 +199,16 @@ impl<B: Backend> Collector<B> {
                 }
                 Err(e) => return Err(e.into()),
             };
-            let i = self.replay.push(Transition {
-                obs: &self.obs,
+            let obs = std::mem::take(&mut self.obs);
+            self.store(Transition {
+                obs: &obs,
                 action: &action,
                 reward: step.reward as f32,
                 next_obs: &step.obs,
                 terminated: step.terminated,
                 truncated: step.truncated,
             })?;
-            // A new transition in slot `i`: its cached reward (if any) was another's.
-            if let Some(stamp) = self.reward_stamp.get_mut(i) {
-                *stamp = 0;
-            }
+            self.obs = obs;
             self.new_obs.extend_from_slice(&self.obs);
             self.obs = if step.done() {
                 self.reset_noise(acting, noise, cfg);
