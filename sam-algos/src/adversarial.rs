@@ -12,7 +12,7 @@ use burn::module::AutodiffModule;
 use burn::optim::{Adam, GradientsParams, adaptor::OptimizerAdaptor};
 use burn::tensor::{Tensor, activation, backend::AutodiffBackend};
 use rand::Rng;
-use sam_core::RewardModel;
+use sam_core::{RewardModel, Transitions};
 use serde::{Deserialize, Serialize};
 
 /// Which function of the discriminator's output `D = sigmoid(logit)` is the reward (seed,
@@ -350,15 +350,186 @@ impl<B: burn::tensor::backend::Backend> RewardScorer<B> {
     }
 }
 
-impl<B: AutodiffBackend> RewardModel<B::InnerBackend> for Discriminator<B> {
-    fn reward(
-        &self,
-        obs: Tensor<B::InnerBackend, 2>,
-        action: Tensor<B::InnerBackend, 2>,
-    ) -> Tensor<B::InnerBackend, 2> {
-        let device = obs.device();
-        let r = self.rewards(&values(obs), &values(action), &device);
+impl<B: burn::tensor::backend::Backend> RewardModel<B> for RewardScorer<B> {
+    /// The discriminator's reward of `(s, a)`; `s'` and the environment's reward are not used.
+    fn reward(&self, t: &Transitions<B>) -> Tensor<B, 2> {
+        let device = t.obs.device();
+        let r = self.rewards(&values(t.obs.clone()), &values(t.action.clone()), &device);
         tensor2(&r, 1, &device)
+    }
+}
+
+/// The reward piece of SAM's and GAIL's learners: the [`RewardModel`] they score transitions
+/// with, and for a learned reward the update that trains it against expert rows.
+///
+/// Implemented by [`Discriminator`] (learned), by [`FixedReward`] around any [`RewardModel`]
+/// (the environment's reward, [`EnvReward`], among them) and by [`StandardReward`], the choice
+/// a config's `reward_source` makes. The learners call [`RewardLearner::train`] only when
+/// [`RewardLearner::is_learned`], and score with a fresh [`RewardLearner::scorer`] after each
+/// training step (rewards of a fixed model are scored once per stored transition).
+pub trait RewardLearner<B: AutodiffBackend>: Send {
+    /// A snapshot of the reward function on the inner (non-autodiff) backend.
+    type Scorer: RewardModel<B::InnerBackend> + Send + Sync;
+
+    /// The current reward function.
+    fn scorer(&self) -> Self::Scorer;
+
+    /// Whether it learns from demonstrations. A fixed reward (`false`) needs none: the learner
+    /// draws no expert rows and never calls [`RewardLearner::train`].
+    fn is_learned(&self) -> bool;
+
+    /// One training step on policy and expert rows, one [`DiscPart`] per collector or worker
+    /// (statistics gathered and gradients averaged over `group`). `update_index` labels errors.
+    ///
+    /// # Errors
+    /// [`AlgoError::NonFinite`] on divergence.
+    fn train<G: AllReduce + ?Sized, R: Rng + ?Sized>(
+        &mut self,
+        parts: &mut [DiscPart<'_, R>],
+        cfg: &DiscTraining,
+        group: &G,
+        update_index: usize,
+        device: &B::Device,
+    ) -> Result<DiscStats, AlgoError>;
+}
+
+impl<B: AutodiffBackend> RewardLearner<B> for Discriminator<B> {
+    type Scorer = RewardScorer<B::InnerBackend>;
+
+    fn scorer(&self) -> Self::Scorer {
+        Discriminator::scorer(self)
+    }
+
+    fn is_learned(&self) -> bool {
+        true
+    }
+
+    fn train<G: AllReduce + ?Sized, R: Rng + ?Sized>(
+        &mut self,
+        parts: &mut [DiscPart<'_, R>],
+        cfg: &DiscTraining,
+        group: &G,
+        update_index: usize,
+        device: &B::Device,
+    ) -> Result<DiscStats, AlgoError> {
+        self.step(parts, cfg, group, update_index, device)
+    }
+}
+
+/// The environment's own reward as a [`RewardModel`]: [`Transitions::env_reward`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct EnvReward;
+
+impl<B: burn::tensor::backend::Backend> RewardModel<B> for EnvReward {
+    fn reward(&self, t: &Transitions<B>) -> Tensor<B, 2> {
+        t.env_reward.clone()
+    }
+}
+
+/// A [`RewardModel`] that never trains, as a [`RewardLearner`] (no demonstrations needed).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct FixedReward<M>(pub M);
+
+impl<B, M> RewardLearner<B> for FixedReward<M>
+where
+    B: AutodiffBackend,
+    M: RewardModel<B::InnerBackend> + Clone + Send + Sync,
+{
+    type Scorer = M;
+
+    fn scorer(&self) -> M {
+        self.0.clone()
+    }
+
+    fn is_learned(&self) -> bool {
+        false
+    }
+
+    fn train<G: AllReduce + ?Sized, R: Rng + ?Sized>(
+        &mut self,
+        _parts: &mut [DiscPart<'_, R>],
+        _cfg: &DiscTraining,
+        _group: &G,
+        _update_index: usize,
+        _device: &B::Device,
+    ) -> Result<DiscStats, AlgoError> {
+        Ok(DiscStats::default())
+    }
+}
+
+/// The reward a config's `reward_source` picks: the adversarial [`Discriminator`] (SAM, GAIL)
+/// or the environment's reward (plain RL with the same learner). What `train_sam` and
+/// `train_gail` run with, and what their checkpoints hold.
+#[derive(Clone)]
+pub enum StandardReward<B: AutodiffBackend> {
+    /// Adversarial imitation (boxed: the discriminator with its Adam state is large).
+    Discriminator(Box<Discriminator<B>>),
+    /// The environment's reward ([`EnvReward`]).
+    Environment,
+}
+
+impl<B: AutodiffBackend> StandardReward<B> {
+    /// The discriminator, if this is the adversarial reward.
+    pub fn discriminator(&self) -> Option<&Discriminator<B>> {
+        match self {
+            Self::Discriminator(d) => Some(d.as_ref()),
+            Self::Environment => None,
+        }
+    }
+
+    /// The discriminator, mutably.
+    pub fn discriminator_mut(&mut self) -> Option<&mut Discriminator<B>> {
+        match self {
+            Self::Discriminator(d) => Some(d.as_mut()),
+            Self::Environment => None,
+        }
+    }
+}
+
+/// [`StandardReward`]'s scorer.
+#[derive(Debug, Clone)]
+pub enum StandardScorer<B: burn::tensor::backend::Backend> {
+    /// The discriminator's snapshot.
+    Discriminator(RewardScorer<B>),
+    /// The environment's reward.
+    Environment,
+}
+
+impl<B: burn::tensor::backend::Backend> RewardModel<B> for StandardScorer<B> {
+    fn reward(&self, t: &Transitions<B>) -> Tensor<B, 2> {
+        match self {
+            Self::Discriminator(s) => s.reward(t),
+            Self::Environment => EnvReward.reward(t),
+        }
+    }
+}
+
+impl<B: AutodiffBackend> RewardLearner<B> for StandardReward<B> {
+    type Scorer = StandardScorer<B::InnerBackend>;
+
+    fn scorer(&self) -> Self::Scorer {
+        match self {
+            Self::Discriminator(d) => StandardScorer::Discriminator(d.scorer()),
+            Self::Environment => StandardScorer::Environment,
+        }
+    }
+
+    fn is_learned(&self) -> bool {
+        matches!(self, Self::Discriminator(_))
+    }
+
+    fn train<G: AllReduce + ?Sized, R: Rng + ?Sized>(
+        &mut self,
+        parts: &mut [DiscPart<'_, R>],
+        cfg: &DiscTraining,
+        group: &G,
+        update_index: usize,
+        device: &B::Device,
+    ) -> Result<DiscStats, AlgoError> {
+        match self {
+            Self::Discriminator(d) => d.step(parts, cfg, group, update_index, device),
+            Self::Environment => Ok(DiscStats::default()),
+        }
     }
 }
 

@@ -9,17 +9,18 @@ use crate::run_loop::Progress;
 use crate::{AlgoError, AllReduce, GailConfig, ObsNormalizer, Single, adam};
 use burn::module::AutodiffModule;
 use burn::optim::GradientsParams;
-use burn::tensor::{Tensor, backend::AutodiffBackend};
+use burn::tensor::backend::AutodiffBackend;
 use rand::seq::SliceRandom;
 use rand::{SeedableRng, rngs::StdRng};
-use sam_core::Env;
+use sam_core::{Env, Policy};
 use sam_data::Demonstrations;
 use serde::{Deserialize, Serialize};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-/// Fits `module` to expert actions by minibatch Adam on the mean squared error between
-/// `forward(module, obs)` and the expert action, for `epochs` passes over `(obs, acts)`
+/// Fits `policy` to expert actions by minibatch Adam on the mean squared error between its
+/// action ([`Policy::act`]: a deterministic actor's output, a Gaussian policy's mean) and the
+/// expert action, for `epochs` passes over `(obs, acts)`
 /// (observations already normalised as the learner will see them). Every worker holds the same
 /// data and shuffles it with the same generator (`seed`); gradients are still averaged over
 /// `group`, so that the replicas stay identical. Returns the module and each epoch's mean loss.
@@ -29,7 +30,6 @@ use std::path::{Path, PathBuf};
 #[allow(clippy::too_many_arguments)]
 pub fn behavioural_cloning<B, M, G>(
     mut module: M,
-    forward: impl Fn(&M, Tensor<B, 2>) -> Tensor<B, 2>,
     obs: &[f32],
     acts: &[f32],
     dims: (usize, usize),
@@ -42,7 +42,7 @@ pub fn behavioural_cloning<B, M, G>(
 ) -> Result<(M, Vec<f64>), AlgoError>
 where
     B: AutodiffBackend,
-    M: AutodiffModule<B>,
+    M: AutodiffModule<B> + Policy<B>,
     G: AllReduce + ?Sized,
 {
     let (obs_dim, act_dim) = dims;
@@ -57,7 +57,7 @@ where
         for mb in order.chunks(minibatch.max(1)) {
             let xo = crate::modules::gather_rows(obs, obs_dim, mb);
             let xa = crate::modules::gather_rows(acts, act_dim, mb);
-            let pred = forward(&module, tensor2::<B>(&xo, obs_dim, device));
+            let pred = module.act(tensor2::<B>(&xo, obs_dim, device));
             let loss = (pred - tensor2::<B>(&xa, act_dim, device))
                 .powi_scalar(2)
                 .mean();
@@ -288,7 +288,6 @@ pub fn train_bc<B: AutodiffBackend>(
         let chunk = cfg.eval_every.min(cfg.epochs - done);
         let (p, losses) = behavioural_cloning(
             policy,
-            |p: &GaussianPolicy<B>, o| p.mean(o),
             &x,
             &acts,
             (obs_dim, act_dim),

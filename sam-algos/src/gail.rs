@@ -6,7 +6,9 @@
 //! update the policy, fit the value function", then `d_steps` passes of discriminator minibatch
 //! updates over the last rollout.
 
-use crate::adversarial::{DiscStats, DiscTraining, Discriminator, RewardKind, RewardSource};
+use crate::adversarial::{
+    DiscStats, DiscTraining, Discriminator, RewardKind, RewardLearner, RewardSource, StandardReward,
+};
 use crate::gaussian::{GaussianPolicy, ValueNet};
 use crate::modules::{tensor2, values};
 use crate::optim::{apply_averaged, flat_params, set_flat_params};
@@ -21,8 +23,11 @@ use burn::tensor::{Tensor, backend::AutodiffBackend};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng, rngs::StdRng};
 use rand_distr::StandardNormal;
-use sam_core::{BoxSpace, DiagGaussian, StochasticPolicy};
-use sam_data::RolloutBuffer;
+use sam_core::{
+    BoxSpace, DiagGaussian, Env, EnvError, RewardModel, StochasticPolicy, Transitions,
+    ValueFunction,
+};
+use sam_data::{RolloutBuffer, RolloutStep};
 use serde::{Deserialize, Serialize};
 
 /// Which policy optimiser GAIL's generator uses.
@@ -386,62 +391,40 @@ pub struct GailStats {
     pub disc: DiscStats,
 }
 
-/// One GAIL worker: replicas of the policy, value function and discriminator (identical across
-/// workers through averaged gradients), its own generator and observation statistics merged
-/// across workers.
-pub struct GailWorker<B: AutodiffBackend, G: AllReduce> {
-    cfg: GailConfig,
-    group: G,
-    device: B::Device,
-    obs_dim: usize,
-    space: BoxSpace,
-    /// The policy.
-    policy: GaussianPolicy<B>,
-    acting: GaussianPolicy<B::InnerBackend>,
-    value: ValueNet<B>,
-    value_acting: ValueNet<B::InnerBackend>,
-    pi_opt: OptimizerAdaptor<Adam, GaussianPolicy<B>, B>,
-    v_opt: OptimizerAdaptor<Adam, ValueNet<B>, B>,
-    disc: Option<Discriminator<B>>,
-    obs_norm: ObsNormalizer,
-    expert: crate::adversarial::ExpertRows,
-    rng: rand_chacha::ChaCha12Rng,
-    updates: usize,
-    last: GailStats,
+/// What GAIL asks of its value function: a [`ValueFunction`] on the autodiff backend (for its
+/// fit) and on the inner one (for rollouts). Implemented for every such burn module;
+/// [`ValueNet`] is the paper's.
+pub trait GailValue<B: AutodiffBackend>:
+    AutodiffModule<B, InnerModule: ValueFunction<B::InnerBackend>> + ValueFunction<B>
+{
 }
 
-impl<B: AutodiffBackend, G: AllReduce> GailWorker<B, G> {
-    /// A worker. `expert` (flat observations and actions) is required with
-    /// `reward_source = Discriminator` and used by behavioural cloning. All networks are built
-    /// from a generator seeded by `cfg.seed` alone, so every worker starts from identical values.
-    ///
-    /// # Errors
-    /// [`AlgoError::Config`] for a bad config or a missing expert.
-    pub fn new(
-        cfg: GailConfig,
-        obs_dim: usize,
-        space: &BoxSpace,
-        expert: Option<(Vec<f32>, Vec<f32>)>,
-        group: G,
-        device: &B::Device,
-    ) -> Result<Self, AlgoError> {
-        cfg.validate()?;
+impl<B: AutodiffBackend, V> GailValue<B> for V
+where
+    V: AutodiffModule<B> + ValueFunction<B>,
+    V::InnerModule: ValueFunction<B::InnerBackend>,
+{
+}
+
+/// The pieces a [`GailWorker`] is made of: the Gaussian policy (TRPO's natural-gradient step
+/// works on its parameterisation), any value function and any reward ([`GailParts::new`]: the
+/// paper's).
+#[derive(Debug, Clone)]
+pub struct GailParts<B: AutodiffBackend, V, R> {
+    /// The policy.
+    pub policy: GaussianPolicy<B>,
+    /// The value function (baseline).
+    pub value: V,
+    /// The reward.
+    pub reward: R,
+}
+
+impl<B: AutodiffBackend> GailParts<B, ValueNet<B>, StandardReward<B>> {
+    /// The paper's pieces for `cfg`, from a generator seeded by `cfg.seed` alone (so that every
+    /// worker starts from identical values): policy, value network, and the discriminator with
+    /// `reward_source = Discriminator` (else the environment's reward).
+    pub fn new(cfg: &GailConfig, obs_dim: usize, space: &BoxSpace, device: &B::Device) -> Self {
         let act_dim = space.dim();
-        let (expert_obs, expert_act) = expert.unwrap_or_default();
-        if cfg.reward_source == RewardSource::Discriminator && expert_act.is_empty() {
-            return Err(AlgoError::Config {
-                field: "reward_source",
-                value: "Discriminator".into(),
-                expected: "expert demonstrations (or reward_source = Environment)",
-            });
-        }
-        if expert_obs.len() / obs_dim.max(1) != expert_act.len() / act_dim.max(1) {
-            return Err(AlgoError::Config {
-                field: "demos",
-                value: format!("{} obs / {} actions", expert_obs.len(), expert_act.len()),
-                expected: "as many expert observations as actions",
-            });
-        }
         let mut init_rng = StdRng::seed_from_u64(cfg.seed ^ 0x6a11_6a11);
         let policy = GaussianPolicy::<B>::with_rng(
             &GaussianPolicy::<B>::config(obs_dim, act_dim, &cfg.policy_hidden, cfg.activation),
@@ -454,26 +437,142 @@ impl<B: AutodiffBackend, G: AllReduce> GailWorker<B, G> {
             device,
             &mut init_rng,
         );
-        let disc = (cfg.reward_source == RewardSource::Discriminator).then(|| {
-            let net = crate::MlpConfig::new(obs_dim + act_dim, cfg.disc_hidden.clone(), 1)
-                .with_activation(Activation::LeakyRelu(cfg.disc_leaky_slope))
-                .with_layer_norm(cfg.disc_layer_norm)
-                .with_init(crate::Init::HeNormal)
-                .init_with_rng(device, &mut init_rng);
-            Discriminator::from_net(net, obs_dim, act_dim, cfg.reward, cfg.normalize_obs)
-        });
+        let reward = match cfg.reward_source {
+            RewardSource::Discriminator => {
+                let net = crate::MlpConfig::new(obs_dim + act_dim, cfg.disc_hidden.clone(), 1)
+                    .with_activation(Activation::LeakyRelu(cfg.disc_leaky_slope))
+                    .with_layer_norm(cfg.disc_layer_norm)
+                    .with_init(crate::Init::HeNormal)
+                    .init_with_rng(device, &mut init_rng);
+                StandardReward::Discriminator(Box::new(Discriminator::from_net(
+                    net,
+                    obs_dim,
+                    act_dim,
+                    cfg.reward,
+                    cfg.normalize_obs,
+                )))
+            }
+            RewardSource::Environment => StandardReward::Environment,
+        };
+        Self {
+            policy,
+            value,
+            reward,
+        }
+    }
+}
+
+/// A rollout of one generator step ([`GailWorker::generator_step`]).
+#[derive(Debug, Clone)]
+pub struct GailRollout {
+    /// The stored steps with rewards, values and GAE advantages.
+    pub buf: RolloutBuffer,
+    /// The clipped actions the env (and the discriminator) saw.
+    pub env_actions: Vec<f32>,
+    /// The environment's rewards.
+    pub env_rewards: Vec<f32>,
+}
+
+/// One GAIL worker: replicas of the policy, value function and reward (identical across
+/// workers through averaged gradients), its own generator and observation statistics merged
+/// across workers. Generic over its value function `V` and reward `R` (the paper's by default).
+pub struct GailWorker<
+    B: AutodiffBackend,
+    G: AllReduce,
+    V: GailValue<B> = ValueNet<B>,
+    R: RewardLearner<B> = StandardReward<B>,
+> {
+    cfg: GailConfig,
+    group: G,
+    device: B::Device,
+    obs_dim: usize,
+    space: BoxSpace,
+    /// The policy.
+    policy: GaussianPolicy<B>,
+    acting: GaussianPolicy<B::InnerBackend>,
+    value: V,
+    value_acting: V::InnerModule,
+    pi_opt: OptimizerAdaptor<Adam, GaussianPolicy<B>, B>,
+    v_opt: OptimizerAdaptor<Adam, V, B>,
+    reward: R,
+    obs_norm: ObsNormalizer,
+    expert: crate::adversarial::ExpertRows,
+    rng: rand_chacha::ChaCha12Rng,
+    updates: usize,
+    last: GailStats,
+}
+
+impl<B: AutodiffBackend, G: AllReduce> GailWorker<B, G> {
+    /// A worker with the paper's pieces ([`GailParts::new`]). `expert` (flat observations and
+    /// actions) is required with `reward_source = Discriminator` and used by behavioural
+    /// cloning.
+    ///
+    /// # Errors
+    /// [`AlgoError::Config`] for a bad config or a missing expert.
+    pub fn new(
+        cfg: GailConfig,
+        obs_dim: usize,
+        space: &BoxSpace,
+        expert: Option<(Vec<f32>, Vec<f32>)>,
+        group: G,
+        device: &B::Device,
+    ) -> Result<Self, AlgoError> {
+        cfg.validate()?;
+        let parts = GailParts::new(&cfg, obs_dim, space, device);
+        Self::with_parts(parts, cfg, obs_dim, space, expert, group, device)
+    }
+}
+
+impl<B, G, V, R> GailWorker<B, G, V, R>
+where
+    B: AutodiffBackend,
+    G: AllReduce,
+    V: GailValue<B>,
+    R: RewardLearner<B>,
+{
+    /// A worker made of `parts` (identical in every worker). `expert` is required for a learned
+    /// reward and used by behavioural cloning.
+    ///
+    /// # Errors
+    /// [`AlgoError::Config`] for a bad config or a missing expert.
+    pub fn with_parts(
+        parts: GailParts<B, V, R>,
+        cfg: GailConfig,
+        obs_dim: usize,
+        space: &BoxSpace,
+        expert: Option<(Vec<f32>, Vec<f32>)>,
+        group: G,
+        device: &B::Device,
+    ) -> Result<Self, AlgoError> {
+        cfg.validate()?;
+        let act_dim = space.dim();
+        let (expert_obs, expert_act) = expert.unwrap_or_default();
+        if parts.reward.is_learned() && expert_act.is_empty() {
+            return Err(AlgoError::Config {
+                field: "reward_source",
+                value: "Discriminator".into(),
+                expected: "expert demonstrations for a learned reward (or reward_source = Environment)",
+            });
+        }
+        if expert_obs.len() / obs_dim.max(1) != expert_act.len() / act_dim.max(1) {
+            return Err(AlgoError::Config {
+                field: "demos",
+                value: format!("{} obs / {} actions", expert_obs.len(), expert_act.len()),
+                expected: "as many expert observations as actions",
+            });
+        }
         let rank = group.rank();
         Ok(Self {
             rng: rand_chacha::ChaCha12Rng::seed_from_u64(
                 cfg.seed.wrapping_add(1_000_000 * rank as u64),
             ),
-            acting: policy.valid(),
-            value_acting: value.valid(),
-            policy,
-            value,
+            acting: parts.policy.valid(),
+            value_acting: parts.value.valid(),
+            policy: parts.policy,
+            value: parts.value,
             pi_opt: adam(),
             v_opt: adam(),
-            disc,
+            reward: parts.reward,
             obs_norm: ObsNormalizer::new(obs_dim),
             expert: crate::adversarial::ExpertRows::new(expert_obs, expert_act, obs_dim, act_dim),
             obs_dim,
@@ -531,7 +630,7 @@ impl<B: AutodiffBackend, G: AllReduce> GailWorker<B, G> {
             .collect();
         let a = tensor2(&action, action.len(), &self.device);
         let log_prob = values(dist.log_prob(a))[0];
-        let value = values(self.value_acting.net.forward(x))[0];
+        let value = values(self.value_acting.value(x))[0];
         let mut env_action = action.clone();
         self.space.clip(&mut env_action);
         SampledAction {
@@ -544,7 +643,7 @@ impl<B: AutodiffBackend, G: AllReduce> GailWorker<B, G> {
 
     /// `V(s)` for one observation (for bootstrapping truncated episodes and the rollout's end).
     pub fn value(&self, obs: &[f32]) -> f32 {
-        values(self.value_acting.net.forward(self.obs_tensor(obs)))[0]
+        values(self.value_acting.value(self.obs_tensor(obs)))[0]
     }
 
     /// The noise-free action (the mean, clipped) for evaluation.
@@ -554,13 +653,110 @@ impl<B: AutodiffBackend, G: AllReduce> GailWorker<B, G> {
         a
     }
 
-    /// The training rewards of a rollout: the discriminator's for `(obs, env_actions)`, or
-    /// `env_rewards` with `reward_source = Environment`.
-    pub fn rewards(&self, obs: &[f32], env_actions: &[f32], env_rewards: &[f32]) -> Vec<f32> {
-        match &self.disc {
-            Some(d) => d.rewards(obs, env_actions, &self.device),
-            None => env_rewards.to_vec(),
+    /// The training rewards of a rollout's transitions `(obs, env_actions, next_obs)` from the
+    /// reward model (the discriminator's, or `env_rewards` for the environment's reward).
+    ///
+    /// # Errors
+    /// [`AlgoError::Config`] if the reward model does not return one reward per transition.
+    pub fn rewards(
+        &self,
+        obs: &[f32],
+        env_actions: &[f32],
+        next_obs: &[f32],
+        env_rewards: &[f32],
+    ) -> Result<Vec<f32>, AlgoError> {
+        let d = &self.device;
+        let r = values(self.reward.scorer().reward(&Transitions {
+            obs: tensor2(obs, self.obs_dim, d),
+            action: tensor2(env_actions, self.space.dim(), d),
+            next_obs: tensor2(next_obs, self.obs_dim, d),
+            env_reward: tensor2(env_rewards, 1, d),
+        }));
+        if r.len() != env_rewards.len() {
+            return Err(AlgoError::Config {
+                field: "reward",
+                value: format!("{} rewards for {} transitions", r.len(), env_rewards.len()),
+                expected: "a reward model returning one reward per transition ([batch, 1])",
+            });
         }
+        Ok(r)
+    }
+
+    /// Collects exactly `rollout_steps` stored steps from `env`, starting at `obs` (updated to
+    /// the observation to act on next; a diverged simulation ends its episode and stores
+    /// nothing of the failing step, so that every worker makes the same collective calls),
+    /// scores them with the reward model, merges the observations into the shared statistics,
+    /// computes GAE and takes the policy step and value fit ([`GailWorker::policy_step`]).
+    ///
+    /// # Errors
+    /// Env failures, [`AlgoError::NonFinite`] on divergence.
+    pub fn generator_step(
+        &mut self,
+        env: &mut dyn Env,
+        obs: &mut Vec<f32>,
+    ) -> Result<GailRollout, AlgoError> {
+        let (obs_dim, act_dim) = (self.obs_dim, self.space.dim());
+        let n = self.cfg.rollout_steps;
+        let mut steps_obs = Vec::with_capacity(n * obs_dim);
+        let mut next_obs = Vec::with_capacity(n * obs_dim);
+        let mut acts = Vec::with_capacity(n * act_dim);
+        let mut env_actions = Vec::with_capacity(n * act_dim);
+        let mut env_rewards = Vec::with_capacity(n);
+        let mut meta: Vec<(f32, f32, bool, bool, Option<f32>)> = Vec::with_capacity(n);
+        while meta.len() < n {
+            let s = self.sample(obs);
+            let step = match env.step(&s.env_action) {
+                Ok(step) => step,
+                Err(EnvError::Unstable { .. }) => {
+                    *obs = env.reset(None)?;
+                    continue;
+                }
+                Err(e) => return Err(e.into()),
+            };
+            steps_obs.extend_from_slice(obs);
+            next_obs.extend_from_slice(&step.obs);
+            acts.extend_from_slice(&s.action);
+            env_actions.extend_from_slice(&s.env_action);
+            env_rewards.push(step.reward as f32);
+            let final_value = (step.truncated && !step.terminated).then(|| self.value(&step.obs));
+            meta.push((
+                s.value,
+                s.log_prob,
+                step.terminated,
+                step.truncated,
+                final_value,
+            ));
+            *obs = if step.done() {
+                env.reset(None)?
+            } else {
+                step.obs
+            };
+        }
+        let rewards = self.rewards(&steps_obs, &env_actions, &next_obs, &env_rewards)?;
+        let mut buf = RolloutBuffer::new(obs_dim, act_dim)?;
+        for (t, (value, log_prob, terminated, truncated, final_value)) in
+            meta.into_iter().enumerate()
+        {
+            buf.push(RolloutStep {
+                obs: &steps_obs[t * obs_dim..(t + 1) * obs_dim],
+                action: &acts[t * act_dim..(t + 1) * act_dim],
+                reward: rewards[t],
+                value,
+                log_prob,
+                terminated,
+                truncated,
+                final_value,
+            })?;
+        }
+        self.update_obs_stats(buf.obs());
+        let last_value = self.value(obs);
+        buf.compute_gae(last_value, self.cfg.gamma, self.cfg.gae_lambda)?;
+        self.policy_step(&buf)?;
+        Ok(GailRollout {
+            buf,
+            env_actions,
+            env_rewards,
+        })
     }
 
     /// Merges every worker's new observations into the shared normaliser (rank order).
@@ -786,8 +982,7 @@ impl<B: AutodiffBackend, G: AllReduce> GailWorker<B, G> {
                 let y: Vec<f32> = mb.iter().map(|&i| returns[i]).collect();
                 let v = self
                     .value
-                    .net
-                    .forward(tensor2::<B>(&xo, self.obs_dim, &self.device));
+                    .value(tensor2::<B>(&xo, self.obs_dim, &self.device));
                 let loss = (v - tensor2::<B>(&y, 1, &self.device))
                     .powi_scalar(2)
                     .mean();
@@ -816,9 +1011,9 @@ impl<B: AutodiffBackend, G: AllReduce> GailWorker<B, G> {
     /// # Errors
     /// [`AlgoError::NonFinite`] if the discriminator loss diverges.
     pub fn disc_step(&mut self, obs: &[f32], env_actions: &[f32]) -> Result<(), AlgoError> {
-        let Some(mut disc) = self.disc.take() else {
+        if !self.reward.is_learned() {
             return Ok(());
-        };
+        }
         let act_dim = self.space.dim();
         let n = env_actions.len() / act_dim;
         let training = self.cfg.disc_training();
@@ -837,7 +1032,7 @@ impl<B: AutodiffBackend, G: AllReduce> GailWorker<B, G> {
                     expert_act: &ea,
                     rng: &mut self.rng,
                 }];
-                match disc.step(
+                match self.reward.train(
                     &mut parts,
                     &training,
                     &self.group,
@@ -852,7 +1047,6 @@ impl<B: AutodiffBackend, G: AllReduce> GailWorker<B, G> {
                 }
             }
         }
-        self.disc = Some(disc);
         result
     }
 
@@ -878,7 +1072,6 @@ impl<B: AutodiffBackend, G: AllReduce> GailWorker<B, G> {
         let obs = self.norm(&self.expert.obs.clone());
         let (policy, losses) = crate::bc::behavioural_cloning(
             self.policy.clone(),
-            |p: &GaussianPolicy<B>, o| p.mean(o),
             &obs,
             &self.expert.act,
             (self.obs_dim, self.space.dim()),
@@ -895,6 +1088,7 @@ impl<B: AutodiffBackend, G: AllReduce> GailWorker<B, G> {
     }
 }
 
+/// The run loop's view (checkpoints, saved policies) of a worker with the paper's pieces.
 impl<B: AutodiffBackend, G: AllReduce> crate::run_loop::RunWorker for GailWorker<B, G> {
     type Group = G;
 
@@ -929,7 +1123,7 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run_loop::RunWorker for GailWorker
         let state = GailState {
             rank: r,
             obs_norm: self.obs_norm.clone(),
-            disc_obs_norm: self.disc.as_ref().map(|d| d.obs_norm.clone()),
+            disc_obs_norm: self.reward.discriminator().map(|d| d.obs_norm.clone()),
             rng: crate::checkpoint::RngState::of(&self.rng),
             updates: self.updates,
             last: self.last,
@@ -951,7 +1145,7 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run_loop::RunWorker for GailWorker
             &format!("w{r}-value_opt.mpk"),
             &optim_bytes::<B, ValueNet<B>, _>(&self.v_opt)?,
         )?;
-        if let Some(d) = &self.disc {
+        if let Some(d) = self.reward.discriminator() {
             write_file(dir, &format!("w{r}-disc.mpk"), &module_bytes(&d.net)?)?;
             write_file(
                 dir,
@@ -996,7 +1190,7 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run_loop::RunWorker for GailWorker
         self.pi_opt = optim_from_bytes::<B, GaussianPolicy<B>, _>(self.pi_opt.clone(), b, &p, &d)?;
         let (b, p) = file("value_opt.mpk")?;
         self.v_opt = optim_from_bytes::<B, ValueNet<B>, _>(self.v_opt.clone(), b, &p, &d)?;
-        if let Some(mut disc) = self.disc.take() {
+        if let Some(disc) = self.reward.discriminator_mut() {
             let (b, p) = file("disc.mpk")?;
             disc.net = module_from_bytes(disc.net.clone(), b, &p, &d)?;
             let (b, p) = file("disc_opt.mpk")?;
@@ -1005,7 +1199,6 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run_loop::RunWorker for GailWorker
             if let Some(n) = state.disc_obs_norm {
                 disc.obs_norm = n;
             }
-            self.disc = Some(disc);
         }
         self.acting = self.policy.valid();
         self.value_acting = self.value.valid();

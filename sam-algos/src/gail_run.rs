@@ -1,14 +1,13 @@
 //! Running GAIL: worker threads, rollouts with GAE, evaluation, run directory.
 
-use crate::adversarial::RewardSource;
 use crate::checkpoint::RunConfig;
 use crate::gail::{GailConfig, GailWorker};
 use crate::run_loop::Progress;
 use crate::run_loop::{RunLog, RunWorker};
 use crate::{AlgoError, AllReduce};
 use burn::tensor::backend::AutodiffBackend;
-use sam_core::{Env, EnvError};
-use sam_data::{Demonstrations, RolloutBuffer, RolloutStep};
+use sam_core::Env;
+use sam_data::Demonstrations;
 use std::path::Path;
 
 /// What [`train_gail`] produced.
@@ -96,78 +95,6 @@ where
     })
 }
 
-struct Rollout {
-    buf: RolloutBuffer,
-    env_actions: Vec<f32>,
-    env_rewards: Vec<f32>,
-}
-
-/// Collects exactly `cfg.rollout_steps` stored steps (a diverged simulation ends its episode and
-/// stores nothing of the failing step), so that every worker makes the same collective calls.
-fn collect<B: AutodiffBackend, G: AllReduce>(
-    worker: &mut GailWorker<B, G>,
-    env: &mut dyn Env,
-    obs: &mut Vec<f32>,
-    cfg: &GailConfig,
-) -> Result<Rollout, AlgoError> {
-    let space = env.action_space().clone();
-    let obs_dim = obs.len();
-    let n = cfg.rollout_steps;
-    let mut steps_obs = Vec::with_capacity(n * obs_dim);
-    let mut acts = Vec::with_capacity(n * space.dim());
-    let mut env_actions = Vec::with_capacity(n * space.dim());
-    let mut env_rewards = Vec::with_capacity(n);
-    let mut meta: Vec<(f32, f32, bool, bool, Option<f32>)> = Vec::with_capacity(n);
-    while meta.len() < n {
-        let s = worker.sample(obs);
-        let step = match env.step(&s.env_action) {
-            Ok(step) => step,
-            Err(EnvError::Unstable { .. }) => {
-                *obs = env.reset(None)?;
-                continue;
-            }
-            Err(e) => return Err(e.into()),
-        };
-        steps_obs.extend_from_slice(obs);
-        acts.extend_from_slice(&s.action);
-        env_actions.extend_from_slice(&s.env_action);
-        env_rewards.push(step.reward as f32);
-        let final_value = (step.truncated && !step.terminated).then(|| worker.value(&step.obs));
-        meta.push((
-            s.value,
-            s.log_prob,
-            step.terminated,
-            step.truncated,
-            final_value,
-        ));
-        *obs = if step.done() {
-            env.reset(None)?
-        } else {
-            step.obs
-        };
-    }
-    let rewards = worker.rewards(&steps_obs, &env_actions, &env_rewards);
-    let mut buf = RolloutBuffer::new(obs_dim, space.dim())?;
-    let act_dim = space.dim();
-    for (t, (value, log_prob, terminated, truncated, final_value)) in meta.into_iter().enumerate() {
-        buf.push(RolloutStep {
-            obs: &steps_obs[t * obs_dim..(t + 1) * obs_dim],
-            action: &acts[t * act_dim..(t + 1) * act_dim],
-            reward: rewards[t],
-            value,
-            log_prob,
-            terminated,
-            truncated,
-            final_value,
-        })?;
-    }
-    Ok(Rollout {
-        buf,
-        env_actions,
-        env_rewards,
-    })
-}
-
 fn run_worker<B: AutodiffBackend, G: AllReduce>(
     worker: &mut GailWorker<B, G>,
     env: &mut dyn Env,
@@ -200,17 +127,13 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
     for it in log.first_iteration()..=iterations {
         let mut last = None;
         for g in 0..cfg.g_steps {
-            let mut r = collect(worker, env, &mut obs, cfg)?;
+            // Rollout, rewards from the reward model, GAE, policy step and value fit.
+            let r = worker.generator_step(env, &mut obs)?;
             interactions += cfg.workers * cfg.rollout_steps;
-            worker.update_obs_stats(r.buf.obs());
-            let last_value = worker.value(&obs);
-            r.buf.compute_gae(last_value, cfg.gamma, cfg.gae_lambda)?;
-            worker.policy_step(&r.buf)?;
             if g + 1 == cfg.g_steps {
-                // The discriminator trains on the last rollout, after the generator steps.
-                if cfg.reward_source == RewardSource::Discriminator {
-                    worker.disc_step(r.buf.obs(), &r.env_actions)?;
-                }
+                // The discriminator trains on the last rollout, after the generator steps
+                // (a no-op for the environment's reward).
+                worker.disc_step(r.buf.obs(), &r.env_actions)?;
             }
             let s = worker.stats();
             let wall = log.wall();

@@ -51,18 +51,22 @@ mod trpo;
 mod workers;
 
 pub use adversarial::{
-    DiscPart, DiscStats, DiscTraining, Discriminator, ExpertRows, RewardKind, RewardSource,
+    DiscPart, DiscStats, DiscTraining, Discriminator, EnvReward, ExpertRows, FixedReward,
+    RewardKind, RewardLearner, RewardScorer, RewardSource, StandardReward, StandardScorer,
 };
 pub use bc::{BcConfig, BcReport, behavioural_cloning, train_bc};
 pub use error::AlgoError;
 pub use files::load_config;
-pub use gail::{GailConfig, GailStats, GailWorker, PolicyOptimizer, SampledAction};
+pub use gail::{
+    GailConfig, GailParts, GailRollout, GailStats, GailValue, GailWorker, PolicyOptimizer,
+    SampledAction,
+};
 pub use gail_run::{GailReport, resume_gail, train_gail};
 pub use gaussian::{GaussianPolicy, PolicySpec, ValueNet, load_policy, save_policy};
 pub use gp::{GpNorm, gradient_penalty, gradient_penalty_grouped};
 pub use modules::{DeterministicActor, QNetwork, TwinQ, tensor2, values};
 pub use nn::{Activation, Init, LAYER_NORM_EPS, Mlp, MlpConfig, MlpTrace};
-pub use noise::{AdaptiveParamNoise, GaussianNoise, OuNoise};
+pub use noise::{AdaptiveParamNoise, GaussianNoise, OuNoise, perturb_mlp};
 pub use normalize::{ObsNormalizer, PopArt, RunningMeanStd};
 pub use optim::{
     FlatGrads, ParamLayout, adam, apply_averaged, copy_params, flat_params, polyak_update,
@@ -71,7 +75,8 @@ pub use optim::{
 pub use run_info::{ExpertInfo, RunInfo};
 pub use run_loop::{Progress, RunReport};
 pub use sam::{
-    Collector, SamConfig, SamLearner, SamNetworks, SamReport, SamStats, resume_sam, train_sam,
+    Collector, SamActor, SamConfig, SamCritic, SamLearner, SamNetworks, SamParts, SamReport,
+    SamStats, resume_sam, train_sam,
 };
 pub use sam_core;
 pub use td3::{

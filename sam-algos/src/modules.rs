@@ -3,7 +3,7 @@
 use crate::{Activation, Init, Mlp, MlpConfig};
 use burn::module::Module;
 use burn::tensor::{Tensor, TensorData, backend::Backend};
-use sam_core::{BoxSpace, Critic, Policy};
+use sam_core::{BoxSpace, Critic, PerturbablePolicy, Policy};
 
 /// A deterministic actor: an [`Mlp`] with tanh output, mapped affinely onto the action box
 /// (`mid + half_range * tanh(.)`; for symmetric bounds, tanh times the bound).
@@ -112,6 +112,15 @@ impl<B: Backend> Policy<B> for DeterministicActor<B> {
     }
 }
 
+impl<B: Backend> PerturbablePolicy<B> for DeterministicActor<B> {
+    /// Every linear weight and bias of the network perturbed ([`crate::perturb_mlp`]).
+    fn perturbed(&self, std: f64, rng: &mut dyn rand::RngCore) -> Self {
+        let mut p = self.clone();
+        p.net = crate::noise::perturb_mlp(&self.net, std, rng);
+        p
+    }
+}
+
 /// A state-action value network `Q(s, a)`: an [`Mlp`] over `[s, a]` (the action enters at the
 /// first layer).
 #[derive(Module, Debug)]
@@ -181,6 +190,18 @@ impl<B: Backend> QNetwork<B> {
 impl<B: Backend> Critic<B> for QNetwork<B> {
     fn q_value(&self, obs: Tensor<B, 2>, action: Tensor<B, 2>) -> Tensor<B, 2> {
         self.forward(obs, action)
+    }
+
+    /// Rescales the last layer ([`crate::PopArt::rescale`]).
+    fn rescale_output(self, old: (f64, f64), new: (f64, f64)) -> Self {
+        Self {
+            net: crate::PopArt::rescale(self.net, old, new),
+        }
+    }
+
+    /// The squared L2 norm of the hidden layers' weights ([`Mlp::hidden_weight_l2`]).
+    fn weight_penalty(&self) -> Option<Tensor<B, 1>> {
+        Some(self.net.hidden_weight_l2())
     }
 }
 

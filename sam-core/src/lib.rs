@@ -9,8 +9,9 @@
 //! - The learner-facing traits, generic over burn's [`Backend`](burn::tensor::backend::Backend):
 //!   [`Policy`] (deterministic actor or the mean of a stochastic policy), [`StochasticPolicy`]
 //!   with its [`DiagGaussian`] (log-probabilities, entropy, KL), [`Critic`] (`Q(s, a)`),
-//!   [`ValueFunction`] (`V(s)`) and [`RewardModel`] (a learned `r(s, a)`, such as a
-//!   discriminator).
+//!   [`ValueFunction`] (`V(s)`), [`PerturbablePolicy`] (parameter noise) and [`RewardModel`]
+//!   (`r(s, a, s')` over [`Transitions`]: a discriminator, the environment's reward, or any
+//!   fixed function). These are the seams of `sam-algos`' learners.
 //! - [`Actor`]: anything that picks an action for a flat observation (closures included).
 //! - Error enums: [`EnvError`], [`CoreError`], [`CheckError`].
 //! - [`testing::PointEnv`], a tiny deterministic environment for tests.
@@ -51,6 +52,7 @@ pub use checker::{CheckReport, check_env};
 pub use env::{Env, EnvSnapshot, Step, TimeLimit, validate_action};
 pub use error::{CheckError, CoreError, EnvError};
 pub use policy::{
-    Critic, DiagGaussian, Policy, RewardModel, StochasticPolicy, ValueFunction, act_flat,
+    Critic, DiagGaussian, PerturbablePolicy, Policy, RewardModel, StochasticPolicy, Transitions,
+    ValueFunction, act_flat,
 };
 pub use space::{BoxSpace, EnvSpec};

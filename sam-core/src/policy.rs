@@ -1,10 +1,12 @@
 //! The decoupling points between learners: policies, critics and reward models.
 //!
 //! All of them work on batches of burn tensors and are generic over the backend `B`, so that the
-//! same network runs on `NdArray`, `Flex` or `Autodiff<_>` of either. The learners in `sam-algos`
-//! only see these traits: SAM's deterministic actor and GAIL's Gaussian policy are both
-//! [`Policy`]s, SAM's Q-function is a [`Critic`], GAIL's value function a [`ValueFunction`], and
-//! the discriminator shared by SAM and GAIL is a [`RewardModel`].
+//! same network runs on `NdArray`, `Flex` or `Autodiff<_>` of either. They are the seams of the
+//! learners in `sam-algos`: SAM's learner takes any deterministic [`Policy`] that is a
+//! [`PerturbablePolicy`] (parameter noise), any [`Critic`] and any [`RewardModel`] (the
+//! discriminator, the environment's reward, or a function of the user's); GAIL's takes any
+//! [`ValueFunction`] and [`RewardModel`] around its Gaussian [`StochasticPolicy`]; behavioural
+//! cloning fits any [`Policy`].
 
 use crate::CoreError;
 use burn::tensor::{Tensor, TensorData, backend::Backend};
@@ -30,6 +32,10 @@ pub trait StochasticPolicy<B: Backend>: Policy<B> {
 }
 
 /// A state-action value function `Q(s, a)` (SAM's critic).
+///
+/// Besides `Q(s, a)` a critic says how to keep its outputs when the return statistics move
+/// (Pop-Art) and which weight penalty its loss carries; a twin critic rescales both heads and
+/// returns the smaller value.
 pub trait Critic<B: Backend> {
     /// `Q(s, a)` for each row.
     ///
@@ -37,6 +43,34 @@ pub trait Critic<B: Backend> {
     /// - `obs`: `[batch, obs_dim]`, `action`: `[batch, act_dim]`
     /// - output: `[batch, 1]`
     fn q_value(&self, obs: Tensor<B, 2>, action: Tensor<B, 2>) -> Tensor<B, 2>;
+
+    /// The same critic with its output layer rescaled from return statistics `old` to `new`
+    /// (`(mean, std)` pairs) so that de-normalised outputs are preserved: the new critic's
+    /// `new.1 * Q' + new.0` equals the old one's `old.1 * Q + old.0` (Pop-Art's "preserving
+    /// outputs precisely", van Hasselt et al. 2016). On an autodiff backend the rescaled
+    /// parameters must be fresh leaves (`detach().require_grad()`).
+    fn rescale_output(self, old: (f64, f64), new: (f64, f64)) -> Self
+    where
+        Self: Sized;
+
+    /// The weight penalty the critic's loss adds (times the learner's weight decay): SAM's
+    /// critic returns the squared L2 norm of its hidden layers' weights. `None` for none.
+    ///
+    /// # Shapes
+    /// - output: `[1]`
+    fn weight_penalty(&self) -> Option<Tensor<B, 1>> {
+        None
+    }
+}
+
+/// A deterministic policy whose parameters can be perturbed, for parameter-space exploration
+/// (Plappert et al. 2018; SAM's collectors act with a perturbed copy of the actor).
+pub trait PerturbablePolicy<B: Backend>: Policy<B> {
+    /// A copy with independent `N(0, std^2)` noise added to the parameters that parameter noise
+    /// perturbs (the original code: every weight and bias but layer norm's), drawn from `rng`.
+    fn perturbed(&self, std: f64, rng: &mut dyn rand::RngCore) -> Self
+    where
+        Self: Sized;
 }
 
 /// A state value function `V(s)` (GAIL's baseline).
@@ -49,14 +83,53 @@ pub trait ValueFunction<B: Backend> {
     fn value(&self, obs: Tensor<B, 2>) -> Tensor<B, 2>;
 }
 
-/// A learned reward `r(s, a)`, such as an adversarial discriminator's.
+/// The transitions a [`RewardModel`] scores: `(s, a, s')` and the environment's own reward.
+///
+/// # Shapes
+/// - `obs`, `next_obs`: `[batch, obs_dim]`; `action`: `[batch, act_dim]`;
+///   `env_reward`: `[batch, 1]`
+#[derive(Debug, Clone)]
+pub struct Transitions<B: Backend> {
+    /// Observations `s`.
+    pub obs: Tensor<B, 2>,
+    /// Actions `a`.
+    pub action: Tensor<B, 2>,
+    /// Next observations `s'`.
+    pub next_obs: Tensor<B, 2>,
+    /// The environment's reward for each transition.
+    pub env_reward: Tensor<B, 2>,
+}
+
+/// A reward `r(s, a, s')` for the learner to maximise: an adversarial discriminator's, the
+/// environment's own (which returns [`Transitions::env_reward`]), or any fixed function.
+///
+/// ```
+/// use burn::backend::NdArray;
+/// use burn::tensor::{Tensor, TensorData};
+/// use sam_core::{RewardModel, Transitions};
+/// /// One per step alive: InvertedPendulum's reward, without looking at it.
+/// struct Alive;
+/// impl RewardModel<NdArray> for Alive {
+///     fn reward(&self, t: &Transitions<NdArray>) -> Tensor<NdArray, 2> {
+///         t.env_reward.ones_like()
+///     }
+/// }
+/// let d = Default::default();
+/// let t = |v: Vec<f32>, c: usize| Tensor::<NdArray, 2>::from_data(TensorData::new(v, [2, c]), &d);
+/// let batch = Transitions {
+///     obs: t(vec![0.0; 4], 2),
+///     action: t(vec![0.0; 2], 1),
+///     next_obs: t(vec![0.0; 4], 2),
+///     env_reward: t(vec![0.5, 0.0], 1),
+/// };
+/// assert_eq!(Alive.reward(&batch).into_data().to_vec::<f32>().unwrap(), vec![1.0, 1.0]);
+/// ```
 pub trait RewardModel<B: Backend> {
     /// The reward for each transition.
     ///
     /// # Shapes
-    /// - `obs`: `[batch, obs_dim]`, `action`: `[batch, act_dim]`
     /// - output: `[batch, 1]`
-    fn reward(&self, obs: Tensor<B, 2>, action: Tensor<B, 2>) -> Tensor<B, 2>;
+    fn reward(&self, transitions: &Transitions<B>) -> Tensor<B, 2>;
 }
 
 /// A diagonal Gaussian distribution over a batch of actions.

@@ -11,20 +11,22 @@ use crate::{AdaptiveParamNoise, AlgoError, ObsNormalizer, OuNoise};
 use burn::tensor::backend::Backend;
 use rand::SeedableRng;
 use rand_chacha::ChaCha12Rng;
+use sam_core::PerturbablePolicy;
 use sam_core::{BoxSpace, Env, EnvError};
 use sam_data::{PrioritizedReplay, Transition};
 
 use super::SamConfig;
 
-/// One worker's env interaction state (see the module docs).
-pub struct Collector<B: Backend> {
+/// One worker's env interaction state (see the module docs), acting with a perturbed copy of
+/// an actor of type `P` (the paper's by default).
+pub struct Collector<B: Backend, P = DeterministicActor<B>> {
     rank: usize,
     seed: u64,
     env: Box<dyn Env>,
     obs: Vec<f32>,
     pub(crate) replay: PrioritizedReplay,
     pub(crate) ou: OuNoise,
-    pub(crate) perturbed: DeterministicActor<B>,
+    pub(crate) perturbed: P,
     // ChaCha12 is StdRng's algorithm (same stream from the same seed) with an exposed position,
     // so that checkpoints can save it.
     pub(crate) rng: ChaCha12Rng,
@@ -36,7 +38,7 @@ pub struct Collector<B: Backend> {
     pub(crate) reward_stamp: Vec<u64>,
 }
 
-impl<B: Backend> Collector<B> {
+impl<B: Backend, P: PerturbablePolicy<B> + Clone> Collector<B, P> {
     /// Collector `rank` (global over all threads and processes) on `env`, seeded
     /// `cfg.seed + 1_000_000 * rank`, acting with `acting` until its first perturbation. The
     /// env is not reset yet ([`Collector::start`]).
@@ -46,7 +48,7 @@ impl<B: Backend> Collector<B> {
     pub fn new(
         rank: usize,
         env: Box<dyn Env>,
-        acting: &DeterministicActor<B>,
+        acting: &P,
         cfg: &SamConfig,
         device: &B::Device,
     ) -> Result<Self, AlgoError> {
@@ -115,7 +117,7 @@ impl<B: Backend> Collector<B> {
     /// Env failures.
     pub fn start(
         &mut self,
-        acting: &DeterministicActor<B>,
+        acting: &P,
         noise: &AdaptiveParamNoise,
         cfg: &SamConfig,
     ) -> Result<(), AlgoError> {
@@ -137,22 +139,17 @@ impl<B: Backend> Collector<B> {
 
     /// Re-draws the parameter perturbation of `acting` and resets the OU process (at episode
     /// starts).
-    pub fn reset_noise(
-        &mut self,
-        acting: &DeterministicActor<B>,
-        noise: &AdaptiveParamNoise,
-        cfg: &SamConfig,
-    ) {
+    pub fn reset_noise(&mut self, acting: &P, noise: &AdaptiveParamNoise, cfg: &SamConfig) {
         self.ou.reset();
         if cfg.param_noise_std > 0.0 {
-            self.perturbed = perturb(acting, noise, &mut self.rng);
+            self.perturbed = acting.perturbed(noise.std, &mut self.rng);
         }
     }
 
     /// The exploring action: perturbed actor plus OU noise, clipped to the action box.
     fn act_explore(
         &mut self,
-        acting: &DeterministicActor<B>,
+        acting: &P,
         obs_norm: Option<&ObsNormalizer>,
         space: &BoxSpace,
         cfg: &SamConfig,
@@ -166,7 +163,7 @@ impl<B: Backend> Collector<B> {
         } else {
             acting
         };
-        let mut a = values(net.forward(tensor2(&o, self.obs.len(), &self.device)));
+        let mut a = values(net.act(tensor2(&o, self.obs.len(), &self.device)));
         if cfg.ou_sigma > 0.0 {
             self.ou.apply(&mut a, &mut self.rng);
         }
@@ -182,7 +179,7 @@ impl<B: Backend> Collector<B> {
     /// Env and buffer failures.
     pub fn rollout(
         &mut self,
-        acting: &DeterministicActor<B>,
+        acting: &P,
         obs_norm: Option<&ObsNormalizer>,
         noise: &AdaptiveParamNoise,
         cfg: &SamConfig,
@@ -229,15 +226,4 @@ impl<B: Backend> Collector<B> {
     pub fn take_new_obs(&mut self) -> Vec<f32> {
         std::mem::take(&mut self.new_obs)
     }
-}
-
-/// `acting` with its parameters perturbed by the adaptive parameter noise.
-pub(crate) fn perturb<B: Backend>(
-    acting: &DeterministicActor<B>,
-    noise: &AdaptiveParamNoise,
-    rng: &mut ChaCha12Rng,
-) -> DeterministicActor<B> {
-    let mut p = acting.clone();
-    p.net = noise.perturb(&acting.net, rng);
-    p
 }

@@ -10,7 +10,9 @@
 //! averaged and statistics gathered in collector order, so a run depends on the total number of
 //! collectors and the seed, not on how they are split.
 
-use crate::adversarial::{DiscPart, Discriminator, ExpertRows, RewardScorer, RewardSource};
+use crate::adversarial::{
+    DiscPart, Discriminator, ExpertRows, RewardLearner, RewardSource, StandardReward,
+};
 use crate::modules::{DeterministicActor, QNetwork, tensor2, values};
 use crate::optim::apply_flat_averaged;
 use crate::workers::gather_parts;
@@ -22,12 +24,54 @@ use burn::module::AutodiffModule;
 use burn::optim::{Adam, GradientsParams, adaptor::OptimizerAdaptor};
 use burn::tensor::{Tensor, backend::AutodiffBackend};
 use rand::{SeedableRng, rngs::StdRng};
-use sam_core::BoxSpace;
+use sam_core::{BoxSpace, Critic, PerturbablePolicy, Policy, RewardModel, Transitions};
 use sam_data::{Batch, Demonstrations, NStep, NStepWindows};
 use serde::{Deserialize, Serialize};
 
 use super::SamConfig;
-use super::collector::{Collector, perturb};
+use super::collector::Collector;
+
+/// What SAM asks of its actor: a deterministic [`Policy`] on the autodiff backend whose inner
+/// (acting, target) copy is a [`PerturbablePolicy`]. Implemented for every such burn module;
+/// [`DeterministicActor`] is the paper's.
+pub trait SamActor<B: AutodiffBackend>:
+    AutodiffModule<B, InnerModule: PerturbablePolicy<B::InnerBackend> + Sync> + Policy<B>
+{
+}
+
+impl<B: AutodiffBackend, A> SamActor<B> for A
+where
+    A: AutodiffModule<B> + Policy<B>,
+    A::InnerModule: PerturbablePolicy<B::InnerBackend> + Sync,
+{
+}
+
+/// What SAM asks of its critic: a [`Critic`] on the autodiff backend and on the inner one (the
+/// target copy). Implemented for every such burn module; [`QNetwork`] is the paper's.
+pub trait SamCritic<B: AutodiffBackend>:
+    AutodiffModule<B, InnerModule: Critic<B::InnerBackend> + Sync> + Critic<B>
+{
+}
+
+impl<B: AutodiffBackend, C> SamCritic<B> for C
+where
+    C: AutodiffModule<B> + Critic<B>,
+    C::InnerModule: Critic<B::InnerBackend> + Sync,
+{
+}
+
+/// The three pieces a [`SamLearner`] is made of: any actor, critic and reward that fit the
+/// seams ([`SamActor`], [`SamCritic`], [`RewardLearner`]). [`SamNetworks::into_parts`] gives
+/// the paper's.
+#[derive(Debug, Clone)]
+pub struct SamParts<A, C, R> {
+    /// The actor.
+    pub actor: A,
+    /// The critic.
+    pub critic: C,
+    /// The reward.
+    pub reward: R,
+}
 
 /// Statistics of the latest training step.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
@@ -94,6 +138,28 @@ impl<B: AutodiffBackend> SamNetworks<B> {
             disc,
         }
     }
+
+    /// The paper's pieces: these networks, and the reward `cfg.reward_source` names (the
+    /// discriminator around `disc`, with `cfg`'s reward kind and observation normalisation, or
+    /// the environment's reward).
+    pub fn into_parts(
+        self,
+        obs_dim: usize,
+        act_dim: usize,
+        cfg: &SamConfig,
+    ) -> SamParts<DeterministicActor<B>, QNetwork<B>, StandardReward<B>> {
+        let reward = match cfg.reward_source {
+            RewardSource::Discriminator => StandardReward::Discriminator(Box::new(
+                Discriminator::from_net(self.disc, obs_dim, act_dim, cfg.reward, cfg.normalize_obs),
+            )),
+            RewardSource::Environment => StandardReward::Environment,
+        };
+        SamParts {
+            actor: self.actor,
+            critic: self.critic,
+            reward,
+        }
+    }
 }
 
 /// The sampled sub-batch of one collector with its n-step windows.
@@ -113,30 +179,37 @@ struct Targets {
     r1: Vec<f32>,
 }
 
-/// SAM's learner (see the module docs).
-pub struct SamLearner<B: AutodiffBackend, G: AllReduce> {
+/// SAM's learner (see the module docs), generic over its actor `A`, critic `C` and reward `R`
+/// (the paper's by default).
+pub struct SamLearner<
+    B: AutodiffBackend,
+    G: AllReduce,
+    A: SamActor<B> = DeterministicActor<B>,
+    C: SamCritic<B> = QNetwork<B>,
+    R: RewardLearner<B> = StandardReward<B>,
+> {
     pub(crate) cfg: SamConfig,
     nstep: NStep,
     pub(crate) group: G,
     device: B::Device,
     obs_dim: usize,
     act_dim: usize,
-    pub(crate) actor: DeterministicActor<B>,
-    pub(crate) actor_target: DeterministicActor<B::InnerBackend>,
-    pub(crate) acting: DeterministicActor<B::InnerBackend>,
-    pub(crate) critic: QNetwork<B>,
-    pub(crate) critic_target: QNetwork<B::InnerBackend>,
-    pub(crate) actor_opt: OptimizerAdaptor<Adam, DeterministicActor<B>, B>,
-    pub(crate) critic_opt: OptimizerAdaptor<Adam, QNetwork<B>, B>,
-    pub(crate) disc: Discriminator<B>,
+    pub(crate) actor: A,
+    pub(crate) actor_target: A::InnerModule,
+    pub(crate) acting: A::InnerModule,
+    pub(crate) critic: C,
+    pub(crate) critic_target: C::InnerModule,
+    pub(crate) actor_opt: OptimizerAdaptor<Adam, A, B>,
+    pub(crate) critic_opt: OptimizerAdaptor<Adam, C, B>,
+    pub(crate) reward: R,
     pub(crate) obs_norm: ObsNormalizer,
     pub(crate) popart: PopArt,
     pub(crate) param_noise: AdaptiveParamNoise,
     expert: ExpertRows,
     pub(crate) train_steps: usize,
     pub(crate) last: SamStats,
-    /// Incremented by every discriminator update (the reward cache's validity stamp).
-    disc_version: u64,
+    /// Incremented by every reward update (the reward cache's validity stamp).
+    reward_version: u64,
 }
 
 fn huber<B: burn::tensor::backend::Backend>(x: Tensor<B, 2>) -> Tensor<B, 2> {
@@ -150,11 +223,11 @@ fn mean(v: &[f32]) -> f64 {
 }
 
 impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
-    /// A learner with networks `nets`, averaging with `group`.
+    /// A learner with the paper's pieces around networks `nets` ([`SamNetworks::into_parts`]),
+    /// averaging with `group`.
     ///
     /// # Errors
-    /// [`AlgoError::Config`] for a bad config or for the discriminator reward without
-    /// demonstrations.
+    /// As [`SamLearner::with_parts`].
     pub fn new(
         nets: SamNetworks<B>,
         obs_dim: usize,
@@ -164,40 +237,65 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
         group: G,
         device: &B::Device,
     ) -> Result<Self, AlgoError> {
+        let parts = nets.into_parts(obs_dim, space.dim(), &cfg);
+        Self::with_parts(parts, obs_dim, space, expert, cfg, group, device)
+    }
+}
+
+impl<B, G, A, C, R> SamLearner<B, G, A, C, R>
+where
+    B: AutodiffBackend,
+    G: AllReduce,
+    A: SamActor<B>,
+    C: SamCritic<B>,
+    R: RewardLearner<B>,
+{
+    /// A learner made of `parts`, averaging with `group`. Every learner thread or process must
+    /// start from the same parameters.
+    ///
+    /// # Errors
+    /// [`AlgoError::Config`] for a bad config, or for a learned reward without demonstrations.
+    pub fn with_parts(
+        parts: SamParts<A, C, R>,
+        obs_dim: usize,
+        space: &BoxSpace,
+        expert: Option<&Demonstrations>,
+        cfg: SamConfig,
+        group: G,
+        device: &B::Device,
+    ) -> Result<Self, AlgoError> {
         cfg.validate()?;
         let act_dim = space.dim();
-        let (expert_obs, expert_act) = match (expert, cfg.reward_source) {
+        let (expert_obs, expert_act) = match (expert, parts.reward.is_learned()) {
             (Some(d), _) => d.flat_obs_actions(),
-            (None, RewardSource::Environment) => (Vec::new(), Vec::new()),
-            (None, RewardSource::Discriminator) => {
+            (None, false) => (Vec::new(), Vec::new()),
+            (None, true) => {
                 return Err(AlgoError::Config {
                     field: "reward_source",
-                    value: "Discriminator".into(),
-                    expected: "expert demonstrations (or reward_source = Environment)",
+                    value: "a learned reward (the discriminator)".into(),
+                    expected: "expert demonstrations (or a fixed reward: reward_source = Environment)",
                 });
             }
         };
-        let disc =
-            Discriminator::from_net(nets.disc, obs_dim, act_dim, cfg.reward, cfg.normalize_obs);
         Ok(Self {
             nstep: NStep::new(cfg.nstep, cfg.gamma)?,
             obs_dim,
             act_dim,
-            actor_target: nets.actor.valid(),
-            acting: nets.actor.valid(),
-            critic_target: nets.critic.valid(),
-            actor: nets.actor,
-            critic: nets.critic,
+            actor_target: parts.actor.valid(),
+            acting: parts.actor.valid(),
+            critic_target: parts.critic.valid(),
+            actor: parts.actor,
+            critic: parts.critic,
             actor_opt: adam(),
             critic_opt: adam(),
-            disc,
+            reward: parts.reward,
             obs_norm: ObsNormalizer::new(obs_dim),
             popart: PopArt::default(),
             param_noise: AdaptiveParamNoise::new(cfg.param_noise_std, cfg.param_noise_std),
             expert: ExpertRows::new(expert_obs, expert_act, obs_dim, act_dim),
             train_steps: 0,
             last: SamStats::default(),
-            disc_version: 1,
+            reward_version: 1,
             group,
             device: device.clone(),
             cfg,
@@ -223,8 +321,23 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
     }
 
     /// The noise-free actor (acting copy) and the observation normaliser it expects.
-    pub fn policy(&self) -> (&DeterministicActor<B::InnerBackend>, &ObsNormalizer) {
+    pub fn policy(&self) -> (&A::InnerModule, &ObsNormalizer) {
         (&self.acting, &self.obs_norm)
+    }
+
+    /// The online actor.
+    pub fn actor(&self) -> &A {
+        &self.actor
+    }
+
+    /// The online critic.
+    pub fn critic(&self) -> &C {
+        &self.critic
+    }
+
+    /// The reward piece.
+    pub fn reward(&self) -> &R {
+        &self.reward
     }
 
     /// The adaptive parameter noise collectors perturb the actor with.
@@ -248,7 +361,7 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
     /// The noise-free action (evaluation).
     pub fn act_eval(&self, obs: &[f32]) -> Vec<f32> {
         let o = self.norm_obs(obs);
-        values(self.acting.forward(tensor2(&o, self.obs_dim, &self.device)))
+        values(self.acting.act(tensor2(&o, self.obs_dim, &self.device)))
     }
 
     /// One iteration's interaction: every collector makes its `rollout_steps` env steps, then
@@ -258,7 +371,7 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
     /// Env and buffer failures.
     pub fn collect(
         &mut self,
-        collectors: &mut [Collector<B::InnerBackend>],
+        collectors: &mut [Collector<B::InnerBackend, A::InnerModule>],
     ) -> Result<(), AlgoError> {
         let norm = self.cfg.normalize_obs.then_some(&self.obs_norm);
         for c in collectors.iter_mut() {
@@ -277,7 +390,10 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
     ///
     /// # Errors
     /// Env failures.
-    pub fn start(&self, collectors: &mut [Collector<B::InnerBackend>]) -> Result<(), AlgoError> {
+    pub fn start(
+        &self,
+        collectors: &mut [Collector<B::InnerBackend, A::InnerModule>],
+    ) -> Result<(), AlgoError> {
         for c in collectors {
             c.start(&self.acting, &self.param_noise, &self.cfg)?;
         }
@@ -305,7 +421,6 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
         let obs = self.norm_obs(&self.expert.obs.clone());
         let (actor, losses) = crate::bc::behavioural_cloning(
             self.actor.clone(),
-            |a: &DeterministicActor<B>, o| a.forward(o),
             &obs,
             &self.expert.act,
             (self.obs_dim, self.act_dim),
@@ -330,11 +445,11 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
     /// [`AlgoError::Data`] when a buffer is empty, [`AlgoError::NonFinite`] on divergence.
     pub fn train_step(
         &mut self,
-        collectors: &mut [Collector<B::InnerBackend>],
+        collectors: &mut [Collector<B::InnerBackend, A::InnerModule>],
     ) -> Result<(), AlgoError> {
-        if self.cfg.reward_source == RewardSource::Discriminator {
+        if self.reward.is_learned() {
             for _ in 0..self.cfg.d_steps {
-                self.disc_update(collectors)?;
+                self.reward_update(collectors)?;
             }
         }
         for _ in 0..self.cfg.g_steps {
@@ -351,11 +466,11 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
         Ok(())
     }
 
-    /// The discriminator update: each collector contributes a uniform policy batch from its
-    /// replay and as many uniformly drawn expert rows; one shared step on all of them.
-    fn disc_update(
+    /// The reward update (the discriminator's): each collector contributes a uniform policy
+    /// batch from its replay and as many uniformly drawn expert rows; one shared step on all.
+    fn reward_update(
         &mut self,
-        collectors: &mut [Collector<B::InnerBackend>],
+        collectors: &mut [Collector<B::InnerBackend, A::InnerModule>],
     ) -> Result<(), AlgoError> {
         let n = self.cfg.batch_size;
         let mut drawn = Vec::with_capacity(collectors.len());
@@ -376,8 +491,8 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
             })
             .collect();
         let training = self.cfg.disc_training();
-        self.disc_version += 1;
-        self.last.disc = self.disc.step(
+        self.reward_version += 1;
+        self.last.disc = self.reward.train(
             &mut parts,
             &training,
             &self.group,
@@ -390,7 +505,7 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
     /// One actor-critic update, the steps of the paper's figure 3 on the stacked sub-batches.
     fn ac_update(
         &mut self,
-        collectors: &mut [Collector<B::InnerBackend>],
+        collectors: &mut [Collector<B::InnerBackend, A::InnerModule>],
     ) -> Result<(), AlgoError> {
         // Each collector samples its batch (prioritised, with importance weights) and the
         // n-step windows that start at its rows.
@@ -398,9 +513,8 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
         // The current discriminator re-scores every member of every window (original code:
         // rewards are recomputed at sample time), in one forward over all sub-batches.
         // Concurrently, the target networks' values at the bootstrap observations.
-        let scorer =
-            (self.cfg.reward_source == RewardSource::Discriminator).then(|| self.disc.scorer());
-        let (version, scale, device) = (self.disc_version, self.cfg.reward_scale, &self.device);
+        let scorer = self.reward.scorer();
+        let (version, scale, device) = (self.reward_version, self.cfg.reward_scale, &self.device);
         let targets_nets = TargetNets {
             actor: &self.actor_target,
             critic: &self.critic_target,
@@ -409,8 +523,8 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
             obs_dim: self.obs_dim,
         };
         let (rewards, q) = rayon::join(
-            || Self::rescore(scorer.as_ref(), version, scale, collectors, &subs, device),
-            || targets_nets.bootstrap_values(&subs, device),
+            || Self::rescore(&scorer, version, scale, collectors, &subs, device),
+            || targets_nets.bootstrap_values::<B::InnerBackend>(&subs, device),
         );
         // 1-step and n-step TD targets.
         let targets = self.td_targets(&subs, &rewards?, &q);
@@ -459,7 +573,7 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
 
     fn sample_windows(
         &self,
-        collectors: &mut [Collector<B::InnerBackend>],
+        collectors: &mut [Collector<B::InnerBackend, A::InnerModule>],
     ) -> Result<Vec<SubBatch>, AlgoError> {
         let n = self.cfg.batch_size;
         let mut subs = Vec::with_capacity(collectors.len());
@@ -483,27 +597,21 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
 
     /// Rewards (times `reward_scale`) of every window member, sub-batch after sub-batch.
     ///
-    /// The discriminator only changes in its own update, so a transition's reward is scored
-    /// once per discriminator version: members scored since the last discriminator update (by
-    /// an earlier actor-critic update of this training step, or by an overlapping window) are
-    /// read from their collector's cache; the rest of all sub-batches are scored in one forward.
+    /// The reward only changes in its own update, so a transition's reward is scored once per
+    /// reward version: members scored since the last reward update (by an earlier actor-critic
+    /// update of this training step, or by an overlapping window) are read from their
+    /// collector's cache; the rest of all sub-batches are scored in one forward (original
+    /// code: rewards are recomputed at sample time).
     fn rescore(
-        scorer: Option<&RewardScorer<B::InnerBackend>>,
+        scorer: &R::Scorer,
         version: u64,
         scale: f32,
-        collectors: &mut [Collector<B::InnerBackend>],
+        collectors: &mut [Collector<B::InnerBackend, A::InnerModule>],
         subs: &[SubBatch],
         device: &B::Device,
     ) -> Result<Vec<f32>, AlgoError> {
-        let Some(scorer) = scorer else {
-            let mut out = Vec::new();
-            for (c, s) in collectors.iter().zip(subs) {
-                let m = c.replay.buffer().gather(&s.windows.members, None)?;
-                out.extend(m.rewards.iter().map(|r| r * scale));
-            }
-            return Ok(out);
-        };
-        let (mut obs, mut act) = (Vec::new(), Vec::new());
+        let (mut obs, mut act, mut next_obs, mut env_reward) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         let mut needed = Vec::with_capacity(collectors.len());
         for (c, s) in collectors.iter_mut().zip(subs) {
             let cap = c.replay.buffer().capacity();
@@ -522,11 +630,30 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
                 let rows = c.replay.buffer().gather(&need, None)?;
                 obs.extend_from_slice(&rows.obs);
                 act.extend_from_slice(&rows.actions);
+                next_obs.extend_from_slice(&rows.next_obs);
+                env_reward.extend_from_slice(&rows.rewards);
             }
             needed.push(need);
         }
-        if !obs.is_empty() {
-            let scored = scorer.rewards(&obs, &act, device);
+        if !env_reward.is_empty() {
+            let (od, ad) = (obs.len() / env_reward.len(), act.len() / env_reward.len());
+            let scored = values(scorer.reward(&Transitions {
+                obs: tensor2(&obs, od, device),
+                action: tensor2(&act, ad, device),
+                next_obs: tensor2(&next_obs, od, device),
+                env_reward: tensor2(&env_reward, 1, device),
+            }));
+            if scored.len() != env_reward.len() {
+                return Err(AlgoError::Config {
+                    field: "reward",
+                    value: format!(
+                        "{} rewards for {} transitions",
+                        scored.len(),
+                        env_reward.len()
+                    ),
+                    expected: "a reward model returning one reward per transition ([batch, 1])",
+                });
+            }
             let mut at = 0;
             for (c, need) in collectors.iter_mut().zip(&needed) {
                 for &i in need {
@@ -599,12 +726,8 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
         }
         let new = self.popart.mean_std();
         if self.cfg.popart && old != new {
-            let mut critic = self.critic.clone();
-            critic.net = PopArt::rescale(critic.net, old, new);
-            self.critic = critic;
-            let mut target = self.critic_target.clone();
-            target.net = PopArt::rescale(target.net, old, new);
-            self.critic_target = target;
+            self.critic = self.critic.clone().rescale_output(old, new);
+            self.critic_target = self.critic_target.clone().rescale_output(old, new);
         }
         (self.popart.normalize(&t.y1), self.popart.normalize(&t.yn))
     }
@@ -639,7 +762,7 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
         let (od, ad) = (self.obs_dim, self.act_dim);
         let device = self.device.clone();
         let actor = self.actor.clone();
-        let constant_critic = QNetwork::<B>::from_inner(self.critic.valid());
+        let constant_critic = C::from_inner(self.critic.valid());
         let critic = self.critic.clone();
         let loss = CriticLoss {
             td1_weight: self.cfg.td1_weight,
@@ -656,7 +779,7 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
     /// Prioritised replay: each collector's rows get `|td_err_1 + td_err_n| + eps`.
     fn update_priorities(
         &self,
-        collectors: &mut [Collector<B::InnerBackend>],
+        collectors: &mut [Collector<B::InnerBackend, A::InnerModule>],
         subs: &[SubBatch],
         (td_err_1, td_err_n): &(Vec<f32>, Vec<f32>),
     ) -> Result<(), AlgoError> {
@@ -679,8 +802,8 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
 
     fn update_targets(&mut self) {
         let tau = self.cfg.tau;
-        self.actor_target = polyak_update::<B, _>(self.actor_target.clone(), &self.actor, tau);
-        self.critic_target = polyak_update::<B, _>(self.critic_target.clone(), &self.critic, tau);
+        self.actor_target = polyak_update::<B, A>(self.actor_target.clone(), &self.actor, tau);
+        self.critic_target = polyak_update::<B, C>(self.critic_target.clone(), &self.critic, tau);
         self.acting = self.actor.valid();
     }
 
@@ -697,7 +820,7 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
     /// distance of a fresh perturbation on a batch of its replay; the std adapts to the mean.
     fn adapt_param_noise(
         &mut self,
-        collectors: &mut [Collector<B::InnerBackend>],
+        collectors: &mut [Collector<B::InnerBackend, A::InnerModule>],
     ) -> Result<(), AlgoError> {
         let mut distances = Vec::with_capacity(collectors.len());
         for c in collectors.iter_mut() {
@@ -707,9 +830,9 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
                 .sample(self.cfg.batch_size, None, &mut c.rng)?;
             let o =
                 tensor2::<B::InnerBackend>(&self.norm_obs(&batch.obs), self.obs_dim, &self.device);
-            let probe = perturb(&self.acting, &self.param_noise, &mut c.rng);
-            let a = values(self.acting.forward(o.clone()));
-            let b = values(probe.forward(o));
+            let probe = self.acting.perturbed(self.param_noise.std, &mut c.rng);
+            let a = values(self.acting.act(o.clone()));
+            let b = values(probe.act(o));
             distances.push(vec![AdaptiveParamNoise::distance(&a, &b) as f32]);
         }
         let all = gather_parts(&self.group, &distances);
@@ -721,19 +844,27 @@ impl<B: AutodiffBackend, G: AllReduce> SamLearner<B, G> {
 }
 
 /// What the bootstrap values need: the target networks and the statistics they see.
-struct TargetNets<'a, B: burn::tensor::backend::Backend> {
-    actor: &'a DeterministicActor<B>,
-    critic: &'a QNetwork<B>,
+struct TargetNets<'a, P, Q> {
+    actor: &'a P,
+    critic: &'a Q,
     obs_norm: Option<&'a ObsNormalizer>,
     popart: Option<&'a PopArt>,
     obs_dim: usize,
 }
 
-impl<B: burn::tensor::backend::Backend> TargetNets<'_, B> {
+impl<P, Q> TargetNets<'_, P, Q> {
     /// `Q'(s', mu'(s'))` in return units at the bootstrap observations of both targets, 1-step
     /// rows (every sub-batch's `next_obs`) then n-step rows (each window's last `next_obs`), in
     /// one forward.
-    fn bootstrap_values(&self, subs: &[SubBatch], device: &B::Device) -> Vec<f32> {
+    fn bootstrap_values<B: burn::tensor::backend::Backend>(
+        &self,
+        subs: &[SubBatch],
+        device: &B::Device,
+    ) -> Vec<f32>
+    where
+        P: Policy<B>,
+        Q: Critic<B>,
+    {
         let mut boot = Vec::new();
         for s in subs {
             boot.extend_from_slice(&s.batch.next_obs);
@@ -745,7 +876,7 @@ impl<B: burn::tensor::backend::Backend> TargetNets<'_, B> {
             n.normalize(&mut boot);
         }
         let o = tensor2::<B>(&boot, self.obs_dim, device);
-        let q = values(self.critic.forward(o.clone(), self.actor.forward(o)));
+        let q = values(self.critic.q_value(o.clone(), self.actor.act(o)));
         match self.popart {
             Some(p) => p.denormalize(&q),
             None => q,
@@ -780,15 +911,15 @@ struct CriticGrads {
 
 /// DDPG's actor gradient: `-mean Q(s, mu(s))` through `critic` (a constant: only the actor's
 /// parameters get gradients). Returns the flat gradient and the loss.
-fn actor_gradients<B: AutodiffBackend>(
-    actor: DeterministicActor<B>,
-    critic: QNetwork<B>,
+fn actor_gradients<B: AutodiffBackend, A: AutodiffModule<B> + Policy<B>, C: Critic<B>>(
+    actor: A,
+    critic: C,
     obs: &[f32],
     obs_dim: usize,
     device: &B::Device,
 ) -> (FlatGrads, f64) {
     let o = tensor2::<B>(obs, obs_dim, device);
-    let actor_loss = -critic.forward(o.clone(), actor.forward(o)).mean();
+    let actor_loss = -critic.q_value(o.clone(), actor.act(o)).mean();
     let loss = f64::from(values(actor_loss.clone().inner())[0]);
     let grads = GradientsParams::from_grads(actor_loss.backward(), &actor);
     (FlatGrads::from_grads::<B, _>(&actor, &grads), loss)
@@ -796,8 +927,8 @@ fn actor_gradients<B: AutodiffBackend>(
 
 /// The critic's gradient: importance-weighted Huber losses towards the 1-step and n-step
 /// targets plus L2 weight decay on its hidden weights.
-fn critic_gradients<B: AutodiffBackend>(
-    critic: QNetwork<B>,
+fn critic_gradients<B: AutodiffBackend, C: AutodiffModule<B> + Critic<B>>(
+    critic: C,
     rows: &StackedRows,
     (obs_dim, act_dim): (usize, usize),
     t1: &[f32],
@@ -805,7 +936,7 @@ fn critic_gradients<B: AutodiffBackend>(
     w: CriticLoss,
     device: &B::Device,
 ) -> CriticGrads {
-    let pred = critic.forward(
+    let pred = critic.q_value(
         tensor2::<B>(&rows.obs, obs_dim, device),
         tensor2::<B>(&rows.act, act_dim, device),
     );
@@ -815,8 +946,10 @@ fn critic_gradients<B: AutodiffBackend>(
     let td_loss = (weights
         * (huber(td_err_1.clone()) * w.td1_weight + huber(td_err_n.clone()) * w.tdn_weight))
         .mean();
-    let loss =
-        td_loss + critic.net.hidden_weight_l2().unsqueeze_dim::<2>(0).mean() * w.weight_decay;
+    let loss = match critic.weight_penalty() {
+        Some(p) => td_loss + p.unsqueeze_dim::<2>(0).mean() * w.weight_decay,
+        None => td_loss,
+    };
     let loss_value = f64::from(values(loss.clone().inner())[0]);
     let out = (
         values(pred.inner()),
@@ -903,7 +1036,7 @@ mod tests {
         (
             flat_params(&learner.actor),
             flat_params(&learner.critic),
-            flat_params(&learner.disc.net),
+            flat_params(&learner.reward.discriminator().unwrap().net),
         )
     }
 

@@ -7,7 +7,8 @@
 //!   the original code's (`sam-reference-defaults.md`).
 //! - [`collector`]: a worker's env, replay memory, noise and generator ([`Collector`]).
 //! - [`learner`]: the one set of networks, updated on all collectors' stacked sub-batches
-//!   ([`SamLearner`]).
+//!   ([`SamLearner`]), generic over its actor ([`SamActor`]), critic ([`SamCritic`]) and
+//!   reward ([`RewardLearner`](crate::RewardLearner)); [`SamNetworks`] are the paper's.
 //! - [`run`]: [`train_sam`] / [`resume_sam`] (threads, evaluation, logs, checkpoints).
 
 pub mod collector;
@@ -18,5 +19,5 @@ mod state;
 
 pub use collector::Collector;
 pub use config::SamConfig;
-pub use learner::{SamLearner, SamNetworks, SamStats};
+pub use learner::{SamActor, SamCritic, SamLearner, SamNetworks, SamParts, SamStats};
 pub use run::{SamReport, resume_sam, train_sam};

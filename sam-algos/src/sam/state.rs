@@ -3,7 +3,8 @@
 //!
 //! Checkpoint layout (format 2): the learner's files once, written by learner thread 0
 //! (`learner-*.mpk` for the online and target networks and the three Adam states,
-//! `learner-state.msgpack` for normalisers, Pop-Art statistics, parameter noise and counters),
+//! `learner-state.msgpack` for normalisers, Pop-Art statistics, parameter noise and counters;
+//! `learner-disc*.mpk` only with the adversarial reward),
 //! and per collector `k` (global rank) `c{k}-state.msgpack` (replay memory with priorities, OU
 //! state, the generator's exact position, the env snapshot and the observation to act on) and
 //! `c{k}-perturbed.mpk`.
@@ -96,7 +97,10 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run_loop::RunWorker for SamAgent<B
                 workers: l.cfg.workers,
                 obs_dim: l.obs_norm.stats.dim(),
                 obs_norm: l.obs_norm.clone(),
-                disc_obs_norm: l.disc.obs_norm.clone(),
+                disc_obs_norm: l.reward.discriminator().map_or_else(
+                    || ObsNormalizer::new(l.obs_norm.stats.dim()),
+                    |d| d.obs_norm.clone(),
+                ),
                 popart: l.popart.clone(),
                 param_noise: l.param_noise.clone(),
                 train_steps: l.train_steps,
@@ -115,7 +119,6 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run_loop::RunWorker for SamAgent<B
                 "learner-critic_target.mpk",
                 &module_bytes(&l.critic_target)?,
             )?;
-            write_file(dir, "learner-disc.mpk", &module_bytes(&l.disc.net)?)?;
             write_file(
                 dir,
                 "learner-actor_opt.mpk",
@@ -126,11 +129,15 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run_loop::RunWorker for SamAgent<B
                 "learner-critic_opt.mpk",
                 &optim_bytes::<B, QNetwork<B>, _>(&l.critic_opt)?,
             )?;
-            write_file(
-                dir,
-                "learner-disc_opt.mpk",
-                &optim_bytes::<B, Mlp<B>, _>(l.disc.optimizer())?,
-            )?;
+            // The discriminator's files only with the adversarial reward.
+            if let Some(disc) = l.reward.discriminator() {
+                write_file(dir, "learner-disc.mpk", &module_bytes(&disc.net)?)?;
+                write_file(
+                    dir,
+                    "learner-disc_opt.mpk",
+                    &optim_bytes::<B, Mlp<B>, _>(disc.optimizer())?,
+                )?;
+            }
         }
         for c in &self.collectors {
             let k = c.rank();
@@ -186,19 +193,21 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run_loop::RunWorker for SamAgent<B
         l.actor_target = module_from_bytes(l.actor_target.clone(), b, &p, &d)?;
         let (b, p) = file("learner-critic_target.mpk".into())?;
         l.critic_target = module_from_bytes(l.critic_target.clone(), b, &p, &d)?;
-        let (b, p) = file("learner-disc.mpk".into())?;
-        l.disc.net = module_from_bytes(l.disc.net.clone(), b, &p, &d)?;
         let (b, p) = file("learner-actor_opt.mpk".into())?;
         l.actor_opt =
             optim_from_bytes::<B, DeterministicActor<B>, _>(l.actor_opt.clone(), b, &p, &d)?;
         let (b, p) = file("learner-critic_opt.mpk".into())?;
         l.critic_opt = optim_from_bytes::<B, QNetwork<B>, _>(l.critic_opt.clone(), b, &p, &d)?;
-        let (b, p) = file("learner-disc_opt.mpk".into())?;
-        let opt = optim_from_bytes::<B, Mlp<B>, _>(l.disc.optimizer().clone(), b, &p, &d)?;
-        l.disc.set_optimizer(opt);
+        if let Some(disc) = l.reward.discriminator_mut() {
+            let (b, p) = file("learner-disc.mpk".into())?;
+            disc.net = module_from_bytes(disc.net.clone(), b, &p, &d)?;
+            let (b, p) = file("learner-disc_opt.mpk".into())?;
+            let opt = optim_from_bytes::<B, Mlp<B>, _>(disc.optimizer().clone(), b, &p, &d)?;
+            disc.set_optimizer(opt);
+            disc.obs_norm = state.disc_obs_norm;
+        }
         l.acting = burn::module::AutodiffModule::valid(&l.actor);
         l.obs_norm = state.obs_norm;
-        l.disc.obs_norm = state.disc_obs_norm;
         l.popart = state.popart;
         l.param_noise = state.param_noise;
         l.train_steps = state.train_steps;
