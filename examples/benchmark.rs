@@ -16,12 +16,12 @@
 
 #[path = "common/failure.rs"]
 mod failure;
-use failure::Failure;
-
 use clap::Parser;
+use failure::Failure;
+use sam::algos::gail::PolicyOptimizer;
 use sam::algos::{
-    AlgoError, BcConfig, CpuAutodiff, GailConfig, PolicyOptimizer, SamConfig, load_config,
-    train_bc, train_gail, train_sam,
+    AlgoError, BcConfig, CpuAutodiff, GailConfig, SamConfig, load_config, train_bc, train_gail,
+    train_sam,
 };
 use sam::data::Demonstrations;
 use sam::plot::{PlotOptions, RunData, plot_grid, plot_task};
@@ -133,7 +133,7 @@ fn run_job(
 ) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
     let demos = Demonstrations::load(format!("data/demos/{}.npz", job.env))?;
     let device = Default::default();
-    let quiet = |_: &sam::algos::Progress| {};
+    let quiet = |_: &sam::algos::run::Progress| {};
     let gail_budget = args.gail_interactions.unwrap_or(args.interactions);
     match job.algo.as_str() {
         "sam" => {

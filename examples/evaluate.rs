@@ -8,10 +8,10 @@
 
 #[path = "common/failure.rs"]
 mod failure;
-use failure::Failure;
-
 use clap::Parser;
-use sam::algos::{Cpu, RunInfo, Saved, TrainedPolicy, evaluate};
+use failure::Failure;
+use sam::algos::run::{RunInfo, evaluate};
+use sam::algos::{Cpu, Saved, TrainedPolicy};
 use std::path::PathBuf;
 
 /// Evaluate a trained policy.

@@ -11,9 +11,8 @@
 
 #[path = "common/failure.rs"]
 mod failure;
-use failure::Failure;
-
 use clap::Parser;
+use failure::Failure;
 use sam::plot::{PlotOptions, RunData, plot_grid, plot_task, tasks};
 use std::path::{Path, PathBuf};
 

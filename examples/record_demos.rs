@@ -6,10 +6,10 @@
 
 #[path = "common/failure.rs"]
 mod failure;
-use failure::Failure;
-
 use clap::Parser;
-use sam::algos::{Cpu, load_actor, tensor2, values};
+use failure::Failure;
+use sam::algos::Cpu;
+use sam::algos::nn::{load_actor, tensor2, values};
 use sam::core::Env;
 use std::path::PathBuf;
 

@@ -6,9 +6,8 @@
 
 #[path = "common/failure.rs"]
 mod failure;
-use failure::Failure;
-
 use clap::Parser;
+use failure::Failure;
 use rand::{SeedableRng, rngs::StdRng};
 use sam::core::Env;
 use std::time::Instant;

@@ -10,7 +10,9 @@
 //! expert's level) at 1 600 and at every evaluation after, 125 s for the 10 000 interactions with
 //! another run sharing the 2 cores.
 
-use sam::algos::{Collector, CpuAutodiff, SamConfig, SamLearner, SamNetworks, Single, in_pool};
+use sam::algos::parallel::{Single, in_pool};
+use sam::algos::sam::{Collector, SamLearner, SamNetworks};
+use sam::algos::{CpuAutodiff, SamConfig};
 use sam::core::Env;
 use sam::data::Demonstrations;
 use std::error::Error;

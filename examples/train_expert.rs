@@ -7,10 +7,10 @@
 
 #[path = "common/failure.rs"]
 mod failure;
-use failure::Failure;
-
 use clap::Parser;
-use sam::algos::{CpuAutodiff, Td3Config, single_threaded, train_td3};
+use failure::Failure;
+use sam::algos::parallel::single_threaded;
+use sam::algos::{CpuAutodiff, Td3Config, train_td3};
 use std::path::PathBuf;
 
 /// Command-line options (defaults: TD3's published hyperparameters).

@@ -19,7 +19,7 @@
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
-use sam_algos::{ExpertInfo, RunInfo};
+use sam_algos::run::{ExpertInfo, RunInfo};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 

@@ -11,10 +11,12 @@ use burn::module::{Module, Param};
 use burn::nn::Linear;
 use burn::tensor::{Tensor, TensorData, activation, backend::Backend};
 use rand::{Rng, SeedableRng, rngs::StdRng};
-use sam::algos::{
-    Activation, Collector, CpuAutodiff, FixedReward, GailConfig, GailParts, GailWorker, Init,
-    PolicyOptimizer, QNetwork, SamConfig, SamLearner, SamNetworks, SamParts, Single, in_pool,
-};
+use sam::algos::adversarial::FixedReward;
+use sam::algos::gail::{GailParts, GailWorker, PolicyOptimizer};
+use sam::algos::nn::{Activation, Init, QNetwork};
+use sam::algos::parallel::{Single, in_pool};
+use sam::algos::sam::{Collector, SamLearner, SamNetworks, SamParts};
+use sam::algos::{CpuAutodiff, GailConfig, SamConfig};
 use sam::core::{Critic, Env, RewardModel, Transitions, ValueFunction};
 use sam::data::Demonstrations;
 use std::path::Path;

@@ -3,9 +3,10 @@
 
 mod common;
 
+use sam::algos::adversarial::RewardSource;
+use sam::algos::gail::{GailReport, PolicyOptimizer};
 use sam::algos::{
-    AlgoError, BcConfig, CpuAutodiff, GailConfig, GailReport, PolicyOptimizer, RewardSource,
-    load_config, resume_gail, train_bc, train_gail,
+    AlgoError, BcConfig, CpuAutodiff, GailConfig, load_config, resume_gail, train_bc, train_gail,
 };
 use sam::data::Demonstrations;
 use std::path::{Path, PathBuf};
@@ -298,9 +299,9 @@ fn resumed_gail_runs_equal_uninterrupted_ones() {
     assert_eq!(read(&a, "eval.csv"), read(&b, "eval.csv"));
     let policy = |d: &Path| {
         let (p, _) =
-            sam::algos::load_policy::<sam::algos::Cpu>(&d.join("policy"), &Default::default())
+            sam::algos::nn::load_policy::<sam::algos::Cpu>(&d.join("policy"), &Default::default())
                 .unwrap();
-        sam::algos::flat_params(&p)
+        sam::algos::optim::flat_params(&p)
     };
     assert!(policy(&a) == policy(&b), "final policies identical");
     for d in [a, b] {

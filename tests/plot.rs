@@ -1,6 +1,6 @@
 //! Figures from run directories: both formats, the paper's elements, clear errors.
 
-use sam::algos::{ExpertInfo, RunInfo};
+use sam::algos::run::{ExpertInfo, RunInfo};
 use sam::plot::{PlotError, PlotOptions, RunData, plot_grid, plot_task};
 use std::path::{Path, PathBuf};
 

@@ -123,8 +123,9 @@ fn resume_equals_uninterrupted(threads: usize) {
     );
     // The records carry random parameter ids; the values must be identical.
     let load = |d: &Path| {
-        let (actor, _) = sam::algos::load_actor::<sam::algos::Cpu>(&d.join("actor"), &dev).unwrap();
-        sam::algos::flat_params(&actor)
+        let (actor, _) =
+            sam::algos::nn::load_actor::<sam::algos::Cpu>(&d.join("actor"), &dev).unwrap();
+        sam::algos::optim::flat_params(&actor)
     };
     assert!(load(&a) == load(&b), "final actor identical");
     assert!(

@@ -29,7 +29,7 @@ fn tiny(seed: u64, workers: usize) -> SamConfig {
     }
 }
 
-fn run(cfg: SamConfig, dir: &Path) -> Result<sam::algos::SamReport, AlgoError> {
+fn run(cfg: SamConfig, dir: &Path) -> Result<sam::algos::sam::SamReport, AlgoError> {
     let make = |_r: usize| -> Result<Box<dyn sam::core::Env>, AlgoError> {
         Ok(Box::new(sam::envs::make("InvertedPendulum-v5").unwrap()))
     };
@@ -191,7 +191,7 @@ fn sam_learns_inverted_pendulum_from_four_demonstrations() {
 /// 1 000 and 1 000; seed 3 not within 1 600 (best 309).
 #[test]
 fn the_actor_critic_alone_learns_inverted_pendulum_from_the_env_reward() {
-    use sam::algos::RewardSource;
+    use sam::algos::adversarial::RewardSource;
     let dir = tmp("ip-env");
     let cfg = SamConfig {
         workers: 2,

@@ -2,7 +2,8 @@
 //! checkpoint reproduces the recorded episodes exactly (recording is deterministic: the first
 //! episode resets with seed 0, later ones continue the env's stream).
 
-use sam::algos::{Cpu, load_actor, tensor2, values};
+use sam::algos::Cpu;
+use sam::algos::nn::{load_actor, tensor2, values};
 use sam::data::{Demonstrations, record};
 use std::path::Path;
 

@@ -1,7 +1,8 @@
 //! Flags and helpers shared by the training examples.
 
 use clap::Args;
-use sam::algos::{AlgoError, Progress};
+use sam::algos::AlgoError;
+use sam::algos::run::Progress;
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 
@@ -222,7 +223,7 @@ pub fn resume_run(
         Option<usize>,
     ) -> Result<sam::algos::RunReport, AlgoError>,
 ) -> Result<(), Box<dyn std::error::Error>> {
-    let info = sam::algos::RunInfo::load(dir)?;
+    let info = sam::algos::run::RunInfo::load(dir)?;
     let demos = args.demos_for(&info.env)?;
     println!(
         "resuming {} on {} from {} (newest checkpoint)",

@@ -2,7 +2,8 @@
 
 use crate::cli::{CommonArgs, env_factory, print_outputs, progress_printer, resume_run};
 use clap::Parser;
-use sam::algos::{CpuAutodiff, GailConfig, PolicyOptimizer, resume_gail, train_gail};
+use sam::algos::gail::PolicyOptimizer;
+use sam::algos::{CpuAutodiff, GailConfig, resume_gail, train_gail};
 
 /// Train GAIL (the seed paper's baseline settings by default) from expert demonstrations.
 #[derive(Parser)]

@@ -11,10 +11,10 @@
 
 use burn::tensor::Tensor;
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use sam_algos::{
-    AllReduce, Collector, Cpu, CpuAutodiff, SamConfig, SamLearner, SamNetworks, Single,
-    ThreadGroup, in_pool, tensor2,
-};
+use sam_algos::nn::tensor2;
+use sam_algos::parallel::{AllReduce, Single, ThreadGroup, in_pool};
+use sam_algos::sam::{Collector, SamLearner, SamNetworks};
+use sam_algos::{Cpu, CpuAutodiff, SamConfig};
 use sam_core::Env;
 use sam_data::{Demonstrations, Transition};
 use std::hint::black_box;
@@ -152,7 +152,7 @@ fn bench_rescoring(c: &mut Criterion) {
     let cfg = SamConfig::default();
     let space = sam_core::BoxSpace::new(vec![-1.0; act_dim], vec![1.0; act_dim]).unwrap();
     let nets = SamNetworks::<B>::new(obs_dim, &space, &cfg, &dev);
-    let disc = sam_algos::Discriminator::from_net(
+    let disc = sam_algos::adversarial::Discriminator::from_net(
         nets.disc,
         obs_dim,
         act_dim,

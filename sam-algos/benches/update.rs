@@ -9,7 +9,8 @@ use burn::backend::{Autodiff, Flex, NdArray};
 use burn::optim::{GradientsParams, Optimizer};
 use burn::tensor::backend::Backend;
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use sam_algos::{Activation, DeterministicActor, Init, MlpConfig, QNetwork, adam, tensor2};
+use sam_algos::nn::{Activation, DeterministicActor, Init, MlpConfig, QNetwork, tensor2};
+use sam_algos::optim::adam;
 use sam_core::BoxSpace;
 use std::hint::black_box;
 

@@ -1,12 +1,14 @@
 //! Behavioural cloning: supervised regression of expert actions, as a pre-training step for
 //! GAIL and SAM and as a standalone baseline learner.
 
+use crate::AlgoError;
 use crate::files::{create_csv, io_err, write_atomic};
-use crate::gaussian::GaussianPolicy;
-use crate::modules::{tensor2, values};
-use crate::optim::apply_averaged;
-use crate::run_loop::Progress;
-use crate::{AlgoError, AllReduce, GailConfig, ObsNormalizer, Single, adam};
+use crate::nn::GaussianPolicy;
+use crate::nn::{tensor2, values};
+use crate::normalize::ObsNormalizer;
+use crate::optim::{adam, apply_averaged};
+use crate::parallel::{AllReduce, Single};
+use crate::run::Progress;
 use burn::module::AutodiffModule;
 use burn::optim::GradientsParams;
 use burn::tensor::backend::AutodiffBackend;
@@ -55,8 +57,8 @@ where
         order.shuffle(&mut shuffle);
         let (mut sum, mut count) = (0.0, 0usize);
         for mb in order.chunks(minibatch.max(1)) {
-            let xo = crate::modules::gather_rows(obs, obs_dim, mb);
-            let xa = crate::modules::gather_rows(acts, act_dim, mb);
+            let xo = crate::nn::gather_rows(obs, obs_dim, mb);
+            let xa = crate::nn::gather_rows(acts, act_dim, mb);
             let pred = module.act(tensor2::<B>(&xo, obs_dim, device));
             let loss = (pred - tensor2::<B>(&xa, act_dim, device))
                 .powi_scalar(2)
@@ -133,7 +135,7 @@ pub struct BcConfig {
     /// Policy hidden widths (100, 100: GAIL's policy, whose mean is cloned).
     pub hidden: Vec<usize>,
     /// Hidden activation (tanh).
-    pub activation: crate::Activation,
+    pub activation: crate::nn::Activation,
     /// Normalise observations with the demonstrations' statistics (true).
     pub normalize_obs: bool,
     /// Evaluate every this many epochs (20).
@@ -144,15 +146,15 @@ pub struct BcConfig {
 
 impl Default for BcConfig {
     fn default() -> Self {
-        let g = GailConfig::default();
+        // GAIL's policy (`GailConfig`'s `policy_hidden`, `activation`, `minibatch`, `bc_lr`).
         Self {
             seed: 0,
             demos: 4,
             epochs: 200,
-            lr: g.bc_lr,
-            minibatch: g.minibatch,
-            hidden: g.policy_hidden,
-            activation: g.activation,
+            lr: 1e-3,
+            minibatch: 128,
+            hidden: vec![100, 100],
+            activation: crate::nn::Activation::Tanh,
             normalize_obs: true,
             eval_every: 20,
             eval_episodes: 10,
@@ -250,7 +252,7 @@ pub fn train_bc<B: AutodiffBackend>(
     std::fs::create_dir_all(run_dir).map_err(|e| io_err(run_dir, e))?;
     let cfg_json = serde_json::to_string_pretty(&cfg).map_err(|e| io_err(run_dir, e))?;
     write_atomic(&run_dir.join("config.json"), cfg_json.as_bytes())?;
-    crate::RunInfo::new("bc", &env.spec().id.clone(), cfg.seed, 1, 0, Some(&used))?
+    crate::run::RunInfo::new("bc", &env.spec().id.clone(), cfg.seed, 1, 0, Some(&used))?
         .save(run_dir)?;
     let mut metrics = create_csv(
         run_dir,
@@ -279,8 +281,8 @@ pub fn train_bc<B: AutodiffBackend>(
     // The policy (final, or best evaluation with suffix "_best") and its normaliser.
     let save = |p: &GaussianPolicy<B::InnerBackend>, suffix: &str| -> Result<(), AlgoError> {
         let stem = run_dir.join(format!("policy{suffix}"));
-        crate::gaussian::save_policy(p, &stem, &cfg.hidden, cfg.activation, &space)?;
-        crate::files::save_obs_norm(run_dir, suffix, cfg.normalize_obs.then_some(&norm))
+        crate::nn::save_policy(p, &stem, &cfg.hidden, cfg.activation, &space)?;
+        crate::run::save_obs_norm(run_dir, suffix, cfg.normalize_obs.then_some(&norm))
     };
     let mut done = 0;
     let mut round = 0u64;
@@ -313,7 +315,7 @@ pub fn train_bc<B: AutodiffBackend>(
         };
         let seed = cfg.seed.wrapping_add(10_000_000 + round);
         round += 1;
-        let episodes = crate::runner::eval_episodes(env, &mut { act }, cfg.eval_episodes, seed)?;
+        let episodes = crate::run::eval_episodes(env, &mut { act }, cfg.eval_episodes, seed)?;
         for (k, (ret, len)) in episodes.iter().enumerate() {
             writeln!(eval_csv, "{},0,{k},{ret},{len},{done}", cfg.seed)
                 .map_err(|e| io_err(run_dir, e))?;

@@ -105,23 +105,3 @@ pub(crate) fn open_logs(
         Some(open("eval.csv", "seed,interactions,episode,return,length")?),
     ))
 }
-
-/// Writes `obs_norm{suffix}.json` next to a saved policy when the policy normalises its
-/// observations, and removes a stale one when it does not (a loader applies the file if present).
-pub(crate) fn save_obs_norm(
-    run_dir: &Path,
-    suffix: &str,
-    norm: Option<&crate::ObsNormalizer>,
-) -> Result<(), AlgoError> {
-    let path = run_dir.join(format!("obs_norm{suffix}.json"));
-    match norm {
-        Some(n) => {
-            let json = serde_json::to_string(n).map_err(|e| io_err(&path, e))?;
-            write_atomic(&path, json.as_bytes())
-        }
-        None => match std::fs::remove_file(&path) {
-            Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(io_err(&path, e)),
-            _ => Ok(()),
-        },
-    }
-}

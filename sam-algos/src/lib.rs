@@ -1,93 +1,92 @@
-//! Learners of `sam` and the building blocks they share.
+//! The learners of `sam`: **SAM** (Blondé & Kalousis, AISTATS 2019), an off-policy adversarial
+//! imitation learner; its baseline **GAIL** with TRPO or PPO; **behavioural cloning**; and the TD3
+//! trainer that made the shipped experts.
 //!
-//! - Networks: [`Mlp`] + [`MlpConfig`] (widths, [`Activation`], optional layer norm after the
-//!   activation, output activation, [`Init`]), with an explicit input-gradient pass
-//!   ([`Mlp::input_gradient`]) for gradient penalties; [`DeterministicActor`], [`QNetwork`].
-//! - Optimisation: [`adam`] (epsilon 1e-8), [`FlatGrads`] (flat gradient vectors for worker
-//!   averaging and global-norm clipping), [`polyak_update`].
-//! - Normalisation: [`RunningMeanStd`] (mergeable), [`ObsNormalizer`], [`PopArt`].
-//! - Exploration: [`GaussianNoise`], [`OuNoise`], [`AdaptiveParamNoise`].
-//! - Gradient penalty: [`gradient_penalty`].
-//! - The expert trainer [`Td3`] / [`train_td3`].
+//! Start from a config and its `train_*` function: [`SamConfig`] + [`train_sam`] /
+//! [`resume_sam`], [`GailConfig`] + [`train_gail`] / [`resume_gail`], [`BcConfig`] +
+//! [`train_bc`], [`Td3Config`] + [`train_td3`]. Every config's `Default` is the paper's setting;
+//! every run writes a run directory (`config.json`, `run.json`, `metrics.csv`, `eval.csv`,
+//! checkpoints, the final and best policies) that [`TrainedPolicy`] loads back.
 //!
-//! Everything is generic over burn's backend; [`Cpu`] is the default CPU backend (burn-flex,
-//! or ndarray without the `flex` feature) and [`CpuAutodiff`] its autodiff decorator.
+//! The pieces, one module per concern (dependencies run one way: building blocks, then
+//! adversarial pieces, then learners, which use the run infrastructure):
+//!
+//! | module | what it holds |
+//! | --- | --- |
+//! | [`nn`] | `Mlp`, SAM's actor and critic, GAIL's Gaussian policy and value network |
+//! | [`optim`] | Adam, flat gradients (averaging, clipping), Polyak averaging |
+//! | [`normalize`] | running statistics, observation normaliser, Pop-Art |
+//! | [`noise`] | Gaussian, Ornstein-Uhlenbeck and adaptive parameter noise |
+//! | [`adversarial`] | the discriminator, its reward variants and gradient penalty, the reward seam |
+//! | [`sam`] | SAM: config, collectors, the learner (generic over actor, critic, reward), runs |
+//! | [`gail`] | GAIL: config, worker (generic over value function, reward), TRPO, runs |
+//! | [`bc`] | behavioural cloning (pre-training and baseline) |
+//! | [`td3`] | the TD3 expert trainer |
+//! | [`run`] | run directories, evaluation, checkpoints, trained policies |
+//! | [`parallel`] | the collective seam (`AllReduce`), thread groups, rayon pools |
+//!
+//! The learners are generic over `sam_core`'s traits: SAM's [`sam::SamLearner`] over any actor
+//! ([`sam::SamActor`]), critic ([`sam::SamCritic`]) and reward
+//! ([`adversarial::RewardLearner`]); GAIL's [`gail::GailWorker`] over any value function and
+//! reward; [`bc::behavioural_cloning`] over any `Policy`.
 //!
 //! # Example
+//!
+//! SAM, GAIL and BC imitating a scripted expert on a point mass (the tasks of the paper are in
+//! `sam-envs`; `cargo run --release --example hopper_sam` runs one).
 //! ```
-//! use sam_algos::{Cpu, Mlp, MlpConfig, Activation};
-//! use burn::tensor::Tensor;
+//! use sam_algos::{AlgoError, BcConfig, CpuAutodiff, GailConfig, SamConfig};
+//! use sam_algos::{train_bc, train_gail, train_sam};
+//! use sam_core::{Env, TimeLimit, testing::PointEnv};
+//!
+//! // A point mass to bring to the origin, in 50-step episodes.
+//! let point = || TimeLimit::new(PointEnv::new(), 50);
+//! // Four demonstrations of a proportional controller.
+//! let mut expert = |o: &[f32]| vec![(-2.0 * o[0] - 3.0 * o[1]).clamp(-1.0, 1.0)];
+//! let demos = sam_data::record(&mut point(), &mut expert, 4, 0)?;
+//! let make = |_rank: usize| -> Result<Box<dyn Env>, AlgoError> { Ok(Box::new(point())) };
+//! let dir = std::env::temp_dir().join(format!("sam-algos-doc-{}", std::process::id()));
 //! let device = Default::default();
-//! let net: Mlp<Cpu> = MlpConfig::new(3, vec![8, 8], 2)
-//!     .with_activation(Activation::LeakyRelu(0.2))
-//!     .with_layer_norm(true)
-//!     .init(&device);
-//! let y = net.forward(Tensor::zeros([5, 3], &device));
-//! assert_eq!(y.dims(), [5, 2]);
+//!
+//! // SAM with the paper's settings, on a tiny budget.
+//! let sam = SamConfig { workers: 2, interactions: 64, eval_every: 4, eval_episodes: 1,
+//!                       ..SamConfig::default() };
+//! let report = train_sam::<CpuAutodiff, _>(make, Some(&demos), sam, &dir.join("sam"),
+//!                                          &device, &|_| {})?;
+//! assert_eq!(report.interactions, 64);
+//!
+//! // GAIL (TRPO by default) and BC from the same demonstrations.
+//! let gail = GailConfig { workers: 1, rollout_steps: 64, g_steps: 1, interactions: 128,
+//!                         eval_episodes: 1, ..GailConfig::default() };
+//! train_gail::<CpuAutodiff, _>(make, Some(&demos), gail, &dir.join("gail"), &device, &|_| {})?;
+//! let bc = BcConfig { epochs: 2, eval_every: 1, eval_episodes: 1, ..BcConfig::default() };
+//! train_bc::<CpuAutodiff>(&mut point(), &demos, bc, &dir.join("bc"), &device, &|_| {})?;
+//! # std::fs::remove_dir_all(&dir).ok();
+//! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 #![warn(missing_docs)]
 
-mod adversarial;
-mod bc;
-mod checkpoint;
+pub mod adversarial;
+pub mod bc;
 mod error;
 mod files;
-mod gail;
-mod gail_run;
-mod gaussian;
-mod gp;
-mod modules;
-mod nn;
-mod noise;
-mod normalize;
-mod optim;
-mod run_info;
-mod run_loop;
-mod runner;
+pub mod gail;
+pub mod nn;
+pub mod noise;
+pub mod normalize;
+pub mod optim;
+pub mod parallel;
+pub mod run;
 pub mod sam;
-mod td3;
-mod trained;
-mod trpo;
-mod workers;
+pub mod td3;
 
-pub use adversarial::{
-    DiscPart, DiscStats, DiscTraining, Discriminator, EnvReward, ExpertRows, FixedReward,
-    RewardKind, RewardLearner, RewardScorer, RewardSource, StandardReward, StandardScorer,
-};
-pub use bc::{BcConfig, BcReport, behavioural_cloning, train_bc};
+pub use bc::{BcConfig, train_bc};
 pub use error::AlgoError;
 pub use files::load_config;
-pub use gail::{
-    GailConfig, GailParts, GailRollout, GailStats, GailValue, GailWorker, PolicyOptimizer,
-    SampledAction,
-};
-pub use gail_run::{GailReport, resume_gail, train_gail};
-pub use gaussian::{GaussianPolicy, PolicySpec, ValueNet, load_policy, save_policy};
-pub use gp::{GpNorm, gradient_penalty, gradient_penalty_grouped};
-pub use modules::{DeterministicActor, QNetwork, TwinQ, tensor2, values};
-pub use nn::{Activation, Init, LAYER_NORM_EPS, Mlp, MlpConfig, MlpTrace};
-pub use noise::{AdaptiveParamNoise, GaussianNoise, OuNoise, perturb_mlp};
-pub use normalize::{ObsNormalizer, PopArt, RunningMeanStd};
-pub use optim::{
-    FlatGrads, ParamLayout, adam, apply_averaged, copy_params, flat_params, polyak_update,
-    set_flat_params, step_clipped,
-};
-pub use run_info::{ExpertInfo, RunInfo};
-pub use run_loop::{Progress, RunReport};
-pub use sam::{
-    Collector, SamActor, SamConfig, SamCritic, SamLearner, SamNetworks, SamParts, SamReport,
-    SamStats, resume_sam, train_sam,
-};
-pub use sam_core;
-pub use td3::{
-    ActorSpec, Td3, Td3Config, Td3Report, Td3Stats, evaluate, load_actor, save_actor, train_td3,
-};
-pub use trained::{Saved, TrainedPolicy};
-pub use trpo::{
-    LineSearch, backtracking_line_search, conjugate_gradient, fisher_vector_product,
-    trust_region_step,
-};
-pub use workers::{AllReduce, GroupAborted, Single, ThreadGroup};
+pub use gail::{GailConfig, resume_gail, train_gail};
+pub use run::{RunReport, Saved, TrainedPolicy};
+pub use sam::{SamConfig, resume_sam, train_sam};
+pub use td3::{Td3Config, train_td3};
 
 /// The default CPU backend: burn-flex (fastest measured for these network sizes), or ndarray
 /// when the `flex` feature is off.
@@ -101,27 +100,3 @@ pub type Cpu = burn::backend::NdArray;
 pub type NdArrayAutodiff = burn::backend::Autodiff<burn::backend::NdArray>;
 /// [`Cpu`] with autodiff.
 pub type CpuAutodiff = burn::backend::Autodiff<Cpu>;
-
-/// Runs `f` inside a one-thread rayon pool: burn's CPU backends hand every op to rayon, and for
-/// networks this small the hand-offs cost more than they save (3-7x slower, burn-notes).
-///
-/// # Errors
-/// [`AlgoError::Io`] if the pool cannot be built.
-pub fn single_threaded<T: Send>(f: impl FnOnce() -> T + Send) -> Result<T, AlgoError> {
-    in_pool(1, f)
-}
-
-/// Runs `f` inside a rayon pool of `threads` threads (see [`single_threaded`]).
-///
-/// # Errors
-/// [`AlgoError::Io`] if the pool cannot be built.
-pub fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> Result<T, AlgoError> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads.max(1))
-        .build()
-        .map_err(|e| AlgoError::Io {
-            path: "rayon pool".into(),
-            message: e.to_string(),
-        })?;
-    Ok(pool.install(f))
-}

@@ -1,10 +1,9 @@
 //! Exploration noise: Gaussian, Ornstein-Uhlenbeck, and adaptive parameter noise.
 
-use crate::Mlp;
-use burn::module::Param;
-use burn::tensor::{Tensor, TensorData, backend::Backend};
+use crate::nn::{Mlp, perturb_mlp};
+use burn::tensor::backend::Backend;
 use rand::Rng;
-use rand_distr::{Distribution, Normal, StandardNormal};
+use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 /// Independent Gaussian action noise `N(0, std^2)`.
@@ -115,33 +114,4 @@ impl AdaptiveParamNoise {
             / n)
             .sqrt()
     }
-}
-
-/// A copy of `net` with every linear weight and bias perturbed by independent `N(0, std^2)`
-/// draws from `rng`, layer by layer (weights, then bias); layer norm parameters are left alone,
-/// as in the original code. A negative or NaN `std` perturbs nothing.
-pub fn perturb_mlp<B: Backend, R: Rng + ?Sized>(net: &Mlp<B>, std: f64, rng: &mut R) -> Mlp<B> {
-    let mut out = net.clone();
-    let Ok(normal) = Normal::new(0.0, if std > 0.0 { std } else { 0.0 }) else {
-        return out;
-    };
-    let mut noisy = |t: Tensor<B, 2>| -> Tensor<B, 2> {
-        let dims = t.dims();
-        let n: Vec<f32> = (0..dims[0] * dims[1])
-            .map(|_| normal.sample(rng) as f32)
-            .collect();
-        let device = t.device();
-        t + Tensor::from_data(TensorData::new(n, dims), &device)
-    };
-    for layer in &mut out.layers {
-        let w = noisy(layer.weight.val());
-        layer.weight = Param::from_tensor(w);
-        if let Some(b) = &layer.bias {
-            let v = b.val();
-            let d = v.dims()[0];
-            let nb = noisy(v.reshape([1, d])).reshape([d]);
-            layer.bias = Some(Param::from_tensor(nb));
-        }
-    }
-    out
 }

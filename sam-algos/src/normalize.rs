@@ -1,7 +1,6 @@
 //! Running statistics, observation normalisation and Pop-Art.
 
-use crate::Mlp;
-use burn::module::Param;
+use crate::nn::Mlp;
 use burn::tensor::backend::Backend;
 use serde::{Deserialize, Serialize};
 
@@ -190,27 +189,10 @@ impl PopArt {
             .collect()
     }
 
-    /// Rescales the output layer of `net` from statistics `old` to `new` (`(mu, sigma)` pairs).
+    /// Rescales the output layer of `net` from statistics `old` to `new` (`(mu, sigma)` pairs):
+    /// [`Mlp::rescale_output`].
     pub fn rescale<B: Backend>(net: Mlp<B>, old: (f64, f64), new: (f64, f64)) -> Mlp<B> {
-        let (mu, sigma) = old;
-        let (mu_new, sigma_new) = new;
-        let mut net = net;
-        let last = net.layers.len() - 1;
-        let layer = &mut net.layers[last];
-        let w_scale = sigma / sigma_new;
-        let placeholder = Param::from_tensor(layer.weight.val());
-        // detach + require_grad: the rescaled values are new leaves (on an autodiff backend the
-        // optimiser must see them as parameters, not as the output of an operation).
-        layer.weight = std::mem::replace(&mut layer.weight, placeholder)
-            .map(|w| (w * w_scale).detach().require_grad());
-        if let Some(b) = layer.bias.take() {
-            layer.bias = Some(b.map(|b| {
-                ((b * sigma + (mu - mu_new)) / sigma_new)
-                    .detach()
-                    .require_grad()
-            }));
-        }
-        net
+        net.rescale_output(old, new)
     }
 
     /// Adds targets to the statistics and returns `(old, new)` `(mu, sigma)` for

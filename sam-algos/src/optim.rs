@@ -308,7 +308,7 @@ pub fn apply_averaged<
     B: AutodiffBackend,
     M: AutodiffModule<B>,
     O: Optimizer<M, B>,
-    G: crate::AllReduce + ?Sized,
+    G: crate::parallel::AllReduce + ?Sized,
 >(
     opt: &mut O,
     lr: f64,
@@ -327,7 +327,7 @@ pub fn apply_flat_averaged<
     B: AutodiffBackend,
     M: AutodiffModule<B>,
     O: Optimizer<M, B>,
-    G: crate::AllReduce + ?Sized,
+    G: crate::parallel::AllReduce + ?Sized,
 >(
     opt: &mut O,
     lr: f64,

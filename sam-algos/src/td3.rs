@@ -1,17 +1,20 @@
 //! TD3 (Fujimoto et al. 2018), the expert trainer: twin critics, target policy smoothing,
-//! delayed policy updates. Built from the same [`Mlp`], [`ReplayBuffer`] and
+//! delayed policy updates. Built from the same [`Mlp`](crate::nn::Mlp), [`ReplayBuffer`] and
 //! [`polyak_update`] pieces as SAM.
 //!
 //! TD3 rather than SAC: it is deterministic (the experts record deterministic demonstrations, as
 //! the paper's), has no entropy temperature to tune, reaches Hopper ~3300 and Walker2d ~4000+ in
 //! 1M steps with the published defaults, and shares SAM's deterministic-actor machinery.
 
+use crate::AlgoError;
 use crate::files::{create_csv, io_err, write_atomic};
-use crate::modules::{DeterministicActor, QNetwork, TwinQ, tensor2, values};
-use crate::{Activation, AlgoError, FlatGrads, Init, adam, polyak_update};
-use burn::module::{AutodiffModule, Module};
+use crate::nn::{Activation, Init};
+use crate::nn::{ActorSpec, save_actor};
+use crate::nn::{DeterministicActor, QNetwork, TwinQ, tensor2, values};
+use crate::optim::{FlatGrads, adam, polyak_update};
+use crate::run::evaluate;
+use burn::module::AutodiffModule;
 use burn::optim::{Adam, GradientsParams, Optimizer, adaptor::OptimizerAdaptor};
-use burn::record::{FullPrecisionSettings, NamedMpkFileRecorder};
 use burn::tensor::{Tensor, backend::AutodiffBackend};
 use rand::{Rng, SeedableRng, rngs::StdRng};
 use rand_distr::StandardNormal;
@@ -370,98 +373,6 @@ impl<B: AutodiffBackend> Td3<B> {
     pub fn critic_flat_grads(&self, grads: &GradientsParams) -> FlatGrads {
         FlatGrads::from_grads::<B, _>(&self.critic, grads)
     }
-}
-
-/// Everything needed to rebuild a saved [`DeterministicActor`].
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ActorSpec {
-    /// Observation width.
-    pub obs_dim: usize,
-    /// Lower action bounds.
-    pub action_low: Vec<f32>,
-    /// Upper action bounds.
-    pub action_high: Vec<f32>,
-    /// Hidden widths.
-    pub hidden: Vec<usize>,
-    /// Hidden activation.
-    pub activation: Activation,
-    /// Layer norm after hidden activations.
-    pub layer_norm: bool,
-}
-
-/// Saves an actor as `<stem>.mpk` + `<stem>.json`, atomically (temporary names, then renames).
-///
-/// # Errors
-/// [`AlgoError::Io`].
-pub fn save_actor<B: burn::tensor::backend::Backend>(
-    actor: &DeterministicActor<B>,
-    stem: &Path,
-    spec: &ActorSpec,
-) -> Result<(), AlgoError> {
-    crate::files::save_record(actor, stem)?;
-    let json = stem.with_extension("json");
-    let text = serde_json::to_string_pretty(spec).map_err(|e| io_err(&json, e))?;
-    write_atomic(&json, text.as_bytes())
-}
-
-/// Loads an actor saved by [`save_actor`]; `path` may name the `.mpk`, the `.json` or the stem.
-///
-/// # Errors
-/// [`AlgoError::Io`] for missing or unreadable files, [`AlgoError::Checkpoint`] when the record
-/// does not fit the architecture.
-pub fn load_actor<B: burn::tensor::backend::Backend>(
-    path: &Path,
-    device: &B::Device,
-) -> Result<(DeterministicActor<B>, ActorSpec), AlgoError> {
-    let stem = path.with_extension("");
-    let json = stem.with_extension("json");
-    let text = std::fs::read_to_string(&json).map_err(|e| io_err(&json, e))?;
-    let spec: ActorSpec = serde_json::from_str(&text).map_err(|e| AlgoError::Checkpoint {
-        path: json.display().to_string(),
-        detail: e.to_string(),
-    })?;
-    let space = BoxSpace::new(spec.action_low.clone(), spec.action_high.clone()).map_err(|e| {
-        AlgoError::Checkpoint {
-            path: json.display().to_string(),
-            detail: e.to_string(),
-        }
-    })?;
-    let actor = DeterministicActor::new(
-        spec.obs_dim,
-        &space,
-        &spec.hidden,
-        spec.activation,
-        spec.layer_norm,
-        Init::Default,
-        device,
-    );
-    let recorder = NamedMpkFileRecorder::<FullPrecisionSettings>::new();
-    let mpk = stem.with_extension("mpk");
-    if !mpk.exists() {
-        return Err(io_err(&mpk, "no such file"));
-    }
-    let actor = actor
-        .load_file(&mpk, &recorder, device)
-        .map_err(|e| AlgoError::Checkpoint {
-            path: mpk.display().to_string(),
-            detail: e.to_string(),
-        })?;
-    Ok((actor, spec))
-}
-
-/// Runs `episodes` episodes of a deterministic policy; returns `(return, length)` per episode.
-/// The first episode resets with `Some(seed)`. A simulation that becomes unstable ends its
-/// episode (counted with the return so far), as in every trainer's evaluation.
-///
-/// # Errors
-/// [`AlgoError::Env`] for env errors other than instability.
-pub fn evaluate<E: Env + ?Sized>(
-    env: &mut E,
-    policy: &mut dyn FnMut(&[f32]) -> Vec<f32>,
-    episodes: usize,
-    seed: u64,
-) -> Result<Vec<(f64, usize)>, AlgoError> {
-    crate::runner::eval_episodes(env, policy, episodes, seed)
 }
 
 /// What [`train_td3`] produced.

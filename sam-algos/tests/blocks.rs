@@ -3,7 +3,11 @@
 use burn::backend::{Autodiff, NdArray};
 use burn::module::AutodiffModule;
 use burn::tensor::{Tensor, TensorData};
-use sam_algos::*;
+use sam_algos::adversarial::*;
+use sam_algos::nn::*;
+use sam_algos::noise::*;
+use sam_algos::normalize::*;
+use sam_algos::optim::*;
 
 type B = NdArray<f32>;
 type AD = Autodiff<NdArray<f32>>;

@@ -2,7 +2,8 @@
 //! The same settings produced the shipped InvertedPendulum expert
 //! (`data/experts/configs/td3_64_fast.json`, 30 000 steps, seed 0).
 
-use sam_algos::{CpuAutodiff, Td3Config, single_threaded, train_td3};
+use sam_algos::parallel::single_threaded;
+use sam_algos::{CpuAutodiff, Td3Config, train_td3};
 
 #[test]
 fn td3_learns_inverted_pendulum() {

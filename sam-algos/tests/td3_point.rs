@@ -1,7 +1,9 @@
 //! TD3 learns the point-mass task (dense reward, fast) with a fixed seed.
 
 use burn::backend::{Autodiff, NdArray};
-use sam_algos::{Td3Config, evaluate, single_threaded, train_td3};
+use sam_algos::parallel::single_threaded;
+use sam_algos::run::evaluate;
+use sam_algos::{Td3Config, train_td3};
 use sam_core::{TimeLimit, testing::PointEnv};
 
 #[test]

@@ -7,12 +7,15 @@ use burn::module::AutodiffModule;
 use burn::optim::GradientsParams;
 use burn::tensor::Tensor;
 use rand::{Rng, SeedableRng, rngs::StdRng};
-use sam_algos::{
-    Activation, CpuAutodiff, FlatGrads, GailConfig, GailWorker, GaussianPolicy, MlpConfig,
-    ParamLayout, PolicyOptimizer, RewardSource, Single, backtracking_line_search,
-    conjugate_gradient, fisher_vector_product, flat_params, set_flat_params, tensor2,
-    trust_region_step, values,
+use sam_algos::adversarial::RewardSource;
+use sam_algos::gail::trpo::{
+    backtracking_line_search, conjugate_gradient, fisher_vector_product, trust_region_step,
 };
+use sam_algos::gail::{GailWorker, PolicyOptimizer};
+use sam_algos::nn::{Activation, GaussianPolicy, MlpConfig, tensor2, values};
+use sam_algos::optim::{FlatGrads, ParamLayout, flat_params, set_flat_params};
+use sam_algos::parallel::Single;
+use sam_algos::{CpuAutodiff, GailConfig};
 use sam_core::{BoxSpace, StochasticPolicy};
 use sam_data::{RolloutBuffer, RolloutStep};
 
@@ -21,7 +24,7 @@ type I = sam_algos::Cpu;
 
 fn tiny_policy(rng: &mut StdRng) -> GaussianPolicy<B> {
     let cfg = GaussianPolicy::<B>::config(3, 2, &[4], Activation::Tanh)
-        .with_output_init(Some(sam_algos::Init::Orthogonal(1.0)));
+        .with_output_init(Some(sam_algos::nn::Init::Orthogonal(1.0)));
     let mut p = GaussianPolicy::<B>::with_rng(&cfg, 0.0, &Default::default(), rng);
     // A non-trivial log-std, so that 1/sigma^2 weighting is exercised.
     let layout = ParamLayout::of(&p);

@@ -1,19 +1,24 @@
 //! A tiny deterministic environment for tests and examples, with no physics engine.
 
-use crate::{BoxSpace, Env, EnvError, EnvSpec, Step, validate_action};
-use rand::{Rng, SeedableRng, rngs::StdRng};
+use crate::{BoxSpace, Env, EnvError, EnvSnapshot, EnvSpec, Step, validate_action};
+use rand::{Rng, SeedableRng};
+// ChaCha12 is `StdRng`'s algorithm (the same stream from the same seed) with an exposed
+// position, so that snapshots can hold it.
+use rand_chacha::ChaCha12Rng;
 
 /// A point mass on a line: observation `[x, v]`, action a force in `[-1, 1]`.
 ///
 /// Dynamics per step (dt = 0.1): `v += 0.1 * a`, `x += 0.1 * v`. Reward `-x^2 - 0.01 a^2`.
 /// Terminates when `|x| > 2`. Reset draws `x, v ~ U(-0.5, 0.5)` from the seeded generator.
 /// Optimal behaviour drives the mass to the origin, so a working learner improves its return.
+/// It never truncates: wrap it in a [`TimeLimit`](crate::TimeLimit). [`Env::snapshot`] and
+/// [`Env::restore`] are supported (state and generator position).
 #[derive(Debug, Clone)]
 pub struct PointEnv {
     spec: EnvSpec,
     obs_space: BoxSpace,
     act_space: BoxSpace,
-    rng: StdRng,
+    rng: ChaCha12Rng,
     state: Option<[f32; 2]>,
 }
 
@@ -34,7 +39,7 @@ impl PointEnv {
             },
             obs_space: BoxSpace::unbounded(2),
             act_space: BoxSpace::new(vec![-1.0], vec![1.0]).expect("valid bounds"),
-            rng: StdRng::seed_from_u64(0),
+            rng: ChaCha12Rng::seed_from_u64(0),
             state: None,
         }
     }
@@ -52,7 +57,7 @@ impl Env for PointEnv {
     }
     fn reset(&mut self, seed: Option<u64>) -> Result<Vec<f32>, EnvError> {
         if let Some(s) = seed {
-            self.rng = StdRng::seed_from_u64(s);
+            self.rng = ChaCha12Rng::seed_from_u64(s);
         }
         let s = [
             self.rng.random_range(-0.5..0.5),
@@ -76,5 +81,72 @@ impl Env for PointEnv {
             terminated: x.abs() > 2.0,
             truncated: false,
         })
+    }
+    fn snapshot(&self) -> Result<EnvSnapshot, EnvError> {
+        let seed = self.rng.get_seed();
+        let mut words: Vec<u64> = seed
+            .chunks_exact(8)
+            .map(|c| u64::from_le_bytes(c.try_into().unwrap_or([0; 8])))
+            .collect();
+        let pos = self.rng.get_word_pos();
+        words.extend([self.rng.get_stream(), (pos >> 64) as u64, pos as u64]);
+        words.push(u64::from(self.state.is_some()));
+        let [x, v] = self.state.unwrap_or([0.0; 2]);
+        Ok(EnvSnapshot {
+            env: self.spec.id.clone(),
+            reals: vec![f64::from(x), f64::from(v)],
+            words,
+        })
+    }
+    fn restore(&mut self, snapshot: &EnvSnapshot) -> Result<(), EnvError> {
+        let bad = |detail: String| EnvError::Snapshot {
+            env: self.spec.id.clone(),
+            detail,
+        };
+        if snapshot.env != self.spec.id {
+            return Err(bad(format!("a snapshot of {}", snapshot.env)));
+        }
+        let (w, r) = (&snapshot.words, &snapshot.reals);
+        if w.len() != 8 || r.len() != 2 {
+            return Err(bad(format!(
+                "{} words and {} reals, expected 8 and 2",
+                w.len(),
+                r.len()
+            )));
+        }
+        let mut seed = [0u8; 32];
+        for (chunk, word) in seed.chunks_exact_mut(8).zip(&w[..4]) {
+            chunk.copy_from_slice(&word.to_le_bytes());
+        }
+        let mut rng = ChaCha12Rng::from_seed(seed);
+        rng.set_stream(w[4]);
+        rng.set_word_pos((u128::from(w[5]) << 64) | u128::from(w[6]));
+        self.rng = rng;
+        self.state = (w[7] != 0).then_some([r[0] as f32, r[1] as f32]);
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_restored_point_env_continues_exactly() {
+        let mut a = PointEnv::new();
+        a.reset(Some(3)).unwrap();
+        a.step(&[0.5]).unwrap();
+        let snap = a.snapshot().unwrap();
+        let mut b = PointEnv::new();
+        b.restore(&snap).unwrap();
+        for t in 0..5 {
+            let act = [0.1 * t as f32 - 0.2];
+            assert_eq!(a.step(&act).unwrap(), b.step(&act).unwrap());
+        }
+        // The generator continues too: the next resets draw the same states.
+        assert_eq!(a.reset(None).unwrap(), b.reset(None).unwrap());
+        let mut other = snap.clone();
+        other.env = "Other-v0".into();
+        assert!(matches!(b.restore(&other), Err(EnvError::Snapshot { .. })));
     }
 }

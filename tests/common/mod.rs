@@ -21,7 +21,8 @@ pub fn eval_rounds(dir: &Path) -> Vec<(String, Vec<(String, String)>)> {
 /// Loads `which` policy of `dir` and replays evaluation round `round` (seed `seed + 10_000_000 +
 /// round`): it must give exactly the episodes `eval.csv` recorded.
 pub fn replay(dir: &Path, which: sam::algos::Saved, seed: u64, round: usize, env_id: &str) {
-    use sam::algos::{TrainedPolicy, evaluate};
+    use sam::algos::TrainedPolicy;
+    use sam::algos::run::evaluate;
     let policy = TrainedPolicy::<sam::algos::Cpu>::load(dir, which, &Default::default()).unwrap();
     let rounds = eval_rounds(dir);
     let mut env = sam::envs::make(env_id).unwrap();

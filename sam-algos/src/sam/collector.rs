@@ -6,16 +6,17 @@
 //! [`super::SamLearner`] owns the one set of networks and updates it on the collectors' stacked
 //! sub-batches.
 
-use crate::modules::{DeterministicActor, tensor2, values};
-use crate::{AdaptiveParamNoise, AlgoError, ObsNormalizer, OuNoise};
+use super::SamConfig;
+use crate::AlgoError;
+use crate::nn::{DeterministicActor, tensor2, values};
+use crate::noise::{AdaptiveParamNoise, OuNoise};
+use crate::normalize::ObsNormalizer;
 use burn::tensor::backend::Backend;
 use rand::SeedableRng;
 use rand_chacha::ChaCha12Rng;
 use sam_core::PerturbablePolicy;
 use sam_core::{BoxSpace, Env, EnvError};
 use sam_data::{PrioritizedReplay, Transition};
-
-use super::SamConfig;
 
 /// One worker's env interaction state (see the module docs), acting with a perturbed copy of
 /// an actor of type `P` (the paper's by default).

@@ -1,7 +1,8 @@
 //! SAM's hyper-parameters, validated once.
 
+use crate::AlgoError;
+use crate::adversarial::GpNorm;
 use crate::adversarial::{DiscTraining, RewardKind, RewardSource};
-use crate::{AlgoError, GpNorm};
 use serde::{Deserialize, Serialize};
 
 /// SAM hyperparameters. `Default` is the paper's setting.

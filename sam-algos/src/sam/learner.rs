@@ -10,16 +10,18 @@
 //! averaged and statistics gathered in collector order, so a run depends on the total number of
 //! collectors and the seed, not on how they are split.
 
+use super::SamConfig;
+use super::collector::Collector;
+use crate::AlgoError;
 use crate::adversarial::{
     DiscPart, Discriminator, ExpertRows, RewardLearner, RewardSource, StandardReward,
 };
-use crate::modules::{DeterministicActor, QNetwork, tensor2, values};
-use crate::optim::apply_flat_averaged;
-use crate::workers::gather_parts;
-use crate::{
-    Activation, AdaptiveParamNoise, AlgoError, AllReduce, FlatGrads, Init, Mlp, MlpConfig,
-    ObsNormalizer, PopArt, adam, polyak_update,
-};
+use crate::nn::{Activation, Init, Mlp, MlpConfig};
+use crate::nn::{DeterministicActor, QNetwork, tensor2, values};
+use crate::noise::AdaptiveParamNoise;
+use crate::normalize::{ObsNormalizer, PopArt};
+use crate::optim::{FlatGrads, adam, apply_flat_averaged, polyak_update};
+use crate::parallel::{AllReduce, gather_parts};
 use burn::module::AutodiffModule;
 use burn::optim::{Adam, GradientsParams, adaptor::OptimizerAdaptor};
 use burn::tensor::{Tensor, backend::AutodiffBackend};
@@ -27,9 +29,6 @@ use rand::{SeedableRng, rngs::StdRng};
 use sam_core::{BoxSpace, Critic, PerturbablePolicy, Policy, RewardModel, Transitions};
 use sam_data::{Batch, Demonstrations, NStep, NStepWindows};
 use serde::{Deserialize, Serialize};
-
-use super::SamConfig;
-use super::collector::Collector;
 
 /// What SAM asks of its actor: a deterministic [`Policy`] on the autodiff backend whose inner
 /// (acting, target) copy is a [`PerturbablePolicy`]. Implemented for every such burn module;
@@ -81,7 +80,7 @@ pub struct SamStats {
     /// Last actor loss.
     pub actor_loss: f64,
     /// Last discriminator statistics.
-    pub disc: crate::DiscStats,
+    pub disc: crate::adversarial::DiscStats,
     /// Mean (de-normalised) `Q(s, a)` on the last batch.
     pub q_mean: f64,
     /// Mean discriminator reward on the last batch.
@@ -969,7 +968,9 @@ fn critic_gradients<B: AutodiffBackend, C: AutodiffModule<B> + Critic<B>>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{CpuAutodiff, Single, ThreadGroup, flat_params};
+    use crate::CpuAutodiff;
+    use crate::optim::flat_params;
+    use crate::parallel::{Single, ThreadGroup};
     use sam_core::testing::PointEnv;
     use sam_data::Trajectory;
 

@@ -8,7 +8,7 @@
 //! - [`collector`]: a worker's env, replay memory, noise and generator ([`Collector`]).
 //! - [`learner`]: the one set of networks, updated on all collectors' stacked sub-batches
 //!   ([`SamLearner`]), generic over its actor ([`SamActor`]), critic ([`SamCritic`]) and
-//!   reward ([`RewardLearner`](crate::RewardLearner)); [`SamNetworks`] are the paper's.
+//!   reward ([`RewardLearner`](crate::adversarial::RewardLearner)); [`SamNetworks`] are the paper's.
 //! - [`run`]: [`train_sam`] / [`resume_sam`] (threads, evaluation, logs, checkpoints).
 
 pub mod collector;

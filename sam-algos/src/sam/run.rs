@@ -1,18 +1,18 @@
 //! Running SAM: collectors and learner threads, evaluation, the run directory.
 
-use crate::checkpoint::RunConfig;
-use crate::run_loop::{Progress, RunLog, RunReport};
-use crate::{AlgoError, AllReduce};
+use super::SamConfig;
+use super::collector::Collector;
+use super::learner::{SamLearner, SamNetworks};
+use super::state::SamAgent;
+use crate::AlgoError;
+use crate::parallel::AllReduce;
+use crate::run::checkpoint::RunConfig;
+use crate::run::{Progress, RunLog, RunReport};
 use burn::tensor::backend::AutodiffBackend;
 use sam_core::Env;
 use sam_data::Demonstrations;
 use std::path::Path;
 use std::time::Instant;
-
-use super::SamConfig;
-use super::collector::Collector;
-use super::learner::{SamLearner, SamNetworks};
-use super::state::SamAgent;
 
 /// What [`train_sam`] produced.
 pub type SamReport = RunReport;
@@ -41,7 +41,7 @@ where
     B: AutodiffBackend,
     F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
 {
-    let run = crate::checkpoint::open_new(&make_env, demos, cfg, run_dir)?;
+    let run = crate::run::checkpoint::open_new(&make_env, demos, cfg, run_dir)?;
     launch::<B, F>(make_env, &run, run_dir, device, progress)
 }
 
@@ -70,11 +70,11 @@ where
     B: AutodiffBackend,
     F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
 {
-    let run = crate::checkpoint::open_latest(&make_env, demos, run_dir, interactions)?;
+    let run = crate::run::checkpoint::open_latest(&make_env, demos, run_dir, interactions)?;
     launch::<B, F>(make_env, &run, run_dir, device, progress)
 }
 
-type Run = crate::checkpoint::Opened<SamConfig>;
+type Run = crate::run::checkpoint::Opened<SamConfig>;
 
 fn launch<B, F>(
     make_env: F,
@@ -89,7 +89,7 @@ where
 {
     let (cfg, space, obs_dim) = (&run.cfg, &run.space, run.meta.obs_dim);
     let per_thread = cfg.workers / cfg.threads;
-    crate::runner::run_groups(
+    crate::run::run_groups(
         cfg.threads,
         per_thread,
         cfg.update_threads,
@@ -176,11 +176,30 @@ fn run_agent<B: AutodiffBackend, G: AllReduce>(
     if !log.lead() {
         return Ok(None);
     }
-    crate::run_loop::RunWorker::save_policy(agent, run_dir, "")?;
+    crate::run::RunWorker::save_policy(agent, run_dir, "")?;
     Ok(Some(SamReport {
         seconds: log.wall(),
         evaluations: log.evaluations,
         interactions: total,
         run_dir: run_dir.to_path_buf(),
     }))
+}
+
+use crate::run::checkpoint::run_config_fields;
+
+impl RunConfig for super::SamConfig {
+    run_config_fields!();
+    const FORMAT: u32 = 2;
+    const FORMAT_CHANGE: &'static str = "format 2 holds one learner and per-collector files \
+        (format 1, of one thread per worker, is no longer read); start the run again, or finish \
+        it with the version that wrote it";
+    fn algorithm(&self) -> &'static str {
+        match self.reward_source {
+            crate::adversarial::RewardSource::Discriminator => "sam",
+            crate::adversarial::RewardSource::Environment => "ddpg",
+        }
+    }
+    fn interactions_per_iteration(&self) -> usize {
+        self.workers * self.rollout_steps
+    }
 }

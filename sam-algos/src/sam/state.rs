@@ -9,21 +9,24 @@
 //! state, the generator's exact position, the env snapshot and the observation to act on) and
 //! `c{k}-perturbed.mpk`.
 
-use crate::checkpoint::{
+use super::SamStats;
+use super::collector::Collector;
+use super::learner::SamLearner;
+use crate::AlgoError;
+use crate::nn::Mlp;
+use crate::nn::{DeterministicActor, QNetwork};
+use crate::noise::{AdaptiveParamNoise, OuNoise};
+use crate::normalize::{ObsNormalizer, PopArt};
+use crate::parallel::AllReduce;
+use crate::run::checkpoint::{
     FileEntry, RngState, from_msgpack, module_bytes, module_from_bytes, optim_bytes,
     optim_from_bytes, read_file, to_msgpack, write_file,
 };
-use crate::modules::{DeterministicActor, QNetwork};
-use crate::{AdaptiveParamNoise, AlgoError, AllReduce, Mlp, ObsNormalizer, OuNoise, PopArt};
 use burn::tensor::backend::AutodiffBackend;
 use sam_core::EnvSnapshot;
 use sam_data::PrioritizedReplay;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-
-use super::SamStats;
-use super::collector::Collector;
-use super::learner::SamLearner;
 
 /// The learner and this thread's collectors.
 pub(crate) struct SamAgent<B: AutodiffBackend, G: AllReduce> {
@@ -54,7 +57,7 @@ struct CollectorState {
     obs: Vec<f32>,
 }
 
-impl<B: AutodiffBackend, G: AllReduce> crate::run_loop::RunWorker for SamAgent<B, G> {
+impl<B: AutodiffBackend, G: AllReduce> crate::run::RunWorker for SamAgent<B, G> {
     type Group = G;
 
     fn group(&self) -> &G {
@@ -76,16 +79,16 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run_loop::RunWorker for SamAgent<B
                 .map(|(m, h)| m + sign * h)
                 .collect()
         };
-        let spec = crate::ActorSpec {
+        let spec = crate::nn::ActorSpec {
             obs_dim: l.obs_norm.stats.dim(),
             action_low: bounds(-1.0),
             action_high: bounds(1.0),
             hidden: l.cfg.actor_hidden.clone(),
-            activation: crate::Activation::LeakyRelu(l.cfg.leaky_slope),
+            activation: crate::nn::Activation::LeakyRelu(l.cfg.leaky_slope),
             layer_norm: l.cfg.layer_norm,
         };
-        crate::save_actor(actor, &run_dir.join(format!("actor{suffix}")), &spec)?;
-        crate::files::save_obs_norm(run_dir, suffix, l.cfg.normalize_obs.then_some(&l.obs_norm))
+        crate::nn::save_actor(actor, &run_dir.join(format!("actor{suffix}")), &spec)?;
+        crate::run::save_obs_norm(run_dir, suffix, l.cfg.normalize_obs.then_some(&l.obs_norm))
     }
 
     /// Writes the learner's files (thread 0 only: every thread holds the same values) and

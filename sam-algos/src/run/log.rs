@@ -4,9 +4,11 @@
 //! The loops themselves stay in `sam_run` and `gail_run` and read like their algorithms; this
 //! module holds what is the same in both.
 
-use crate::checkpoint::{FileEntry, Opened, RunConfig, RunMeta};
+use super::checkpoint::Schedule;
+use crate::AlgoError;
 use crate::files::io_err;
-use crate::{AlgoError, AllReduce};
+use crate::parallel::AllReduce;
+use crate::run::checkpoint::{FileEntry, Opened, RunConfig, RunMeta};
 use sam_core::Env;
 use std::fs::File;
 use std::io::Write;
@@ -82,19 +84,6 @@ pub(crate) trait RunWorker {
     /// Writes the evaluated policy and its observation normaliser into `run_dir`, the file
     /// names ending in `suffix` (`""` for the final policy, `"_best"` for the best one).
     fn save_policy(&self, run_dir: &Path, suffix: &str) -> Result<(), AlgoError>;
-}
-
-/// When a loop evaluates and checkpoints (the config fields of the same names).
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Schedule {
-    /// Evaluate every this many iterations (and after the last).
-    pub eval_every: usize,
-    /// Episodes per evaluation.
-    pub eval_episodes: usize,
-    /// Checkpoint every this many iterations (0: only after the last).
-    pub checkpoint_every: usize,
-    /// Checkpoints kept.
-    pub keep_checkpoints: usize,
 }
 
 /// What a loop logs, when it evaluates and checkpoints, and what its progress counts to.
@@ -180,7 +169,7 @@ impl<'a, C: RunConfig> RunLog<'a, C> {
                 worker.load_state(&r.dir, &r.meta.files)?;
                 // A worker that owns its envs restored them in `load_state`.
                 let obs = match env {
-                    Some(env) => crate::checkpoint::load_run_state(
+                    Some(env) => crate::run::checkpoint::load_run_state(
                         &r.dir,
                         worker.rank(),
                         &r.meta.files,
@@ -250,7 +239,7 @@ impl<'a, C: RunConfig> RunLog<'a, C> {
         let seed = self.plan.seed;
         let round_seed = seed.wrapping_add(10_000_000 + self.eval_round);
         self.eval_round += 1;
-        let done = crate::runner::eval_episodes(
+        let done = crate::run::eval_episodes(
             eval.as_mut(),
             &mut |o| worker.act_eval(o),
             self.plan.schedule.eval_episodes,
@@ -346,10 +335,12 @@ impl<'a, C: RunConfig> RunLog<'a, C> {
             wall_seconds: self.wall(),
             ..self.meta.clone()
         };
-        crate::checkpoint::write_collective(worker.group(), self.run_dir, &meta, keep, |dir| {
+        crate::run::checkpoint::write_collective(worker.group(), self.run_dir, &meta, keep, |dir| {
             worker.save_state(dir)?;
             match env_obs {
-                Some((env, obs)) => crate::checkpoint::save_run_state(dir, worker.rank(), env, obs),
+                Some((env, obs)) => {
+                    crate::run::checkpoint::save_run_state(dir, worker.rank(), env, obs)
+                }
                 None => Ok(()),
             }
         })

@@ -289,3 +289,30 @@ mod tests {
         );
     }
 }
+
+/// Runs `f` inside a one-thread rayon pool: burn's CPU backends hand every op to rayon, and for
+/// networks this small the hand-offs cost more than they save (3-7x slower, burn-notes).
+///
+/// # Errors
+/// [`crate::AlgoError::Io`] if the pool cannot be built.
+pub fn single_threaded<T: Send>(f: impl FnOnce() -> T + Send) -> Result<T, crate::AlgoError> {
+    in_pool(1, f)
+}
+
+/// Runs `f` inside a rayon pool of `threads` threads (see [`single_threaded`]).
+///
+/// # Errors
+/// [`crate::AlgoError::Io`] if the pool cannot be built.
+pub fn in_pool<T: Send>(
+    threads: usize,
+    f: impl FnOnce() -> T + Send,
+) -> Result<T, crate::AlgoError> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.max(1))
+        .build()
+        .map_err(|e| crate::AlgoError::Io {
+            path: "rayon pool".into(),
+            message: e.to_string(),
+        })?;
+    Ok(pool.install(f))
+}

@@ -1,10 +1,11 @@
 //! Running GAIL: worker threads, rollouts with GAE, evaluation, run directory.
 
-use crate::checkpoint::RunConfig;
+use crate::AlgoError;
 use crate::gail::{GailConfig, GailWorker};
-use crate::run_loop::Progress;
-use crate::run_loop::{RunLog, RunWorker};
-use crate::{AlgoError, AllReduce};
+use crate::parallel::AllReduce;
+use crate::run::Progress;
+use crate::run::checkpoint::RunConfig;
+use crate::run::{RunLog, RunWorker};
 use burn::tensor::backend::AutodiffBackend;
 use sam_core::Env;
 use sam_data::Demonstrations;
@@ -38,7 +39,7 @@ where
     B: AutodiffBackend,
     F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
 {
-    let run = crate::checkpoint::open_new(&make_env, demos, cfg, run_dir)?;
+    let run = crate::run::checkpoint::open_new(&make_env, demos, cfg, run_dir)?;
     launch::<B, F>(make_env, &run, run_dir, device, progress)
 }
 
@@ -63,11 +64,11 @@ where
     B: AutodiffBackend,
     F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
 {
-    let run = crate::checkpoint::open_latest(&make_env, demos, run_dir, interactions)?;
+    let run = crate::run::checkpoint::open_latest(&make_env, demos, run_dir, interactions)?;
     launch::<B, F>(make_env, &run, run_dir, device, progress)
 }
 
-type Run = crate::checkpoint::Opened<GailConfig>;
+type Run = crate::run::checkpoint::Opened<GailConfig>;
 
 fn launch<B, F>(
     make_env: F,
@@ -82,7 +83,7 @@ where
 {
     let cfg = &run.cfg;
     let expert = run.expert.as_ref().map(|d| d.flat_obs_actions());
-    crate::runner::run_workers(cfg.workers, make_env, |group, mut env, eval_env| {
+    crate::run::run_workers(cfg.workers, make_env, |group, mut env, eval_env| {
         let mut worker = GailWorker::<B, _>::new(
             cfg.clone(),
             run.meta.obs_dim,
@@ -176,4 +177,25 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
         interactions,
         run_dir: run_dir.to_path_buf(),
     }))
+}
+
+use crate::run::checkpoint::run_config_fields;
+
+impl RunConfig for GailConfig {
+    run_config_fields!();
+    const FORMAT: u32 = 1;
+    const FORMAT_CHANGE: &'static str = "the first format";
+    fn algorithm(&self) -> &'static str {
+        use super::PolicyOptimizer as O;
+        use crate::adversarial::RewardSource as R;
+        match (self.reward_source, self.optimizer) {
+            (R::Discriminator, O::Trpo) => "gail-trpo",
+            (R::Discriminator, O::Ppo) => "gail-ppo",
+            (R::Environment, O::Trpo) => "trpo",
+            (R::Environment, O::Ppo) => "ppo",
+        }
+    }
+    fn interactions_per_iteration(&self) -> usize {
+        GailConfig::interactions_per_iteration(self)
+    }
 }

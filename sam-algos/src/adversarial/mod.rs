@@ -1,16 +1,21 @@
 //! The adversarial reward model SAM and GAIL share: a discriminator over normalised `(s, a)`
 //! trained with the logistic loss (expert = 1), one-sided label smoothing and a gradient
-//! penalty, its reward variants, and the one discriminator step both learners call.
+//! penalty, its reward variants, and the one discriminator step both learners call; the
+//! [`RewardLearner`] seam (learned or [`FixedReward`]) and the [`StandardReward`] a config picks;
+//! the gradient penalty ([`gradient_penalty`], [`GpNorm`]).
 
-use crate::modules::{gather_rows, tensor2, values};
-use crate::optim::apply_averaged;
-use crate::{
-    Activation, AlgoError, AllReduce, GpNorm, Init, Mlp, MlpConfig, ObsNormalizer, adam,
-    gp::gradient_penalty_grouped,
-};
+mod gp;
+
+use crate::AlgoError;
+use crate::nn::{Activation, Init, Mlp, MlpConfig};
+use crate::nn::{gather_rows, tensor2, values};
+use crate::normalize::ObsNormalizer;
+use crate::optim::{adam, apply_averaged};
+use crate::parallel::AllReduce;
 use burn::module::AutodiffModule;
 use burn::optim::{Adam, GradientsParams, adaptor::OptimizerAdaptor};
 use burn::tensor::{Tensor, activation, backend::AutodiffBackend};
+pub use gp::{GpNorm, gradient_penalty, gradient_penalty_grouped};
 use rand::Rng;
 use sam_core::{RewardModel, Transitions};
 use serde::{Deserialize, Serialize};
@@ -239,7 +244,7 @@ impl<B: AutodiffBackend> Discriminator<B> {
                 .iter()
                 .map(|p| [p.policy_obs, p.expert_obs].concat())
                 .collect();
-            for rows in crate::workers::gather_parts(group, &chunks) {
+            for rows in crate::parallel::gather_parts(group, &chunks) {
                 self.obs_norm.stats.update(&rows);
             }
         }

@@ -1,7 +1,7 @@
 //! Gradient penalty (Gulrajani et al. 2017) with an explicit input gradient, since burn's
 //! autodiff is first-order only.
 
-use crate::Mlp;
+use crate::nn::Mlp;
 use burn::tensor::{Tensor, backend::Backend};
 use serde::{Deserialize, Serialize};
 

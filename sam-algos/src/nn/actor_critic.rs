@@ -1,9 +1,15 @@
 //! The actor and critic networks, behind the sam-core traits.
 
-use crate::{Activation, Init, Mlp, MlpConfig};
+use crate::AlgoError;
+use crate::files::{io_err, write_atomic};
+use crate::nn::Activation;
+use crate::nn::{Init, Mlp, MlpConfig};
 use burn::module::Module;
+use burn::record::{FullPrecisionSettings, NamedMpkFileRecorder};
 use burn::tensor::{Tensor, TensorData, backend::Backend};
 use sam_core::{BoxSpace, Critic, PerturbablePolicy, Policy};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
 
 /// A deterministic actor: an [`Mlp`] with tanh output, mapped affinely onto the action box
 /// (`mid + half_range * tanh(.)`; for symmetric bounds, tanh times the bound).
@@ -113,10 +119,10 @@ impl<B: Backend> Policy<B> for DeterministicActor<B> {
 }
 
 impl<B: Backend> PerturbablePolicy<B> for DeterministicActor<B> {
-    /// Every linear weight and bias of the network perturbed ([`crate::perturb_mlp`]).
+    /// Every linear weight and bias of the network perturbed ([`crate::nn::perturb_mlp`]).
     fn perturbed(&self, std: f64, rng: &mut dyn rand::RngCore) -> Self {
         let mut p = self.clone();
-        p.net = crate::noise::perturb_mlp(&self.net, std, rng);
+        p.net = super::mlp::perturb_mlp(&self.net, std, rng);
         p
     }
 }
@@ -192,10 +198,10 @@ impl<B: Backend> Critic<B> for QNetwork<B> {
         self.forward(obs, action)
     }
 
-    /// Rescales the last layer ([`crate::PopArt::rescale`]).
+    /// Rescales the last layer ([`Mlp::rescale_output`]).
     fn rescale_output(self, old: (f64, f64), new: (f64, f64)) -> Self {
         Self {
-            net: crate::PopArt::rescale(self.net, old, new),
+            net: self.net.rescale_output(old, new),
         }
     }
 
@@ -212,6 +218,83 @@ pub struct TwinQ<B: Backend> {
     pub q1: QNetwork<B>,
     /// Second critic.
     pub q2: QNetwork<B>,
+}
+
+/// Everything needed to rebuild a saved [`DeterministicActor`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ActorSpec {
+    /// Observation width.
+    pub obs_dim: usize,
+    /// Lower action bounds.
+    pub action_low: Vec<f32>,
+    /// Upper action bounds.
+    pub action_high: Vec<f32>,
+    /// Hidden widths.
+    pub hidden: Vec<usize>,
+    /// Hidden activation.
+    pub activation: Activation,
+    /// Layer norm after hidden activations.
+    pub layer_norm: bool,
+}
+
+/// Saves an actor as `<stem>.mpk` + `<stem>.json`, atomically (temporary names, then renames).
+///
+/// # Errors
+/// [`AlgoError::Io`].
+pub fn save_actor<B: burn::tensor::backend::Backend>(
+    actor: &DeterministicActor<B>,
+    stem: &Path,
+    spec: &ActorSpec,
+) -> Result<(), AlgoError> {
+    crate::files::save_record(actor, stem)?;
+    let json = stem.with_extension("json");
+    let text = serde_json::to_string_pretty(spec).map_err(|e| io_err(&json, e))?;
+    write_atomic(&json, text.as_bytes())
+}
+
+/// Loads an actor saved by [`save_actor`]; `path` may name the `.mpk`, the `.json` or the stem.
+///
+/// # Errors
+/// [`AlgoError::Io`] for missing or unreadable files, [`AlgoError::Checkpoint`] when the record
+/// does not fit the architecture.
+pub fn load_actor<B: burn::tensor::backend::Backend>(
+    path: &Path,
+    device: &B::Device,
+) -> Result<(DeterministicActor<B>, ActorSpec), AlgoError> {
+    let stem = path.with_extension("");
+    let json = stem.with_extension("json");
+    let text = std::fs::read_to_string(&json).map_err(|e| io_err(&json, e))?;
+    let spec: ActorSpec = serde_json::from_str(&text).map_err(|e| AlgoError::Checkpoint {
+        path: json.display().to_string(),
+        detail: e.to_string(),
+    })?;
+    let space = BoxSpace::new(spec.action_low.clone(), spec.action_high.clone()).map_err(|e| {
+        AlgoError::Checkpoint {
+            path: json.display().to_string(),
+            detail: e.to_string(),
+        }
+    })?;
+    let actor = DeterministicActor::new(
+        spec.obs_dim,
+        &space,
+        &spec.hidden,
+        spec.activation,
+        spec.layer_norm,
+        Init::Default,
+        device,
+    );
+    let recorder = NamedMpkFileRecorder::<FullPrecisionSettings>::new();
+    let mpk = stem.with_extension("mpk");
+    if !mpk.exists() {
+        return Err(io_err(&mpk, "no such file"));
+    }
+    let actor = actor
+        .load_file(&mpk, &recorder, device)
+        .map_err(|e| AlgoError::Checkpoint {
+            path: mpk.display().to_string(),
+            detail: e.to_string(),
+        })?;
+    Ok((actor, spec))
 }
 
 /// Builds a `[rows, cols]` tensor from row-major data.

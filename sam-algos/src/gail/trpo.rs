@@ -10,10 +10,10 @@
 //!   + 2 I                                      (log-std parameters; no cross terms)
 //! ```
 //!
-//! [`fisher_vector_product`] computes `J v` with the forward-mode pass [`Mlp::jvp`](crate::Mlp::jvp)
+//! [`fisher_vector_product`] computes `J v` with the forward-mode pass [`Mlp::jvp`](crate::nn::Mlp::jvp)
 //! and `J^T (.)` with one reverse-mode backward pass: `F v` exactly, without second-order autodiff.
 
-use crate::gaussian::GaussianPolicy;
+use crate::nn::GaussianPolicy;
 use crate::optim::{FlatGrads, ParamLayout};
 use burn::module::AutodiffModule;
 use burn::optim::GradientsParams;

@@ -1,22 +1,20 @@
-//! GAIL (Ho & Ermon 2016) as the seed paper's baseline: an on-policy Gaussian policy optimised by
-//! TRPO or PPO on the reward of the same [`Discriminator`] SAM uses.
-//!
-//! Defaults are the seed's figure 2 and OpenAI baselines' GAIL (`sam-reference-defaults.md`);
-//! see [`GailConfig`]. Each iteration runs `g_steps` times "collect `rollout_steps` per worker,
-//! update the policy, fit the value function", then `d_steps` passes of discriminator minibatch
-//! updates over the last rollout.
+//! A GAIL worker: its policy, value function and reward, rollouts, TRPO/PPO steps, value fit
+//! and discriminator passes.
 
-use crate::adversarial::{
-    DiscStats, DiscTraining, Discriminator, RewardKind, RewardLearner, RewardSource, StandardReward,
-};
-use crate::gaussian::{GaussianPolicy, ValueNet};
-use crate::modules::{tensor2, values};
-use crate::optim::{apply_averaged, flat_params, set_flat_params};
-use crate::trpo::{
+use super::config::{GailConfig, PolicyOptimizer};
+use crate::AlgoError;
+use crate::adversarial::{DiscStats, Discriminator, RewardLearner, RewardSource, StandardReward};
+use crate::gail::trpo::{
     LineSearch, backtracking_line_search, conjugate_gradient, fisher_vector_product,
     trust_region_step,
 };
-use crate::{Activation, AlgoError, AllReduce, FlatGrads, GpNorm, ObsNormalizer, adam};
+use crate::nn::Activation;
+use crate::nn::{GaussianPolicy, ValueNet};
+use crate::nn::{tensor2, values};
+use crate::normalize::ObsNormalizer;
+use crate::optim::{FlatGrads, adam};
+use crate::optim::{apply_averaged, flat_params, set_flat_params};
+use crate::parallel::AllReduce;
 use burn::module::AutodiffModule;
 use burn::optim::{Adam, GradientsParams, adaptor::OptimizerAdaptor};
 use burn::tensor::{Tensor, backend::AutodiffBackend};
@@ -30,326 +28,13 @@ use sam_core::{
 use sam_data::{RolloutBuffer, RolloutStep};
 use serde::{Deserialize, Serialize};
 
-/// Which policy optimiser GAIL's generator uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum PolicyOptimizer {
-    /// Trust-region policy optimisation (the original GAIL): natural gradient by conjugate
-    /// gradient on exact Fisher-vector products, max-KL step, backtracking line search.
-    Trpo,
-    /// Proximal policy optimisation: clipped surrogate, minibatch Adam epochs, optional KL
-    /// early stop.
-    Ppo,
-}
-
-impl std::str::FromStr for PolicyOptimizer {
-    type Err = AlgoError;
-    fn from_str(s: &str) -> Result<Self, AlgoError> {
-        match s.to_ascii_lowercase().as_str() {
-            "trpo" => Ok(Self::Trpo),
-            "ppo" => Ok(Self::Ppo),
-            _ => Err(AlgoError::Config {
-                field: "optimizer",
-                value: s.to_string(),
-                expected: "trpo or ppo",
-            }),
-        }
-    }
-}
-
-/// GAIL hyperparameters. `Default` is the seed's figure 2 with OpenAI baselines' GAIL values
-/// where the paper is silent (noted per field).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct GailConfig {
-    /// Parallel workers with averaged gradients (4).
-    pub workers: usize,
-    /// Seed; worker `k` uses `seed + 1_000_000 * k`.
-    pub seed: u64,
-    /// Total environment interactions over all workers.
-    pub interactions: usize,
-    /// Expert trajectories used (the first N of the demonstration file) (4).
-    pub demos: usize,
-    /// Env steps per worker per rollout (1024).
-    pub rollout_steps: usize,
-    /// Generator (policy) steps per iteration, each on a fresh rollout (3).
-    pub g_steps: usize,
-    /// Discriminator passes over the last rollout per iteration (1).
-    pub d_steps: usize,
-    /// Policy hidden widths (100, 100).
-    pub policy_hidden: Vec<usize>,
-    /// Value-function hidden widths (100, 100, as the policy).
-    pub value_hidden: Vec<usize>,
-    /// Hidden activation of policy and value function (tanh).
-    pub activation: Activation,
-    /// Initial log-std of the policy (0).
-    pub init_log_std: f32,
-    /// Discriminator hidden widths (100, 100).
-    pub disc_hidden: Vec<usize>,
-    /// Discriminator leaky ReLU slope (0.2, as SAM's).
-    pub disc_leaky_slope: f64,
-    /// Layer norm in the discriminator (true: the same network as SAM's).
-    pub disc_layer_norm: bool,
-    /// Discount (0.995).
-    pub gamma: f32,
-    /// GAE lambda (0.97, baselines' GAIL).
-    pub gae_lambda: f32,
-    /// Minibatch size of PPO, value fitting and discriminator updates (128).
-    pub minibatch: usize,
-    /// Entropy bonus coefficient (0).
-    pub entropy_coef: f64,
-    /// Standardise advantages over the whole batch of all workers (true).
-    pub normalize_advantages: bool,
-    /// Observation normalisation with running statistics shared by the workers (true).
-    pub normalize_obs: bool,
-    /// The policy optimiser (TRPO).
-    pub optimizer: PolicyOptimizer,
-    /// TRPO: KL radius of the trust region (0.01).
-    pub max_kl: f64,
-    /// TRPO: conjugate-gradient iterations (10).
-    pub cg_iters: usize,
-    /// TRPO: damping added to the Fisher matrix (0.1).
-    pub cg_damping: f64,
-    /// TRPO: line-search candidates, each `backtrack_ratio` times the previous (10).
-    pub line_search_steps: usize,
-    /// TRPO: step shrink factor of the line search (0.5).
-    pub backtrack_ratio: f64,
-    /// TRPO: accepted candidates have `KL <= kl_tolerance * max_kl` (1.5, baselines).
-    pub kl_tolerance: f64,
-    /// PPO: learning rate (3e-4).
-    pub ppo_lr: f64,
-    /// PPO: epochs over each rollout (10).
-    pub ppo_epochs: usize,
-    /// PPO: ratio clip range (0.2).
-    pub ppo_clip: f64,
-    /// PPO: global gradient-norm clip (0.5).
-    pub ppo_max_grad_norm: f64,
-    /// PPO: stop the epochs once the approximate KL exceeds `1.5 * target_kl` (none).
-    pub ppo_target_kl: Option<f64>,
-    /// Value function: Adam learning rate (1e-3, baselines' GAIL).
-    pub vf_lr: f64,
-    /// Value function: epochs over each rollout (5, baselines' GAIL).
-    pub vf_epochs: usize,
-    /// Discriminator learning rate (3e-4).
-    pub disc_lr: f64,
-    /// Gradient penalty coefficient (10).
-    pub gp_coef: f64,
-    /// Gradient norm of the penalty (per sample).
-    pub gp_norm: GpNorm,
-    /// One-sided label smoothing (true).
-    pub label_smoothing: bool,
-    /// Reward variant: `Saturating` (the paper), `NonSaturating` or `Logit`.
-    pub reward: RewardKind,
-    /// Reward source: the discriminator (imitation) or the environment (plain TRPO/PPO).
-    pub reward_source: RewardSource,
-    /// Discriminator gradient-norm clip after averaging (5, as SAM).
-    pub disc_clip_norm: f64,
-    /// Behavioural-cloning epochs over the demonstrations before training (0: none).
-    pub bc_epochs: usize,
-    /// Behavioural-cloning learning rate (1e-3).
-    pub bc_lr: f64,
-    /// Evaluate every this many iterations (1).
-    pub eval_every: usize,
-    /// Evaluation episodes of the mean action (10).
-    pub eval_episodes: usize,
-    /// Write a checkpoint every this many iterations, and at the end (5 = 61 440 interactions
-    /// with the defaults; 0: only at the end).
-    pub checkpoint_every: usize,
-    /// Complete checkpoints kept (2).
-    pub keep_checkpoints: usize,
-}
-
-impl Default for GailConfig {
-    fn default() -> Self {
-        Self {
-            workers: 4,
-            seed: 0,
-            interactions: 1_000_000,
-            demos: 4,
-            rollout_steps: 1024,
-            g_steps: 3,
-            d_steps: 1,
-            policy_hidden: vec![100, 100],
-            value_hidden: vec![100, 100],
-            activation: Activation::Tanh,
-            init_log_std: 0.0,
-            disc_hidden: vec![100, 100],
-            disc_leaky_slope: 0.2,
-            disc_layer_norm: true,
-            gamma: 0.995,
-            gae_lambda: 0.97,
-            minibatch: 128,
-            entropy_coef: 0.0,
-            normalize_advantages: true,
-            normalize_obs: true,
-            optimizer: PolicyOptimizer::Trpo,
-            max_kl: 0.01,
-            cg_iters: 10,
-            cg_damping: 0.1,
-            line_search_steps: 10,
-            backtrack_ratio: 0.5,
-            kl_tolerance: 1.5,
-            ppo_lr: 3e-4,
-            ppo_epochs: 10,
-            ppo_clip: 0.2,
-            ppo_max_grad_norm: 0.5,
-            ppo_target_kl: None,
-            vf_lr: 1e-3,
-            vf_epochs: 5,
-            disc_lr: 3e-4,
-            gp_coef: 10.0,
-            gp_norm: GpNorm::PerSample,
-            label_smoothing: true,
-            reward: RewardKind::Saturating,
-            reward_source: RewardSource::Discriminator,
-            disc_clip_norm: 5.0,
-            bc_epochs: 0,
-            bc_lr: 1e-3,
-            eval_every: 1,
-            eval_episodes: 10,
-            checkpoint_every: 5,
-            keep_checkpoints: 2,
-        }
-    }
-}
-
-impl GailConfig {
-    /// Interactions of one iteration over all workers.
-    pub fn interactions_per_iteration(&self) -> usize {
-        self.workers * self.rollout_steps * self.g_steps
-    }
-
-    /// The discriminator's training settings from this config.
-    pub fn disc_training(&self) -> DiscTraining {
-        DiscTraining {
-            lr: self.disc_lr,
-            label_smoothing: self.label_smoothing,
-            gp_coef: self.gp_coef,
-            gp_norm: self.gp_norm,
-            clip_norm: self.disc_clip_norm,
-        }
-    }
-
-    /// Checks every field; the error names the first bad one.
-    ///
-    /// # Errors
-    /// [`AlgoError::Config`] naming the field.
-    pub fn validate(&self) -> Result<(), AlgoError> {
-        let bad = |field, value: String, expected| {
-            Err(AlgoError::Config {
-                field,
-                value,
-                expected,
-            })
-        };
-        let counts = [
-            ("workers", self.workers),
-            ("demos", self.demos),
-            ("rollout_steps", self.rollout_steps),
-            ("g_steps", self.g_steps),
-            ("minibatch", self.minibatch),
-            ("eval_every", self.eval_every),
-            ("eval_episodes", self.eval_episodes),
-            ("keep_checkpoints", self.keep_checkpoints),
-            ("cg_iters", self.cg_iters),
-            ("line_search_steps", self.line_search_steps),
-            ("ppo_epochs", self.ppo_epochs),
-        ];
-        for (field, v) in counts {
-            if v == 0 {
-                return bad(field, v.to_string(), "at least 1");
-            }
-        }
-        if self.workers > 64 {
-            return bad("workers", self.workers.to_string(), "at most 64");
-        }
-        if self.interactions < self.interactions_per_iteration() {
-            return bad(
-                "interactions",
-                self.interactions.to_string(),
-                "at least one iteration: workers * rollout_steps * g_steps",
-            );
-        }
-        for (field, h) in [
-            ("policy_hidden", &self.policy_hidden),
-            ("value_hidden", &self.value_hidden),
-            ("disc_hidden", &self.disc_hidden),
-        ] {
-            if h.contains(&0) {
-                return bad(field, format!("{h:?}"), "widths of at least 1");
-            }
-        }
-        let unit = [
-            ("gamma", f64::from(self.gamma)),
-            ("gae_lambda", f64::from(self.gae_lambda)),
-            ("backtrack_ratio", self.backtrack_ratio),
-            ("disc_leaky_slope", self.disc_leaky_slope),
-        ];
-        for (field, v) in unit {
-            if !(0.0..=1.0).contains(&v) {
-                return bad(field, v.to_string(), "a value in [0, 1]");
-            }
-        }
-        if !(self.backtrack_ratio > 0.0 && self.backtrack_ratio < 1.0) {
-            return bad(
-                "backtrack_ratio",
-                self.backtrack_ratio.to_string(),
-                "a value in (0, 1)",
-            );
-        }
-        let positive = [
-            ("max_kl", self.max_kl),
-            ("kl_tolerance", self.kl_tolerance),
-            ("ppo_lr", self.ppo_lr),
-            ("ppo_clip", self.ppo_clip),
-            ("ppo_max_grad_norm", self.ppo_max_grad_norm),
-            ("vf_lr", self.vf_lr),
-            ("disc_lr", self.disc_lr),
-            ("disc_clip_norm", self.disc_clip_norm),
-            ("bc_lr", self.bc_lr),
-        ];
-        for (field, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                return bad(field, v.to_string(), "a finite value > 0");
-            }
-        }
-        let non_negative = [
-            ("cg_damping", self.cg_damping),
-            ("entropy_coef", self.entropy_coef),
-            ("gp_coef", self.gp_coef),
-        ];
-        for (field, v) in non_negative {
-            if !(v.is_finite() && v >= 0.0) {
-                return bad(field, v.to_string(), "a finite value >= 0");
-            }
-        }
-        if let Some(kl) = self.ppo_target_kl
-            && !(kl.is_finite() && kl > 0.0)
-        {
-            return bad(
-                "ppo_target_kl",
-                kl.to_string(),
-                "a finite value > 0, or null",
-            );
-        }
-        if !self.init_log_std.is_finite() {
-            return bad(
-                "init_log_std",
-                self.init_log_std.to_string(),
-                "a finite value",
-            );
-        }
-        Ok(())
-    }
-}
-
 /// A GAIL worker's serde state in a checkpoint.
 #[derive(Serialize, Deserialize)]
 struct GailState {
     rank: usize,
     obs_norm: ObsNormalizer,
     disc_obs_norm: Option<ObsNormalizer>,
-    rng: crate::checkpoint::RngState,
+    rng: crate::run::checkpoint::RngState,
     updates: usize,
     last: GailStats,
 }
@@ -439,10 +124,10 @@ impl<B: AutodiffBackend> GailParts<B, ValueNet<B>, StandardReward<B>> {
         );
         let reward = match cfg.reward_source {
             RewardSource::Discriminator => {
-                let net = crate::MlpConfig::new(obs_dim + act_dim, cfg.disc_hidden.clone(), 1)
+                let net = crate::nn::MlpConfig::new(obs_dim + act_dim, cfg.disc_hidden.clone(), 1)
                     .with_activation(Activation::LeakyRelu(cfg.disc_leaky_slope))
                     .with_layer_norm(cfg.disc_layer_norm)
-                    .with_init(crate::Init::HeNormal)
+                    .with_init(crate::nn::Init::HeNormal)
                     .init_with_rng(device, &mut init_rng);
                 StandardReward::Discriminator(Box::new(Discriminator::from_net(
                     net,
@@ -908,8 +593,8 @@ where
             order.shuffle(&mut self.rng);
             let (mut kl_sum, mut clip_sum, mut surr_sum, mut batches) = (0.0, 0.0, 0.0, 0usize);
             for mb in order.chunks(self.cfg.minibatch) {
-                let xo = crate::modules::gather_rows(obs, self.obs_dim, mb);
-                let xa = crate::modules::gather_rows(acts, act_dim, mb);
+                let xo = crate::nn::gather_rows(obs, self.obs_dim, mb);
+                let xa = crate::nn::gather_rows(acts, act_dim, mb);
                 let lp_old: Vec<f32> = mb.iter().map(|&i| old_logp[i]).collect();
                 let a: Vec<f32> = mb.iter().map(|&i| adv[i]).collect();
                 let dist = self
@@ -978,7 +663,7 @@ where
         for _ in 0..self.cfg.vf_epochs {
             order.shuffle(&mut self.rng);
             for mb in order.chunks(self.cfg.minibatch) {
-                let xo = crate::modules::gather_rows(obs, self.obs_dim, mb);
+                let xo = crate::nn::gather_rows(obs, self.obs_dim, mb);
                 let y: Vec<f32> = mb.iter().map(|&i| returns[i]).collect();
                 let v = self
                     .value
@@ -1022,8 +707,8 @@ where
         'passes: for _ in 0..self.cfg.d_steps {
             order.shuffle(&mut self.rng);
             for mb in order.chunks(self.cfg.minibatch) {
-                let po = crate::modules::gather_rows(obs, self.obs_dim, mb);
-                let pa = crate::modules::gather_rows(env_actions, act_dim, mb);
+                let po = crate::nn::gather_rows(obs, self.obs_dim, mb);
+                let pa = crate::nn::gather_rows(env_actions, act_dim, mb);
                 let (eo, ea) = self.expert.sample(mb.len(), &mut self.rng);
                 let mut parts = [crate::adversarial::DiscPart {
                     policy_obs: &po,
@@ -1089,18 +774,18 @@ where
 }
 
 /// The run loop's view (checkpoints, saved policies) of a worker with the paper's pieces.
-impl<B: AutodiffBackend, G: AllReduce> crate::run_loop::RunWorker for GailWorker<B, G> {
+impl<B: AutodiffBackend, G: AllReduce> crate::run::RunWorker for GailWorker<B, G> {
     type Group = G;
 
     fn save_policy(&self, run_dir: &std::path::Path, suffix: &str) -> Result<(), AlgoError> {
-        crate::gaussian::save_policy(
+        crate::nn::save_policy(
             &self.acting,
             &run_dir.join(format!("policy{suffix}")),
             &self.cfg.policy_hidden,
             self.cfg.activation,
             &self.space,
         )?;
-        crate::files::save_obs_norm(
+        crate::run::save_obs_norm(
             run_dir,
             suffix,
             self.cfg.normalize_obs.then_some(&self.obs_norm),
@@ -1118,13 +803,13 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run_loop::RunWorker for GailWorker
     /// Writes this worker's complete state (policy, value function, discriminator, their Adam
     /// states, normalisers, generator position, counters) into a checkpoint directory.
     fn save_state(&self, dir: &std::path::Path) -> Result<(), AlgoError> {
-        use crate::checkpoint::{module_bytes, optim_bytes, to_msgpack, write_file};
+        use crate::run::checkpoint::{module_bytes, optim_bytes, to_msgpack, write_file};
         let r = GailWorker::rank(self);
         let state = GailState {
             rank: r,
             obs_norm: self.obs_norm.clone(),
             disc_obs_norm: self.reward.discriminator().map(|d| d.obs_norm.clone()),
-            rng: crate::checkpoint::RngState::of(&self.rng),
+            rng: crate::run::checkpoint::RngState::of(&self.rng),
             updates: self.updates,
             last: self.last,
         };
@@ -1150,7 +835,7 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run_loop::RunWorker for GailWorker
             write_file(
                 dir,
                 &format!("w{r}-disc_opt.mpk"),
-                &optim_bytes::<B, crate::Mlp<B>, _>(d.optimizer())?,
+                &optim_bytes::<B, crate::nn::Mlp<B>, _>(d.optimizer())?,
             )?;
         }
         Ok(())
@@ -1160,9 +845,11 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run_loop::RunWorker for GailWorker
     fn load_state(
         &mut self,
         dir: &std::path::Path,
-        files: &[crate::checkpoint::FileEntry],
+        files: &[crate::run::checkpoint::FileEntry],
     ) -> Result<(), AlgoError> {
-        use crate::checkpoint::{from_msgpack, module_from_bytes, optim_from_bytes, read_file};
+        use crate::run::checkpoint::{
+            from_msgpack, module_from_bytes, optim_from_bytes, read_file,
+        };
         let r = GailWorker::rank(self);
         let d = self.device.clone();
         let file = |name: &str| -> Result<(Vec<u8>, std::path::PathBuf), AlgoError> {
@@ -1194,7 +881,8 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run_loop::RunWorker for GailWorker
             let (b, p) = file("disc.mpk")?;
             disc.net = module_from_bytes(disc.net.clone(), b, &p, &d)?;
             let (b, p) = file("disc_opt.mpk")?;
-            let opt = optim_from_bytes::<B, crate::Mlp<B>, _>(disc.optimizer().clone(), b, &p, &d)?;
+            let opt =
+                optim_from_bytes::<B, crate::nn::Mlp<B>, _>(disc.optimizer().clone(), b, &p, &d)?;
             disc.set_optimizer(opt);
             if let Some(n) = state.disc_obs_norm {
                 disc.obs_norm = n;

@@ -1,7 +1,9 @@
 //! A trained policy loaded back from its run directory, ready to act.
 
+use crate::AlgoError;
 use crate::files::io_err;
-use crate::{AlgoError, DeterministicActor, GaussianPolicy, ObsNormalizer, tensor2, values};
+use crate::nn::{DeterministicActor, GaussianPolicy, tensor2, values};
+use crate::normalize::ObsNormalizer;
 use burn::tensor::backend::Backend;
 use sam_core::{Actor, BoxSpace, CoreError};
 use std::path::Path;
@@ -34,11 +36,12 @@ enum Net<B: Backend> {
 /// The noise-free policy a run of `train_sam`, `train_gail` or `train_bc` saved, with the
 /// observation normaliser it was trained with: exactly the policy the run's evaluations used.
 ///
-/// It implements [`Actor`], so it can be rolled out with [`crate::evaluate`] or record new
+/// It implements [`Actor`], so it can be rolled out with [`crate::run::evaluate`] or record new
 /// demonstrations with `sam_data::record`.
 ///
 /// ```no_run
-/// use sam_algos::{Saved, TrainedPolicy, evaluate};
+/// use sam_algos::run::evaluate;
+/// use sam_algos::{Saved, TrainedPolicy};
 /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
 /// let policy = TrainedPolicy::<sam_algos::Cpu>::load(
 ///     "runs/sam/Hopper-v5-s0".as_ref(),
@@ -70,10 +73,10 @@ impl<B: Backend> TrainedPolicy<B> {
         let actor = run_dir.join(format!("actor{s}.mpk"));
         let policy = run_dir.join(format!("policy{s}.mpk"));
         let (net, obs_dim) = if actor.is_file() {
-            let (a, spec) = crate::load_actor::<B>(&actor, device)?;
+            let (a, spec) = crate::nn::load_actor::<B>(&actor, device)?;
             (Net::Deterministic(a), spec.obs_dim)
         } else if policy.is_file() {
-            let (p, spec) = crate::load_policy::<B>(&policy, device)?;
+            let (p, spec) = crate::nn::load_policy::<B>(&policy, device)?;
             let space = if spec.action_low.is_empty() {
                 BoxSpace::new(
                     vec![f32::NEG_INFINITY; spec.act_dim],
@@ -164,5 +167,27 @@ impl<B: Backend> Actor for TrainedPolicy<B> {
             });
         }
         Ok(self.act_unchecked(obs))
+    }
+}
+
+/// Writes `obs_norm{suffix}.json` next to a saved policy when the policy normalises its
+/// observations, and removes a stale one when it does not (a loader applies the file if present).
+pub(crate) fn save_obs_norm(
+    run_dir: &Path,
+    suffix: &str,
+    norm: Option<&crate::normalize::ObsNormalizer>,
+) -> Result<(), AlgoError> {
+    let path = run_dir.join(format!("obs_norm{suffix}.json"));
+    match norm {
+        Some(n) => {
+            let json = serde_json::to_string(n).map_err(|e| crate::files::io_err(&path, e))?;
+            crate::files::write_atomic(&path, json.as_bytes())
+        }
+        None => match std::fs::remove_file(&path) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                Err(crate::files::io_err(&path, e))
+            }
+            _ => Ok(()),
+        },
     }
 }

@@ -1,6 +1,7 @@
 //! What every learner's run shares: worker threads with their envs, evaluation episodes.
 
-use crate::{AlgoError, AllReduce, ThreadGroup};
+use crate::AlgoError;
+use crate::parallel::{AllReduce, ThreadGroup};
 use sam_core::{Env, EnvError};
 
 /// Builds `workers` envs with `make_env(rank)` and an evaluation env `make_env(usize::MAX)` on
@@ -65,7 +66,8 @@ where
                 };
                 s.spawn(move || {
                     let handle = group.clone();
-                    let r = crate::in_pool(pool_threads, || body(group, env, eval)).and_then(|r| r);
+                    let r = crate::parallel::in_pool(pool_threads, || body(group, env, eval))
+                        .and_then(|r| r);
                     if r.is_err() {
                         // The others would wait for this thread forever.
                         handle.abort();
@@ -79,7 +81,7 @@ where
             .map(|h| match h.join() {
                 Ok(r) => Some(r),
                 // Unwound because another thread failed: that thread's error is reported.
-                Err(p) if p.is::<crate::workers::GroupAborted>() => None,
+                Err(p) if p.is::<crate::parallel::GroupAborted>() => None,
                 Err(_) => Some(Err(AlgoError::Io {
                     path: "worker thread".into(),
                     message: "panicked".into(),
@@ -131,4 +133,19 @@ pub(crate) fn eval_episodes<E: Env + ?Sized>(
         out.push((ret, len));
     }
     Ok(out)
+}
+
+/// Runs `episodes` episodes of a deterministic policy; returns `(return, length)` per episode.
+/// The first episode resets with `Some(seed)`. A simulation that becomes unstable ends its
+/// episode (counted with the return so far), as in every trainer's evaluation.
+///
+/// # Errors
+/// [`AlgoError::Env`] for env errors other than instability.
+pub fn evaluate<E: Env + ?Sized>(
+    env: &mut E,
+    policy: &mut dyn FnMut(&[f32]) -> Vec<f32>,
+    episodes: usize,
+    seed: u64,
+) -> Result<Vec<(f64, usize)>, AlgoError> {
+    eval_episodes(env, policy, episodes, seed)
 }

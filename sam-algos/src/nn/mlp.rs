@@ -6,6 +6,7 @@ use burn::nn::{Initializer, LayerNorm, LayerNormConfig, Linear, LinearConfig};
 use burn::tensor::{Tensor, TensorData, activation, backend::Backend};
 use rand::Rng;
 use rand_distr::StandardNormal;
+use rand_distr::{Distribution, Normal};
 use serde::{Deserialize, Serialize};
 
 /// Element-wise activation functions.
@@ -380,7 +381,7 @@ impl<B: Backend> Mlp<B> {
 
     /// Forward-mode derivative: the output and its directional derivative `J v` with respect to
     /// the parameters, where the tangent `v` is a flat vector laid out by `layout` (a
-    /// [`ParamLayout`](crate::ParamLayout) of this network or of a module containing it;
+    /// [`ParamLayout`](crate::optim::ParamLayout) of this network or of a module containing it;
     /// parameters it does not list get a zero tangent). burn's autodiff is reverse-mode and
     /// first-order only, so TRPO's Fisher-vector products `J^T M J v` take `J v` from here and
     /// `J^T (.)` from one backward pass.
@@ -390,7 +391,7 @@ impl<B: Backend> Mlp<B> {
     pub fn jvp(
         &self,
         x: Tensor<B, 2>,
-        layout: &crate::ParamLayout,
+        layout: &crate::optim::ParamLayout,
         v: &[f32],
     ) -> (Tensor<B, 2>, Tensor<B, 2>) {
         let device = x.device();
@@ -463,4 +464,58 @@ impl<B: Backend> Mlp<B> {
             .map(|l| l.weight.id)
             .collect()
     }
+
+    /// Rescales the output layer from return statistics `old` to `new` (`(mu, sigma)` pairs) so
+    /// that `sigma_new * y' + mu_new == sigma * y + mu` (Pop-Art's preserving update): weights
+    /// times `sigma / sigma_new`, bias `(sigma * b + mu - mu_new) / sigma_new`.
+    pub fn rescale_output(self, old: (f64, f64), new: (f64, f64)) -> Self {
+        let (mu, sigma) = old;
+        let (mu_new, sigma_new) = new;
+        let mut net = self;
+        let last = net.layers.len() - 1;
+        let layer = &mut net.layers[last];
+        let w_scale = sigma / sigma_new;
+        let placeholder = Param::from_tensor(layer.weight.val());
+        // detach + require_grad: the rescaled values are new leaves (on an autodiff backend the
+        // optimiser must see them as parameters, not as the output of an operation).
+        layer.weight = std::mem::replace(&mut layer.weight, placeholder)
+            .map(|w| (w * w_scale).detach().require_grad());
+        if let Some(b) = layer.bias.take() {
+            layer.bias = Some(b.map(|b| {
+                ((b * sigma + (mu - mu_new)) / sigma_new)
+                    .detach()
+                    .require_grad()
+            }));
+        }
+        net
+    }
+}
+
+/// A copy of `net` with every linear weight and bias perturbed by independent `N(0, std^2)`
+/// draws from `rng`, layer by layer (weights, then bias); layer norm parameters are left alone,
+/// as in the original code. A negative or NaN `std` perturbs nothing.
+pub fn perturb_mlp<B: Backend, R: Rng + ?Sized>(net: &Mlp<B>, std: f64, rng: &mut R) -> Mlp<B> {
+    let mut out = net.clone();
+    let Ok(normal) = Normal::new(0.0, if std > 0.0 { std } else { 0.0 }) else {
+        return out;
+    };
+    let mut noisy = |t: Tensor<B, 2>| -> Tensor<B, 2> {
+        let dims = t.dims();
+        let n: Vec<f32> = (0..dims[0] * dims[1])
+            .map(|_| normal.sample(rng) as f32)
+            .collect();
+        let device = t.device();
+        t + Tensor::from_data(TensorData::new(n, dims), &device)
+    };
+    for layer in &mut out.layers {
+        let w = noisy(layer.weight.val());
+        layer.weight = Param::from_tensor(w);
+        if let Some(b) = &layer.bias {
+            let v = b.val();
+            let d = v.dims()[0];
+            let nb = noisy(v.reshape([1, d])).reshape([d]);
+            layer.bias = Some(Param::from_tensor(nb));
+        }
+    }
+    out
 }

@@ -7,8 +7,9 @@
 //! mid-write leaves only a `.iter-<N>.tmp` directory behind, which is ignored and removed
 //! later; the previous complete checkpoint stays usable.
 
+use crate::AlgoError;
 use crate::files::{io_err, write_atomic};
-use crate::{AlgoError, AllReduce};
+use crate::parallel::AllReduce;
 use burn::module::Module;
 use burn::optim::Optimizer;
 use burn::record::{FullPrecisionSettings, NamedMpkBytesRecorder, Recorder};
@@ -267,6 +268,19 @@ fn line_complete(text: &str, line: &str) -> bool {
     line.split(',').count() == header_fields
 }
 
+/// When a loop evaluates and checkpoints (the config fields of the same names).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Schedule {
+    /// Evaluate every this many iterations (and after the last).
+    pub eval_every: usize,
+    /// Episodes per evaluation.
+    pub eval_episodes: usize,
+    /// Checkpoint every this many iterations (0: only after the last).
+    pub checkpoint_every: usize,
+    /// Checkpoints kept.
+    pub keep_checkpoints: usize,
+}
+
 /// What a learner's config must offer to be run, checkpointed and resumed.
 pub(crate) trait RunConfig: Serialize + serde::de::DeserializeOwned + Clone {
     /// The name `run.json` and checkpoints record (`"sam"`, `"gail-trpo"`, ...).
@@ -289,7 +303,7 @@ pub(crate) trait RunConfig: Serialize + serde::de::DeserializeOwned + Clone {
     /// Expert trajectories used.
     fn demos(&self) -> usize;
     /// When the loop evaluates and checkpoints.
-    fn schedule(&self) -> crate::run_loop::Schedule;
+    fn schedule(&self) -> Schedule;
     /// Field checks.
     fn check(&self) -> Result<(), AlgoError>;
     /// Version of this learner's checkpoint layout; bumped on incompatible changes.
@@ -316,54 +330,21 @@ macro_rules! run_config_fields {
         fn demos(&self) -> usize {
             self.demos
         }
-        fn schedule(&self) -> crate::run_loop::Schedule {
-            crate::run_loop::Schedule {
+        fn schedule(&self) -> $crate::run::checkpoint::Schedule {
+            $crate::run::checkpoint::Schedule {
                 eval_every: self.eval_every,
                 eval_episodes: self.eval_episodes,
                 checkpoint_every: self.checkpoint_every,
                 keep_checkpoints: self.keep_checkpoints,
             }
         }
-        fn check(&self) -> Result<(), AlgoError> {
+        fn check(&self) -> Result<(), $crate::AlgoError> {
             self.validate()
         }
     };
 }
 
-impl RunConfig for crate::SamConfig {
-    run_config_fields!();
-    const FORMAT: u32 = 2;
-    const FORMAT_CHANGE: &'static str = "format 2 holds one learner and per-collector files \
-        (format 1, of one thread per worker, is no longer read); start the run again, or finish \
-        it with the version that wrote it";
-    fn algorithm(&self) -> &'static str {
-        match self.reward_source {
-            crate::RewardSource::Discriminator => "sam",
-            crate::RewardSource::Environment => "ddpg",
-        }
-    }
-    fn interactions_per_iteration(&self) -> usize {
-        self.workers * self.rollout_steps
-    }
-}
-
-impl RunConfig for crate::GailConfig {
-    run_config_fields!();
-    const FORMAT: u32 = 1;
-    const FORMAT_CHANGE: &'static str = "the first format";
-    fn algorithm(&self) -> &'static str {
-        use crate::{PolicyOptimizer as O, RewardSource as R};
-        match (self.reward_source, self.optimizer) {
-            (R::Discriminator, O::Trpo) => "gail-trpo",
-            (R::Discriminator, O::Ppo) => "gail-ppo",
-            (R::Environment, O::Trpo) => "trpo",
-            (R::Environment, O::Ppo) => "ppo",
-        }
-    }
-    fn interactions_per_iteration(&self) -> usize {
-        crate::GailConfig::interactions_per_iteration(self)
-    }
-}
+pub(crate) use run_config_fields;
 
 /// A checkpoint's description (`meta.json`).
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -578,7 +559,7 @@ where
     std::fs::create_dir_all(run_dir).map_err(|e| io_err(run_dir, e))?;
     let cfg_json = serde_json::to_string_pretty(&cfg).map_err(|e| io_err(run_dir, e))?;
     crate::files::write_atomic(&run_dir.join("config.json"), cfg_json.as_bytes())?;
-    crate::RunInfo::new(
+    crate::run::RunInfo::new(
         algorithm,
         &env_id,
         cfg.seed(),

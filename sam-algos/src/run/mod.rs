@@ -1,0 +1,25 @@
+//! What every trainer's run shares: the run directory and its logs, evaluation, checkpoints
+//! with bit-exact resume, `run.json`, and loading a run's trained policy back.
+//!
+//! - [`RunReport`] (what `train_*` return) and [`Progress`] (what they report while running).
+//! - [`evaluate`]: the one evaluation loop.
+//! - [`RunInfo`] / [`ExpertInfo`]: `run.json`.
+//! - [`TrainedPolicy`] + [`Saved`]: a run's final or best policy, acting as its evaluations did.
+//!
+//! Crate-internal: `checkpoint` (the `RunConfig` a learner's config implements, checkpoint
+//! directories, their files and checksums), the run log and the `RunWorker` trait the SAM and
+//! GAIL loops drive, and the thread runner. Nothing here imports a learner.
+
+pub(crate) mod checkpoint;
+mod info;
+mod log;
+mod runner;
+mod trained;
+
+pub use info::{ExpertInfo, RunInfo};
+pub use log::{Progress, RunReport};
+pub(crate) use log::{RunLog, RunWorker};
+pub use runner::evaluate;
+pub(crate) use runner::{eval_episodes, run_groups, run_workers};
+pub(crate) use trained::save_obs_norm;
+pub use trained::{Saved, TrainedPolicy};
