@@ -12,6 +12,7 @@ use crate::nn::{gather_rows, tensor2, values};
 use crate::normalize::ObsNormalizer;
 use crate::optim::{adam, apply_averaged};
 use crate::parallel::AllReduce;
+use crate::run::checkpoint::FileEntry;
 use burn::module::AutodiffModule;
 use burn::optim::{Adam, GradientsParams, adaptor::OptimizerAdaptor};
 use burn::tensor::{Tensor, activation, backend::AutodiffBackend};
@@ -19,6 +20,7 @@ pub use gp::{GpNorm, gradient_penalty, gradient_penalty_grouped};
 use rand::Rng;
 use sam_core::{RewardModel, Transitions};
 use serde::{Deserialize, Serialize};
+use std::path::Path;
 
 /// Which function of the discriminator's output `D = sigmoid(logit)` is the reward (seed,
 /// section 2; `Logit` is not in the paper).
@@ -197,14 +199,35 @@ impl<B: AutodiffBackend> Discriminator<B> {
         disc_inputs(norm, obs, act, self.obs_dim, self.act_dim)
     }
 
-    /// The Adam state (for checkpoints).
-    pub(crate) fn optimizer(&self) -> &OptimizerAdaptor<Adam, Mlp<B>, B> {
-        &self.opt
+    /// Writes the network and its Adam state into a checkpoint staging directory as
+    /// `{prefix}disc.mpk` and `{prefix}disc_opt.mpk` (its observation statistics travel in the
+    /// learner's state file).
+    pub(crate) fn save_files(&self, dir: &Path, prefix: &str) -> Result<(), AlgoError> {
+        use crate::run::checkpoint::{module_bytes, optim_bytes, write_file};
+        write_file(dir, &format!("{prefix}disc.mpk"), &module_bytes(&self.net)?)?;
+        let opt = optim_bytes::<B, Mlp<B>, _>(&self.opt)?;
+        write_file(dir, &format!("{prefix}disc_opt.mpk"), &opt)?;
+        Ok(())
     }
 
-    /// Replaces the Adam state (when restoring a checkpoint).
-    pub(crate) fn set_optimizer(&mut self, opt: OptimizerAdaptor<Adam, Mlp<B>, B>) {
-        self.opt = opt;
+    /// Restores what [`Discriminator::save_files`] wrote, each file checked against its
+    /// checksum in `files`.
+    pub(crate) fn load_files(
+        &mut self,
+        dir: &Path,
+        prefix: &str,
+        files: &[FileEntry],
+        device: &B::Device,
+    ) -> Result<(), AlgoError> {
+        use crate::run::checkpoint::{module_from_bytes, optim_from_bytes, read_file};
+        let name = format!("{prefix}disc.mpk");
+        let bytes = read_file(dir, &name, files)?;
+        self.net = module_from_bytes(self.net.clone(), bytes, &dir.join(&name), device)?;
+        let name = format!("{prefix}disc_opt.mpk");
+        let bytes = read_file(dir, &name, files)?;
+        self.opt =
+            optim_from_bytes::<B, Mlp<B>, _>(self.opt.clone(), bytes, &dir.join(&name), device)?;
+        Ok(())
     }
 
     /// Rewards for flat `(obs, act)` rows, computed without autodiff.

@@ -831,12 +831,7 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run::RunWorker for GailWorker<B, G
             &optim_bytes::<B, ValueNet<B>, _>(&self.v_opt)?,
         )?;
         if let Some(d) = self.reward.discriminator() {
-            write_file(dir, &format!("w{r}-disc.mpk"), &module_bytes(&d.net)?)?;
-            write_file(
-                dir,
-                &format!("w{r}-disc_opt.mpk"),
-                &optim_bytes::<B, crate::nn::Mlp<B>, _>(d.optimizer())?,
-            )?;
+            d.save_files(dir, &format!("w{r}-"))?;
         }
         Ok(())
     }
@@ -878,12 +873,7 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run::RunWorker for GailWorker<B, G
         let (b, p) = file("value_opt.mpk")?;
         self.v_opt = optim_from_bytes::<B, ValueNet<B>, _>(self.v_opt.clone(), b, &p, &d)?;
         if let Some(disc) = self.reward.discriminator_mut() {
-            let (b, p) = file("disc.mpk")?;
-            disc.net = module_from_bytes(disc.net.clone(), b, &p, &d)?;
-            let (b, p) = file("disc_opt.mpk")?;
-            let opt =
-                optim_from_bytes::<B, crate::nn::Mlp<B>, _>(disc.optimizer().clone(), b, &p, &d)?;
-            disc.set_optimizer(opt);
+            disc.load_files(dir, &format!("w{r}-"), files, &d)?;
             if let Some(n) = state.disc_obs_norm {
                 disc.obs_norm = n;
             }

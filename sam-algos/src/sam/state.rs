@@ -13,7 +13,6 @@ use super::SamStats;
 use super::collector::Collector;
 use super::learner::SamLearner;
 use crate::AlgoError;
-use crate::nn::Mlp;
 use crate::nn::{DeterministicActor, QNetwork};
 use crate::noise::{AdaptiveParamNoise, OuNoise};
 use crate::normalize::{ObsNormalizer, PopArt};
@@ -134,12 +133,7 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run::RunWorker for SamAgent<B, G> 
             )?;
             // The discriminator's files only with the adversarial reward.
             if let Some(disc) = l.reward.discriminator() {
-                write_file(dir, "learner-disc.mpk", &module_bytes(&disc.net)?)?;
-                write_file(
-                    dir,
-                    "learner-disc_opt.mpk",
-                    &optim_bytes::<B, Mlp<B>, _>(disc.optimizer())?,
-                )?;
+                disc.save_files(dir, "learner-")?;
             }
         }
         for c in &self.collectors {
@@ -202,11 +196,7 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run::RunWorker for SamAgent<B, G> 
         let (b, p) = file("learner-critic_opt.mpk".into())?;
         l.critic_opt = optim_from_bytes::<B, QNetwork<B>, _>(l.critic_opt.clone(), b, &p, &d)?;
         if let Some(disc) = l.reward.discriminator_mut() {
-            let (b, p) = file("learner-disc.mpk".into())?;
-            disc.net = module_from_bytes(disc.net.clone(), b, &p, &d)?;
-            let (b, p) = file("learner-disc_opt.mpk".into())?;
-            let opt = optim_from_bytes::<B, Mlp<B>, _>(disc.optimizer().clone(), b, &p, &d)?;
-            disc.set_optimizer(opt);
+            disc.load_files(dir, "learner-", files, &d)?;
             disc.obs_norm = state.disc_obs_norm;
         }
         l.acting = burn::module::AutodiffModule::valid(&l.actor);
