@@ -225,18 +225,24 @@ pub fn resume_run(
 ) -> Result<(), Box<dyn std::error::Error>> {
     let info = sam::algos::run::RunInfo::load(dir)?;
     let demos = args.demos_for(&info.env)?;
-    println!(
-        "resuming {} on {} from {} (newest checkpoint)",
-        info.algorithm,
-        info.env,
-        dir.display()
-    );
+    // Under MPI, rank 0 prints.
+    let lead = sam::algos::parallel::process_rank() == 0;
+    if lead {
+        println!(
+            "resuming {} on {} from {} (newest checkpoint)",
+            info.algorithm,
+            info.env,
+            dir.display()
+        );
+    }
     let report = resume(&info.env, &demos, args.interactions)?;
-    print_outputs(
-        &format!("{} interactions (all sessions)", report.interactions),
-        report.seconds,
-        dir,
-    );
+    if lead {
+        print_outputs(
+            &format!("{} interactions (all sessions)", report.interactions),
+            report.seconds,
+            dir,
+        );
+    }
     Ok(())
 }
 

@@ -24,6 +24,11 @@ pub fn run(
         common: args,
         resume,
     } = Args::parse();
+    // Under `mpirun` (feature `mpi`) every process runs its share of the collectors; rank 0
+    // writes and prints.
+    #[cfg(feature = "mpi")]
+    let _mpi = sam::algos::parallel::mpi::init()?;
+    let lead = sam::algos::parallel::process_rank() == 0;
     if let Some(dir) = resume {
         return resume_run(&args, &dir, |env_id, demos, interactions| {
             resume_sam::<CpuAutodiff, _>(
@@ -45,15 +50,17 @@ pub fn run(
     let demos = args.demos_for(&env_id)?;
     let out = args.out_dir("sam", &env_id, cfg.seed);
     let stats = demos.first(cfg.demos)?.stats()?;
-    println!(
-        "SAM on {env_id}: {} workers, {} interactions, {} expert trajectories (return {:.1} +- {:.1}) -> {}",
-        cfg.workers,
-        cfg.interactions,
-        cfg.demos,
-        stats.return_mean,
-        stats.return_std,
-        out.display()
-    );
+    if lead {
+        println!(
+            "SAM on {env_id}: {} workers, {} interactions, {} expert trajectories (return {:.1} +- {:.1}) -> {}",
+            cfg.workers,
+            cfg.interactions,
+            cfg.demos,
+            stats.return_mean,
+            stats.return_std,
+            out.display()
+        );
+    }
     let report = train_sam::<CpuAutodiff, _>(
         env_factory(&env_id),
         Some(&demos),
@@ -62,10 +69,12 @@ pub fn run(
         &Default::default(),
         &progress_printer(),
     )?;
-    print_outputs(
-        &format!("{} interactions", report.interactions),
-        report.seconds,
-        &out,
-    );
+    if lead {
+        print_outputs(
+            &format!("{} interactions", report.interactions),
+            report.seconds,
+            &out,
+        );
+    }
     Ok(())
 }

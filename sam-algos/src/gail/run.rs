@@ -81,6 +81,13 @@ where
     B: AutodiffBackend,
     F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
 {
+    if crate::parallel::process_count() > 1 {
+        return Err(AlgoError::Config {
+            field: "workers",
+            value: format!("{} MPI processes", crate::parallel::process_count()),
+            expected: "one process for GAIL (its MPI engine is not built yet; use worker threads)",
+        });
+    }
     let cfg = &run.cfg;
     let expert = run.expert.as_ref().map(|d| d.flat_obs_actions());
     crate::run::run_workers(cfg.workers, make_env, |group, mut env, eval_env| {

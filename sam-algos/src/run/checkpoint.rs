@@ -360,8 +360,15 @@ pub(crate) struct RunMeta<C> {
     pub evaluations: Vec<(usize, f64)>,
     pub wall_seconds: f64,
     pub expert_fingerprint: u64,
+    /// Processes of the run (MPI; 1 without), which a resume must match.
+    #[serde(default = "one")]
+    pub processes: usize,
     pub config: C,
     pub files: Vec<FileEntry>,
+}
+
+fn one() -> usize {
+    1
 }
 
 impl<C: RunConfig> RunMeta<C> {
@@ -386,6 +393,7 @@ impl<C: RunConfig> RunMeta<C> {
             evaluations: Vec::new(),
             wall_seconds: 0.0,
             expert_fingerprint: expert_fingerprint(expert),
+            processes: crate::parallel::process_count(),
             config: cfg.clone(),
             files: Vec::new(),
         }
@@ -556,18 +564,21 @@ where
     let env_id = probe.spec().id.clone();
     let space = probe.action_space().clone();
     drop(probe);
-    std::fs::create_dir_all(run_dir).map_err(|e| io_err(run_dir, e))?;
-    let cfg_json = serde_json::to_string_pretty(&cfg).map_err(|e| io_err(run_dir, e))?;
-    crate::files::write_atomic(&run_dir.join("config.json"), cfg_json.as_bytes())?;
-    crate::run::RunInfo::new(
-        algorithm,
-        &env_id,
-        cfg.seed(),
-        cfg.workers(),
-        cfg.interactions(),
-        expert.as_ref(),
-    )?
-    .save(run_dir)?;
+    // One process writes the run's shared files (MPI: rank 0).
+    if crate::parallel::process_rank() == 0 {
+        std::fs::create_dir_all(run_dir).map_err(|e| io_err(run_dir, e))?;
+        let cfg_json = serde_json::to_string_pretty(&cfg).map_err(|e| io_err(run_dir, e))?;
+        crate::files::write_atomic(&run_dir.join("config.json"), cfg_json.as_bytes())?;
+        crate::run::RunInfo::new(
+            algorithm,
+            &env_id,
+            cfg.seed(),
+            cfg.workers(),
+            cfg.interactions(),
+            expert.as_ref(),
+        )?
+        .save(run_dir)?;
+    }
     let meta = RunMeta::fresh(
         algorithm,
         &env_id,
@@ -621,6 +632,14 @@ where
             C::FORMAT_CHANGE
         )));
     }
+    let processes = crate::parallel::process_count();
+    if meta.processes != processes {
+        return Err(bad(format!(
+            "the run was written by {} process(es) and this is {processes}: resume it with the \
+             same count (`mpirun -np {}`, or without mpirun for 1)",
+            meta.processes, meta.processes
+        )));
+    }
     let mut cfg = meta.config.clone();
     if let Some(n) = interactions {
         *cfg.interactions_mut() = n;
@@ -662,15 +681,17 @@ where
             cfg.interactions()
         )));
     }
-    // Rows written after the checkpoint are made again.
+    // Rows written after the checkpoint are made again (by the one process that writes them).
     let (it, n) = (meta.iteration, meta.interactions);
     let col = |f: &[&str], k: usize| f.get(k).and_then(|v| v.parse::<usize>().ok());
-    truncate_csv(&run_dir.join("metrics.csv"), |f| {
-        col(f, 0).is_some_and(|v| v <= it)
-    })?;
-    truncate_csv(&run_dir.join("eval.csv"), |f| {
-        col(f, 1).is_some_and(|v| v <= n)
-    })?;
+    if crate::parallel::process_rank() == 0 {
+        truncate_csv(&run_dir.join("metrics.csv"), |f| {
+            col(f, 0).is_some_and(|v| v <= it)
+        })?;
+        truncate_csv(&run_dir.join("eval.csv"), |f| {
+            col(f, 1).is_some_and(|v| v <= n)
+        })?;
+    }
     let mut continued = meta.clone();
     continued.config = cfg.clone();
     Ok(Opened {

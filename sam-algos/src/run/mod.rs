@@ -20,6 +20,8 @@ pub use info::{ExpertInfo, RunInfo};
 pub use log::{Progress, RunReport};
 pub(crate) use log::{RunLog, RunWorker};
 pub use runner::evaluate;
+#[cfg(feature = "mpi")]
+pub(crate) use runner::run_process;
 pub(crate) use runner::{eval_episodes, run_groups, run_workers};
 pub(crate) use trained::save_obs_norm;
 pub use trained::{Saved, TrainedPolicy};

@@ -149,3 +149,48 @@ pub fn evaluate<E: Env + ?Sized>(
 ) -> Result<Vec<(f64, usize)>, AlgoError> {
     eval_episodes(env, policy, episodes, seed)
 }
+
+/// The MPI counterpart of [`run_groups`]: this process is member `group.rank()` of the world,
+/// builds the envs of its `per_process` collectors (global ranks `rank * per_process ..`) and,
+/// on rank 0, the evaluation env, and runs `body` inside a rayon pool of `pool_threads`. A
+/// failing rank prints its error and aborts the whole job, so that no rank waits for it in a
+/// collective forever. Returns rank 0's result (`None` on the other ranks).
+#[cfg(feature = "mpi")]
+pub(crate) fn run_process<R, F, B>(
+    group: crate::parallel::mpi::MpiGroup,
+    per_process: usize,
+    pool_threads: usize,
+    make_env: F,
+    body: B,
+) -> Result<Option<R>, AlgoError>
+where
+    R: Send,
+    F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
+    B: FnOnce(
+            crate::parallel::mpi::MpiGroup,
+            Vec<Box<dyn Env>>,
+            Option<Box<dyn Env>>,
+        ) -> Result<Option<R>, AlgoError>
+        + Send,
+{
+    let rank = group.rank();
+    let result = (|| {
+        let first = rank * per_process;
+        let envs = (0..per_process)
+            .map(|k| make_env(first + k))
+            .collect::<Result<Vec<_>, _>>()?;
+        let eval = if rank == 0 {
+            Some(make_env(usize::MAX)?)
+        } else {
+            None
+        };
+        crate::parallel::in_pool(pool_threads, move || body(group, envs, eval))?
+    })();
+    match result {
+        Ok(r) => Ok(r),
+        Err(e) => {
+            eprintln!("Error on MPI rank {rank} of {}: {e}", group.size());
+            group.abort(1)
+        }
+    }
+}

@@ -87,7 +87,33 @@ where
     B: AutodiffBackend,
     F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
 {
-    let (cfg, space, obs_dim) = (&run.cfg, &run.space, run.meta.obs_dim);
+    let cfg = &run.cfg;
+    #[cfg(feature = "mpi")]
+    if let Some(group) = crate::parallel::mpi::MpiGroup::world() {
+        // One learner per process over `workers / processes` collectors.
+        let p = group.size();
+        if cfg.threads != 1 || !cfg.workers.is_multiple_of(p) {
+            return Err(AlgoError::Config {
+                field: "workers",
+                value: format!(
+                    "{} workers, {} threads on {p} MPI processes",
+                    cfg.workers, cfg.threads
+                ),
+                expected: "workers divisible by the process count, and threads = 1 under MPI",
+            });
+        }
+        let per = cfg.workers / p;
+        let report =
+            crate::run::run_process(group, per, cfg.update_threads, make_env, |g, envs, eval| {
+                start_agent::<B, _>(g, per, envs, eval, run, run_dir, device, progress)
+            })?;
+        return Ok(report.unwrap_or_else(|| RunReport {
+            evaluations: Vec::new(),
+            interactions: cfg.interactions,
+            seconds: 0.0,
+            run_dir: run_dir.to_path_buf(),
+        }));
+    }
     let per_thread = cfg.workers / cfg.threads;
     crate::run::run_groups(
         cfg.threads,
@@ -95,32 +121,50 @@ where
         cfg.update_threads,
         make_env,
         |group, envs, eval_env| {
-            // Each thread builds the networks from the same seed: identical values, but separate
-            // autodiff leaves (shared leaves would join the threads' autodiff graphs).
-            let nets = SamNetworks::<B>::new(obs_dim, space, cfg, device);
-            let first = group.rank() * per_thread;
-            let learner = SamLearner::<B, _>::new(
-                nets,
-                obs_dim,
-                space,
-                run.expert.as_ref(),
-                cfg.clone(),
-                group,
-                device,
-            )?;
-            let collectors = envs
-                .into_iter()
-                .enumerate()
-                .map(|(k, env)| Collector::new(first + k, env, learner.policy().0, cfg, device))
-                .collect::<Result<Vec<_>, _>>()?;
-            let mut agent = SamAgent {
-                learner,
-                collectors,
-                device: device.clone(),
-            };
-            run_agent(&mut agent, eval_env, run, run_dir, progress)
+            start_agent::<B, _>(
+                group, per_thread, envs, eval_env, run, run_dir, device, progress,
+            )
         },
     )
+}
+
+/// Builds learner `group.rank()` (networks from the seed: identical values in every thread or
+/// process, but separate autodiff leaves) and its collectors (global ranks `rank * per ..`) and
+/// runs it.
+#[allow(clippy::too_many_arguments)]
+fn start_agent<B: AutodiffBackend, G: AllReduce>(
+    group: G,
+    per: usize,
+    envs: Vec<Box<dyn Env>>,
+    eval_env: Option<Box<dyn Env>>,
+    run: &Run,
+    run_dir: &Path,
+    device: &B::Device,
+    progress: &(dyn Fn(&Progress) + Sync),
+) -> Result<Option<SamReport>, AlgoError> {
+    let (cfg, space, obs_dim) = (&run.cfg, &run.space, run.meta.obs_dim);
+    let nets = SamNetworks::<B>::new(obs_dim, space, cfg, device);
+    let first = group.rank() * per;
+    let learner = SamLearner::<B, G>::new(
+        nets,
+        obs_dim,
+        space,
+        run.expert.as_ref(),
+        cfg.clone(),
+        group,
+        device,
+    )?;
+    let collectors = envs
+        .into_iter()
+        .enumerate()
+        .map(|(k, env)| Collector::new(first + k, env, learner.policy().0, cfg, device))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut agent = SamAgent {
+        learner,
+        collectors,
+        device: device.clone(),
+    };
+    run_agent(&mut agent, eval_env, run, run_dir, progress)
 }
 
 fn run_agent<B: AutodiffBackend, G: AllReduce>(

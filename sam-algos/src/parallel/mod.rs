@@ -316,3 +316,25 @@ pub fn in_pool<T: Send>(
         })?;
     Ok(pool.install(f))
 }
+
+#[cfg(feature = "mpi")]
+pub mod mpi;
+
+/// This process's rank among the processes of the run (MPI's world rank with the `mpi` feature
+/// under `mpirun`; 0 otherwise): only rank 0 writes a run directory's shared files.
+pub fn process_rank() -> usize {
+    #[cfg(feature = "mpi")]
+    if let Some(g) = mpi::MpiGroup::world() {
+        return g.rank();
+    }
+    0
+}
+
+/// The number of processes of the run (1 without MPI).
+pub fn process_count() -> usize {
+    #[cfg(feature = "mpi")]
+    if let Some(g) = mpi::MpiGroup::world() {
+        return g.size();
+    }
+    1
+}

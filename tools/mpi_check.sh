@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# SAM over MPI against the one-process engine (docs/MPI.md). Needs openmpi-bin, libopenmpi-dev
+# and libclang-dev. Exits non-zero on any mismatch.
+#  1. `mpirun -np 2` with threads = 1 equals one process with threads = 2, byte for byte
+#     (eval.csv; metrics.csv but for the wall-clock columns).
+#  2. An MPI run resumed under `mpirun -np 2` from an early checkpoint equals the uninterrupted one.
+#  3. Resuming it without mpirun (another process count) is refused.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+cargo build --release --features mpi --example train_sam
+bin=target/release/examples/train_sam
+mpi=(mpirun -np 2)
+if [ "$(id -u)" = 0 ]; then mpi=(mpirun --allow-run-as-root --oversubscribe -np 2); fi
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+args=(--env InvertedPendulum-v5 --interactions 960 --seed 0)
+printf 'threads = 2\ncheckpoint_every = 20\nkeep_checkpoints = 5\n' > "$tmp/threads.toml"
+printf 'checkpoint_every = 20\nkeep_checkpoints = 5\n' > "$tmp/mpi.toml"
+same() { # eval.csv equal and metrics.csv equal without the wall-clock columns
+  cmp "$1/eval.csv" "$2/eval.csv"
+  cmp <(cut -d, -f1,2,4-12 "$1/metrics.csv") <(cut -d, -f1,2,4-12 "$2/metrics.csv")
+}
+"$bin" "${args[@]}" --config "$tmp/threads.toml" --out "$tmp/threads" > /dev/null
+"${mpi[@]}" "$bin" "${args[@]}" --config "$tmp/mpi.toml" --out "$tmp/mpi" > /dev/null
+same "$tmp/threads" "$tmp/mpi" && echo "1. mpirun -np 2 == 2 threads: identical"
+cp -r "$tmp/mpi" "$tmp/resumed"
+rm -rf "$tmp/resumed/checkpoints/iter-000000040" "$tmp/resumed/checkpoints/iter-000000060"
+"${mpi[@]}" "$bin" --resume "$tmp/resumed" > /dev/null
+same "$tmp/mpi" "$tmp/resumed" && echo "2. resumed under mpirun == uninterrupted: identical"
+if "$bin" --resume "$tmp/resumed" > "$tmp/refused.txt" 2>&1; then
+  echo "3. FAILED: a 2-process checkpoint resumed in 1 process"; exit 1
+fi
+grep -q "written by 2 process" "$tmp/refused.txt" && echo "3. other process count refused"
