@@ -5,10 +5,12 @@
 #     (eval.csv; metrics.csv but for the wall-clock columns).
 #  2. An MPI run resumed under `mpirun -np 2` from an early checkpoint equals the uninterrupted one.
 #  3. Resuming it without mpirun (another process count) is refused.
+#  4. GAIL: `mpirun -np 2` with 2 workers equals one process with 2 worker threads.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build --release --features mpi --example train_sam
+cargo build --release --features mpi --example train_sam --example train_gail
 bin=target/release/examples/train_sam
+gail=target/release/examples/train_gail
 mpi=(mpirun -np 2)
 if [ "$(id -u)" = 0 ]; then mpi=(mpirun --allow-run-as-root --oversubscribe -np 2); fi
 tmp=$(mktemp -d)
@@ -31,3 +33,9 @@ if "$bin" --resume "$tmp/resumed" > "$tmp/refused.txt" 2>&1; then
   echo "3. FAILED: a 2-process checkpoint resumed in 1 process"; exit 1
 fi
 grep -q "written by 2 process" "$tmp/refused.txt" && echo "3. other process count refused"
+gargs=(--env InvertedPendulum-v5 --interactions 16384 --seed 0 --workers 2)
+"$gail" "${gargs[@]}" --out "$tmp/gail-threads" > /dev/null
+"${mpi[@]}" "$gail" "${gargs[@]}" --out "$tmp/gail-mpi" > /dev/null
+cmp "$tmp/gail-threads/eval.csv" "$tmp/gail-mpi/eval.csv"
+cmp <(cut -d, -f1-3,5-17 "$tmp/gail-threads/metrics.csv") <(cut -d, -f1-3,5-17 "$tmp/gail-mpi/metrics.csv")
+echo "4. GAIL mpirun -np 2 == 2 worker threads: identical"

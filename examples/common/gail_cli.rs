@@ -29,6 +29,10 @@ pub fn run(
         optimizer,
         resume,
     } = Args::parse();
+    // Under `mpirun` (feature `mpi`) every process runs one worker; rank 0 writes and prints.
+    #[cfg(feature = "mpi")]
+    let _mpi = sam::algos::parallel::mpi::init()?;
+    let lead = sam::algos::parallel::process_rank() == 0;
     if let Some(dir) = resume {
         return resume_run(&args, &dir, |env_id, demos, interactions| {
             resume_gail::<CpuAutodiff, _>(
@@ -57,16 +61,18 @@ pub fn run(
     };
     let out = args.out_dir(algo, &env_id, cfg.seed);
     let stats = demos.first(cfg.demos)?.stats()?;
-    println!(
-        "GAIL ({:?}) on {env_id}: {} workers, {} interactions, {} expert trajectories (return {:.1} +- {:.1}) -> {}",
-        cfg.optimizer,
-        cfg.workers,
-        cfg.interactions,
-        cfg.demos,
-        stats.return_mean,
-        stats.return_std,
-        out.display()
-    );
+    if lead {
+        println!(
+            "GAIL ({:?}) on {env_id}: {} workers, {} interactions, {} expert trajectories (return {:.1} +- {:.1}) -> {}",
+            cfg.optimizer,
+            cfg.workers,
+            cfg.interactions,
+            cfg.demos,
+            stats.return_mean,
+            stats.return_std,
+            out.display()
+        );
+    }
     let report = train_gail::<CpuAutodiff, _>(
         env_factory(&env_id),
         Some(&demos),
@@ -75,10 +81,12 @@ pub fn run(
         &Default::default(),
         &progress_printer(),
     )?;
-    print_outputs(
-        &format!("{} interactions", report.interactions),
-        report.seconds,
-        &out,
-    );
+    if lead {
+        print_outputs(
+            &format!("{} interactions", report.interactions),
+            report.seconds,
+            &out,
+        );
+    }
     Ok(())
 }

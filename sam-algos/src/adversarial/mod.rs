@@ -419,6 +419,12 @@ pub trait RewardLearner<B: AutodiffBackend>: Send {
         update_index: usize,
         device: &B::Device,
     ) -> Result<DiscStats, AlgoError>;
+
+    /// Takes rank 0's parameters (called once when a learner is built; nothing to do for a
+    /// reward without parameters, the default).
+    fn broadcast<G: AllReduce + ?Sized>(&mut self, group: &G) {
+        let _ = group;
+    }
 }
 
 impl<B: AutodiffBackend> RewardLearner<B> for Discriminator<B> {
@@ -441,6 +447,10 @@ impl<B: AutodiffBackend> RewardLearner<B> for Discriminator<B> {
         device: &B::Device,
     ) -> Result<DiscStats, AlgoError> {
         self.step(parts, cfg, group, update_index, device)
+    }
+
+    fn broadcast<G: AllReduce + ?Sized>(&mut self, group: &G) {
+        self.net = crate::parallel::broadcast_module(group, self.net.clone());
     }
 }
 
@@ -557,6 +567,12 @@ impl<B: AutodiffBackend> RewardLearner<B> for StandardReward<B> {
         match self {
             Self::Discriminator(d) => d.step(parts, cfg, group, update_index, device),
             Self::Environment => Ok(DiscStats::default()),
+        }
+    }
+
+    fn broadcast<G: AllReduce + ?Sized>(&mut self, group: &G) {
+        if let Self::Discriminator(d) = self {
+            RewardLearner::<B>::broadcast(d.as_mut(), group);
         }
     }
 }

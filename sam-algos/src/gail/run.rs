@@ -81,26 +81,76 @@ where
     B: AutodiffBackend,
     F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
 {
-    if crate::parallel::process_count() > 1 {
-        return Err(AlgoError::Config {
-            field: "workers",
-            value: format!("{} MPI processes", crate::parallel::process_count()),
-            expected: "one process for GAIL (its MPI engine is not built yet; use worker threads)",
-        });
-    }
     let cfg = &run.cfg;
     let expert = run.expert.as_ref().map(|d| d.flat_obs_actions());
-    crate::run::run_workers(cfg.workers, make_env, |group, mut env, eval_env| {
-        let mut worker = GailWorker::<B, _>::new(
-            cfg.clone(),
-            run.meta.obs_dim,
-            &run.space,
-            expert.clone(),
-            group,
-            device,
-        )?;
-        run_worker(&mut worker, env.as_mut(), eval_env, run, run_dir, progress)
+    let ctx = Ctx {
+        run,
+        run_dir,
+        expert: &expert,
+        progress,
+    };
+    #[cfg(feature = "mpi")]
+    if let Some(group) = crate::parallel::mpi::MpiGroup::world() {
+        // One GAIL worker per process.
+        if cfg.workers != group.size() {
+            return Err(AlgoError::Config {
+                field: "workers",
+                value: format!("{} workers on {} MPI processes", cfg.workers, group.size()),
+                expected: "one GAIL worker per MPI process (--workers = the process count)",
+            });
+        }
+        let report =
+            crate::run::run_process(group, 1, 1, make_env, |g, mut envs, eval| {
+                match envs.pop() {
+                    Some(env) => start_worker::<B, _>(g, env, eval, &ctx, device),
+                    None => Ok(None),
+                }
+            })?;
+        return Ok(report.unwrap_or_else(|| crate::RunReport {
+            evaluations: Vec::new(),
+            interactions: cfg.interactions,
+            seconds: 0.0,
+            run_dir: run_dir.to_path_buf(),
+        }));
+    }
+    crate::run::run_workers(cfg.workers, make_env, |group, env, eval| {
+        start_worker::<B, _>(group, env, eval, &ctx, device)
     })
+}
+
+/// What every worker of a run shares.
+struct Ctx<'a> {
+    run: &'a Run,
+    run_dir: &'a Path,
+    expert: &'a Option<(Vec<f32>, Vec<f32>)>,
+    progress: &'a (dyn Fn(&Progress) + Sync),
+}
+
+/// Builds worker `group.rank()` (networks from the seed, then rank 0's) and runs it.
+fn start_worker<B: AutodiffBackend, G: AllReduce>(
+    group: G,
+    mut env: Box<dyn Env>,
+    eval_env: Option<Box<dyn Env>>,
+    ctx: &Ctx<'_>,
+    device: &B::Device,
+) -> Result<Option<GailReport>, AlgoError> {
+    let run = ctx.run;
+    let mut worker = GailWorker::<B, G>::new(
+        run.cfg.clone(),
+        run.meta.obs_dim,
+        &run.space,
+        ctx.expert.clone(),
+        group,
+        device,
+    )?;
+    run_worker(
+        &mut worker,
+        env.as_mut(),
+        eval_env,
+        run,
+        ctx.run_dir,
+        ctx.progress,
+    )
 }
 
 fn run_worker<B: AutodiffBackend, G: AllReduce>(

@@ -230,6 +230,11 @@ where
         device: &B::Device,
     ) -> Result<Self, AlgoError> {
         cfg.validate()?;
+        // Every worker starts from rank 0's parameters.
+        let mut parts = parts;
+        parts.policy = crate::parallel::broadcast_module(&group, parts.policy);
+        parts.value = crate::parallel::broadcast_module(&group, parts.value);
+        parts.reward.broadcast(&group);
         let act_dim = space.dim();
         let (expert_obs, expert_act) = expert.unwrap_or_default();
         if parts.reward.is_learned() && expert_act.is_empty() {

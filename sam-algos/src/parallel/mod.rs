@@ -18,6 +18,32 @@ pub trait AllReduce: Send {
     fn mean(&self, values: &mut [f32]);
     /// Every worker's `values`, in rank order.
     fn gather(&self, values: &[f32]) -> Vec<Vec<f32>>;
+    /// Replaces `values` by rank 0's (the initial parameters: no member depends on initialising
+    /// exactly as rank 0 did). The default gathers; values of another length are left alone.
+    fn broadcast(&self, values: &mut [f32]) {
+        if self.size() > 1 {
+            let all = self.gather(values);
+            if let Some(first) = all.first().filter(|f| f.len() == values.len()) {
+                values.copy_from_slice(first);
+            }
+        }
+    }
+}
+
+/// `module` with rank 0's parameter values ([`AllReduce::broadcast`]); unchanged in a group of
+/// one.
+pub fn broadcast_module<B, M, G>(group: &G, module: M) -> M
+where
+    B: burn::tensor::backend::Backend,
+    M: burn::module::Module<B>,
+    G: AllReduce + ?Sized,
+{
+    if group.size() <= 1 {
+        return module;
+    }
+    let mut flat = crate::optim::flat_params(&module);
+    group.broadcast(&mut flat);
+    crate::optim::set_flat_params(module, &flat)
 }
 
 /// The trivial group of one worker.

@@ -15,7 +15,7 @@ use crate::AlgoError;
 use mpi::Threading;
 use mpi::datatype::PartitionMut;
 use mpi::topology::SimpleCommunicator;
-use mpi::traits::{Communicator, CommunicatorCollectives};
+use mpi::traits::{Communicator, CommunicatorCollectives, Root};
 
 /// MPI for the lifetime of the program: finalised when dropped. Hold it in `main`.
 pub struct MpiSession {
@@ -105,6 +105,11 @@ impl AllReduce for MpiGroup {
             }
             *v = s / size;
         }
+    }
+    fn broadcast(&self, values: &mut [f32]) {
+        SimpleCommunicator::world()
+            .process_at_rank(0)
+            .broadcast_into(values);
     }
     fn gather(&self, values: &[f32]) -> Vec<Vec<f32>> {
         let world = SimpleCommunicator::world();

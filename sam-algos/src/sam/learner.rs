@@ -264,6 +264,11 @@ where
         device: &B::Device,
     ) -> Result<Self, AlgoError> {
         cfg.validate()?;
+        // Every learner thread or process starts from rank 0's parameters.
+        let mut parts = parts;
+        parts.actor = crate::parallel::broadcast_module(&group, parts.actor);
+        parts.critic = crate::parallel::broadcast_module(&group, parts.critic);
+        parts.reward.broadcast(&group);
         let act_dim = space.dim();
         let (expert_obs, expert_act) = match (expert, parts.reward.is_learned()) {
             (Some(d), _) => d.flat_obs_actions(),
