@@ -6,6 +6,8 @@
 #  2. An MPI run resumed under `mpirun -np 2` from an early checkpoint equals the uninterrupted one.
 #  3. Resuming it without mpirun (another process count) is refused.
 #  4. GAIL: `mpirun -np 2` with 2 workers equals one process with 2 worker threads.
+#  5. One rank failing (rank 1 cannot write its checkpoint files) ends the whole job, no hang,
+#     with that rank's message.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --features mpi --example train_sam --example train_gail
@@ -39,3 +41,10 @@ gargs=(--env InvertedPendulum-v5 --interactions 16384 --seed 0 --workers 2)
 cmp "$tmp/gail-threads/eval.csv" "$tmp/gail-mpi/eval.csv"
 cmp <(cut -d, -f1-3,5-17 "$tmp/gail-threads/metrics.csv") <(cut -d, -f1-3,5-17 "$tmp/gail-mpi/metrics.csv")
 echo "4. GAIL mpirun -np 2 == 2 worker threads: identical"
+mkdir -p "$tmp/fail/checkpoints/.iter-000000020.tmp/c2-state.msgpack"
+if timeout 300 "${mpi[@]}" "$bin" "${args[@]}" --config "$tmp/mpi.toml" --out "$tmp/fail" \
+    > "$tmp/fail.txt" 2>&1; then
+  echo "5. FAILED: the job succeeded although rank 1 could not write"; exit 1
+fi
+grep -q "Error on MPI rank 1 of 2: .*c2-state.msgpack" "$tmp/fail.txt"
+echo "5. a failing rank ends the job with its message: $(tr '\r' '\n' < "$tmp/fail.txt" | grep -m1 -o 'Error on MPI rank 1.*')"
