@@ -106,12 +106,9 @@ where
                     None => Ok(None),
                 }
             })?;
-        return Ok(report.unwrap_or_else(|| crate::RunReport {
-            evaluations: Vec::new(),
-            interactions: cfg.interactions,
-            seconds: 0.0,
-            run_dir: run_dir.to_path_buf(),
-        }));
+        return Ok(
+            report.unwrap_or_else(|| crate::RunReport::of_other_rank(cfg.interactions, run_dir))
+        );
     }
     crate::run::run_workers(cfg.workers, make_env, |group, env, eval| {
         start_worker::<B, _>(group, env, eval, &ctx, device)

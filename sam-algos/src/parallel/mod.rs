@@ -265,6 +265,55 @@ pub(crate) fn gather_parts<G: AllReduce + ?Sized>(group: &G, parts: &[Vec<f32>])
     out
 }
 
+/// Runs `f` inside a one-thread rayon pool: burn's CPU backends hand every op to rayon, and for
+/// networks this small the hand-offs cost more than they save (3-7x slower, burn-notes).
+///
+/// # Errors
+/// [`crate::AlgoError::Io`] if the pool cannot be built.
+pub fn single_threaded<T: Send>(f: impl FnOnce() -> T + Send) -> Result<T, crate::AlgoError> {
+    in_pool(1, f)
+}
+
+/// Runs `f` inside a rayon pool of `threads` threads (see [`single_threaded`]).
+///
+/// # Errors
+/// [`crate::AlgoError::Io`] if the pool cannot be built.
+pub fn in_pool<T: Send>(
+    threads: usize,
+    f: impl FnOnce() -> T + Send,
+) -> Result<T, crate::AlgoError> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.max(1))
+        .build()
+        .map_err(|e| crate::AlgoError::Io {
+            path: "rayon pool".into(),
+            message: e.to_string(),
+        })?;
+    Ok(pool.install(f))
+}
+
+#[cfg(feature = "mpi")]
+pub mod mpi;
+
+/// This process's rank among the processes of the run (MPI's world rank with the `mpi` feature
+/// under `mpirun`; 0 otherwise): only rank 0 writes a run directory's shared files.
+pub fn process_rank() -> usize {
+    #[cfg(feature = "mpi")]
+    if let Some(g) = mpi::MpiGroup::world() {
+        return g.rank();
+    }
+    0
+}
+
+/// The number of processes of the run (1 without MPI).
+pub fn process_count() -> usize {
+    #[cfg(feature = "mpi")]
+    if let Some(g) = mpi::MpiGroup::world() {
+        return g.size();
+    }
+    1
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -314,53 +363,4 @@ mod tests {
             vec![vec![5.0], vec![]]
         );
     }
-}
-
-/// Runs `f` inside a one-thread rayon pool: burn's CPU backends hand every op to rayon, and for
-/// networks this small the hand-offs cost more than they save (3-7x slower, burn-notes).
-///
-/// # Errors
-/// [`crate::AlgoError::Io`] if the pool cannot be built.
-pub fn single_threaded<T: Send>(f: impl FnOnce() -> T + Send) -> Result<T, crate::AlgoError> {
-    in_pool(1, f)
-}
-
-/// Runs `f` inside a rayon pool of `threads` threads (see [`single_threaded`]).
-///
-/// # Errors
-/// [`crate::AlgoError::Io`] if the pool cannot be built.
-pub fn in_pool<T: Send>(
-    threads: usize,
-    f: impl FnOnce() -> T + Send,
-) -> Result<T, crate::AlgoError> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads.max(1))
-        .build()
-        .map_err(|e| crate::AlgoError::Io {
-            path: "rayon pool".into(),
-            message: e.to_string(),
-        })?;
-    Ok(pool.install(f))
-}
-
-#[cfg(feature = "mpi")]
-pub mod mpi;
-
-/// This process's rank among the processes of the run (MPI's world rank with the `mpi` feature
-/// under `mpirun`; 0 otherwise): only rank 0 writes a run directory's shared files.
-pub fn process_rank() -> usize {
-    #[cfg(feature = "mpi")]
-    if let Some(g) = mpi::MpiGroup::world() {
-        return g.rank();
-    }
-    0
-}
-
-/// The number of processes of the run (1 without MPI).
-pub fn process_count() -> usize {
-    #[cfg(feature = "mpi")]
-    if let Some(g) = mpi::MpiGroup::world() {
-        return g.size();
-    }
-    1
 }

@@ -64,6 +64,19 @@ pub struct RunReport {
     pub run_dir: PathBuf,
 }
 
+impl RunReport {
+    /// What a process other than rank 0 of an MPI run reports: it neither evaluates nor times.
+    #[cfg(feature = "mpi")]
+    pub(crate) fn of_other_rank(interactions: usize, run_dir: &Path) -> Self {
+        Self {
+            evaluations: Vec::new(),
+            interactions,
+            seconds: 0.0,
+            run_dir: run_dir.to_path_buf(),
+        }
+    }
+}
+
 /// A worker a run loop drives: its whole training state can be written into and read back from
 /// a checkpoint, and it acts without noise for evaluations.
 pub(crate) trait RunWorker {

@@ -107,12 +107,9 @@ where
             crate::run::run_process(group, per, cfg.update_threads, make_env, |g, envs, eval| {
                 start_agent::<B, _>(g, per, envs, eval, run, run_dir, device, progress)
             })?;
-        return Ok(report.unwrap_or_else(|| RunReport {
-            evaluations: Vec::new(),
-            interactions: cfg.interactions,
-            seconds: 0.0,
-            run_dir: run_dir.to_path_buf(),
-        }));
+        return Ok(
+            report.unwrap_or_else(|| crate::RunReport::of_other_rank(cfg.interactions, run_dir))
+        );
     }
     let per_thread = cfg.workers / cfg.threads;
     crate::run::run_groups(
