@@ -565,7 +565,7 @@ impl<B: AutodiffBackend> RewardLearner<B> for StandardReward<B> {
         device: &B::Device,
     ) -> Result<DiscStats, AlgoError> {
         match self {
-            Self::Discriminator(d) => d.step(parts, cfg, group, update_index, device),
+            Self::Discriminator(d) => d.train(parts, cfg, group, update_index, device),
             Self::Environment => Ok(DiscStats::default()),
         }
     }
@@ -575,6 +575,36 @@ impl<B: AutodiffBackend> RewardLearner<B> for StandardReward<B> {
             RewardLearner::<B>::broadcast(d.as_mut(), group);
         }
     }
+}
+
+/// Scores flat transition rows (row-major, `env_reward.len()` rows) with `model`: one reward
+/// per row, or [`AlgoError::Config`] if the model returns another count. What SAM's re-scoring
+/// and GAIL's rollouts call.
+pub(crate) fn score_rows<B: burn::tensor::backend::Backend, M: RewardModel<B> + ?Sized>(
+    model: &M,
+    (obs, act, next_obs): (&[f32], &[f32], &[f32]),
+    env_reward: &[f32],
+    device: &B::Device,
+) -> Result<Vec<f32>, AlgoError> {
+    let n = env_reward.len();
+    if n == 0 {
+        return Ok(Vec::new());
+    }
+    let (od, ad) = (obs.len() / n, act.len() / n);
+    let scored = values(model.reward(&Transitions {
+        obs: tensor2(obs, od, device),
+        action: tensor2(act, ad, device),
+        next_obs: tensor2(next_obs, od, device),
+        env_reward: tensor2(env_reward, 1, device),
+    }));
+    if scored.len() != n {
+        return Err(AlgoError::Config {
+            field: "reward",
+            value: format!("{} rewards for {n} transitions", scored.len()),
+            expected: "a reward model returning one reward per transition ([batch, 1])",
+        });
+    }
+    Ok(scored)
 }
 
 /// The discriminator's input rows `[normalised obs, action]` from flat observations and actions.

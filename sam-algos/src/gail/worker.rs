@@ -21,10 +21,7 @@ use burn::tensor::{Tensor, backend::AutodiffBackend};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng, rngs::StdRng};
 use rand_distr::StandardNormal;
-use sam_core::{
-    BoxSpace, DiagGaussian, Env, EnvError, RewardModel, StochasticPolicy, Transitions,
-    ValueFunction,
-};
+use sam_core::{BoxSpace, DiagGaussian, Env, EnvError, StochasticPolicy, ValueFunction};
 use sam_data::{RolloutBuffer, RolloutStep};
 use serde::{Deserialize, Serialize};
 
@@ -355,21 +352,12 @@ where
         next_obs: &[f32],
         env_rewards: &[f32],
     ) -> Result<Vec<f32>, AlgoError> {
-        let d = &self.device;
-        let r = values(self.reward.scorer().reward(&Transitions {
-            obs: tensor2(obs, self.obs_dim, d),
-            action: tensor2(env_actions, self.space.dim(), d),
-            next_obs: tensor2(next_obs, self.obs_dim, d),
-            env_reward: tensor2(env_rewards, 1, d),
-        }));
-        if r.len() != env_rewards.len() {
-            return Err(AlgoError::Config {
-                field: "reward",
-                value: format!("{} rewards for {} transitions", r.len(), env_rewards.len()),
-                expected: "a reward model returning one reward per transition ([batch, 1])",
-            });
-        }
-        Ok(r)
+        crate::adversarial::score_rows(
+            &self.reward.scorer(),
+            (obs, env_actions, next_obs),
+            env_rewards,
+            &self.device,
+        )
     }
 
     /// Collects exactly `rollout_steps` stored steps from `env`, starting at `obs` (updated to

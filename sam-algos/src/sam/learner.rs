@@ -14,7 +14,7 @@ use super::SamConfig;
 use super::collector::Collector;
 use crate::AlgoError;
 use crate::adversarial::{
-    DiscPart, Discriminator, ExpertRows, RewardLearner, RewardSource, StandardReward,
+    DiscPart, Discriminator, ExpertRows, RewardLearner, RewardSource, StandardReward, score_rows,
 };
 use crate::nn::{Activation, Init, Mlp, MlpConfig};
 use crate::nn::{DeterministicActor, QNetwork, tensor2, values};
@@ -26,7 +26,7 @@ use burn::module::AutodiffModule;
 use burn::optim::{Adam, GradientsParams, adaptor::OptimizerAdaptor};
 use burn::tensor::{Tensor, backend::AutodiffBackend};
 use rand::{SeedableRng, rngs::StdRng};
-use sam_core::{BoxSpace, Critic, PerturbablePolicy, Policy, RewardModel, Transitions};
+use sam_core::{BoxSpace, Critic, PerturbablePolicy, Policy};
 use sam_data::{Batch, Demonstrations, NStep, NStepWindows};
 use serde::{Deserialize, Serialize};
 
@@ -640,24 +640,7 @@ where
             needed.push(need);
         }
         if !env_reward.is_empty() {
-            let (od, ad) = (obs.len() / env_reward.len(), act.len() / env_reward.len());
-            let scored = values(scorer.reward(&Transitions {
-                obs: tensor2(&obs, od, device),
-                action: tensor2(&act, ad, device),
-                next_obs: tensor2(&next_obs, od, device),
-                env_reward: tensor2(&env_reward, 1, device),
-            }));
-            if scored.len() != env_reward.len() {
-                return Err(AlgoError::Config {
-                    field: "reward",
-                    value: format!(
-                        "{} rewards for {} transitions",
-                        scored.len(),
-                        env_reward.len()
-                    ),
-                    expected: "a reward model returning one reward per transition ([batch, 1])",
-                });
-            }
+            let scored = score_rows(scorer, (&obs, &act, &next_obs), &env_reward, device)?;
             let mut at = 0;
             for (c, need) in collectors.iter_mut().zip(&needed) {
                 for &i in need {
