@@ -46,5 +46,9 @@ if timeout 300 "${mpi[@]}" "$bin" "${args[@]}" --config "$tmp/mpi.toml" --out "$
     > "$tmp/fail.txt" 2>&1; then
   echo "5. FAILED: the job succeeded although rank 1 could not write"; exit 1
 fi
-grep -q "Error on MPI rank 1 of 2: .*c2-state.msgpack" "$tmp/fail.txt"
-echo "5. a failing rank ends the job with its message: $(tr '\r' '\n' < "$tmp/fail.txt" | grep -m1 -o 'Error on MPI rank 1.*')"
+# The first rank to abort wins the race to the terminal: rank 1 with its own error, or rank 0
+# with rank 1's error carried in the checkpoint's status exchange. Either names the file.
+if ! grep -q "Error on MPI rank [01] of 2: .*c2-state.msgpack: Is a directory" "$tmp/fail.txt"; then
+  echo "5. FAILED: no rank reported rank 1's error:"; cat "$tmp/fail.txt"; exit 1
+fi
+echo "5. a failing rank ends the job with its message: $(tr '\r' '\n' < "$tmp/fail.txt" | grep -m1 -o 'Error on MPI rank [01] of 2: .*c2-state.msgpack.*')"

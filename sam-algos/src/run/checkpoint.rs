@@ -464,12 +464,12 @@ pub(crate) fn write_collective<G: AllReduce + ?Sized, C: Serialize + Clone>(
         save(&dir)?;
         Ok(dir)
     });
-    let status = group.gather(&[f32::from(u8::from(written.is_ok()))]);
+    let failed = first_failure(group, &written);
     let dir = written?;
-    if let Some(k) = status.iter().position(|v| v[0] == 0.0) {
+    if let Some((k, why)) = failed {
         return Err(ckpt_err(
             &dir,
-            format!("worker {k} could not write its part"),
+            format!("worker {k} could not write its part: {why}"),
         ));
     }
     let committed = if group.rank() == 0 {
@@ -477,12 +477,39 @@ pub(crate) fn write_collective<G: AllReduce + ?Sized, C: Serialize + Clone>(
     } else {
         Ok(())
     };
-    let status = group.gather(&[f32::from(u8::from(committed.is_ok()))]);
+    let failed = first_failure(group, &committed);
     committed?;
-    if status[0][0] == 0.0 {
-        return Err(ckpt_err(&dir, "worker 0 could not commit the checkpoint"));
+    if let Some((_, why)) = failed {
+        return Err(ckpt_err(
+            &dir,
+            format!("worker 0 could not commit the checkpoint: {why}"),
+        ));
     }
     Ok(())
+}
+
+/// The first member whose `result` is an error, with that error's message: every member learns
+/// why another one failed, so the one whose report reaches the user first (under MPI, the first
+/// to abort the job) names the real cause. Messages travel as one byte per value (at most 1 KiB).
+fn first_failure<G: AllReduce + ?Sized, T>(
+    group: &G,
+    result: &Result<T, AlgoError>,
+) -> Option<(usize, String)> {
+    let msg: Vec<f32> = match result {
+        Ok(_) => vec![1.0],
+        Err(e) => std::iter::once(0.0)
+            .chain(e.to_string().bytes().take(1024).map(f32::from))
+            .collect(),
+    };
+    group
+        .gather(&msg)
+        .into_iter()
+        .enumerate()
+        .find(|(_, m)| m.first() != Some(&1.0))
+        .map(|(k, m)| {
+            let bytes: Vec<u8> = m.iter().skip(1).map(|&b| b as u8).collect();
+            (k, String::from_utf8_lossy(&bytes).into_owned())
+        })
 }
 
 fn commit<C: Serialize + Clone>(
@@ -701,4 +728,40 @@ where
         space,
         expert,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::parallel::ThreadGroup;
+
+    #[test]
+    fn every_member_learns_which_member_failed_and_why() {
+        let reports: Vec<Option<(usize, String)>> = std::thread::scope(|s| {
+            let handles: Vec<_> = ThreadGroup::new(3)
+                .into_iter()
+                .map(|g| {
+                    s.spawn(move || {
+                        let mine: Result<(), AlgoError> = if g.rank() == 0 {
+                            Ok(())
+                        } else {
+                            Err(ckpt_err(
+                                Path::new("x"),
+                                format!("disk full on member {}", g.rank()),
+                            ))
+                        };
+                        first_failure(&g, &mine)
+                    })
+                })
+                .collect();
+            handles.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        for r in &reports {
+            let (k, why) = r.as_ref().expect("a failure is reported");
+            assert_eq!(*k, 1);
+            assert!(why.ends_with("disk full on member 1"), "{why}");
+        }
+        let ok = first_failure(&crate::parallel::Single, &Ok::<(), AlgoError>(()));
+        assert_eq!(ok, None);
+    }
 }
