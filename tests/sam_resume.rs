@@ -55,21 +55,33 @@ fn read(dir: &Path, f: &str) -> Vec<u8> {
 
 #[test]
 fn resuming_from_a_checkpoint_equals_an_uninterrupted_run() {
-    resume_equals_uninterrupted(1);
+    resume_equals_uninterrupted(1, true);
+}
+
+/// With the rewards stored at collection (`rescore_rewards = false`) the stored rewards are
+/// part of the state: a resumed run that re-scored its replay would diverge.
+#[test]
+fn resuming_with_stored_rewards_equals_an_uninterrupted_run() {
+    resume_equals_uninterrupted(1, false);
 }
 
 /// The same with the two collectors split over two learner threads (each thread writes its
 /// collector's files; thread 0 the learner's).
 #[test]
 fn resuming_a_two_thread_run_equals_an_uninterrupted_one() {
-    resume_equals_uninterrupted(2);
+    resume_equals_uninterrupted(2, true);
 }
 
-fn resume_equals_uninterrupted(threads: usize) {
-    let (a, b) = (tmp(&format!("a{threads}")), tmp(&format!("b{threads}")));
+fn resume_equals_uninterrupted(threads: usize, rescore_rewards: bool) {
+    let name = |x: &str| tmp(&format!("{x}{threads}{rescore_rewards}"));
+    let (a, b) = (name("a"), name("b"));
     let d = demos();
     let dev = Default::default();
-    let cfg = || SamConfig { threads, ..cfg() };
+    let cfg = || SamConfig {
+        threads,
+        rescore_rewards,
+        ..cfg()
+    };
     train_sam::<CpuAutodiff, _>(
         env_maker("InvertedPendulum-v5"),
         Some(&d),

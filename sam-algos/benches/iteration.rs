@@ -1,7 +1,10 @@
 //! One full SAM iteration at Hopper sizes with full 96-step windows (every collector's replay
-//! pre-filled with 1 000-step expert episodes), W = 1, 2, 4 collectors: the batched learner (one
-//! learner thread, a compute pool of 2) against the engine of one learner thread per collector
-//! averaging gradients (`threads = W`, one-thread pools: the engine before the batched learner).
+//! pre-filled with 32 1 000-step expert episodes, the four shipped ones eight times: a replay
+//! as after ~130 000 interactions, where sampled windows rarely overlap), W = 1, 2, 4
+//! collectors: the batched learner (one learner thread, a compute pool of 2) against the engine
+//! of one learner thread per collector averaging gradients (`threads = W`, one-thread pools: the
+//! engine before the batched learner), and at W = 4 the batched learner with the rewards stored
+//! at collection (`rescore_rewards = false`, the authors' timing).
 //! An iteration is 4 env steps per collector and 20 training steps of 1 discriminator and 3
 //! actor-critic updates. Also the window re-scoring alone (4 x 32 x 96 = 12 288 rows through the
 //! 64-64 discriminator) against its FLOP count and this machine's single-core matmul rate.
@@ -52,7 +55,7 @@ fn setup<G: AllReduce>(
         .map(|k| Collector::new(k, env(), learner.policy().0, cfg, &dev).unwrap())
         .collect();
     for c in &mut collectors {
-        for t in &d.trajectories {
+        for t in d.trajectories.iter().cycle().take(32) {
             for i in 0..t.len() {
                 let (o, a) = (obs_dim, space.dim());
                 c.store(Transition {
@@ -79,14 +82,18 @@ fn iteration<G: AllReduce>(l: &mut SamLearner<B, G>, c: &mut [Collector<Cpu>]) {
 }
 
 /// `iters` iterations of the batched learner over `w` collectors.
-fn batched(w: usize, iters: u64, d: &Demonstrations) -> Duration {
+fn batched(w: usize, rescore_rewards: bool, iters: u64, d: &Demonstrations) -> Duration {
     let cfg = SamConfig {
         workers: w,
+        rescore_rewards,
         ..SamConfig::default()
     };
     in_pool(cfg.update_threads, || {
         let (mut l, mut c) = setup(&cfg, Single, 0..w, d);
-        iteration(&mut l, &mut c); // warm-up
+        // Warm-up (with stored rewards, this also scores the pre-filled rows once).
+        for _ in 0..3 {
+            iteration(&mut l, &mut c);
+        }
         let t = Instant::now();
         for _ in 0..iters {
             iteration(&mut l, &mut c);
@@ -135,8 +142,15 @@ fn bench_iteration(c: &mut Criterion) {
     g.sample_size(10).measurement_time(Duration::from_secs(20));
     for w in [1usize, 2, 4] {
         g.bench_with_input(BenchmarkId::new("batched", w), &w, |b, &w| {
-            b.iter_custom(|iters| batched(w, iters, &d))
+            b.iter_custom(|iters| batched(w, true, iters, &d))
         });
+        if w == 4 {
+            g.bench_with_input(
+                BenchmarkId::new("batched_stored_rewards", w),
+                &w,
+                |b, &w| b.iter_custom(|iters| batched(w, false, iters, &d)),
+            );
+        }
         g.bench_with_input(BenchmarkId::new("thread_per_worker", w), &w, |b, &w| {
             b.iter_custom(|iters| threaded(w, iters, &d))
         });

@@ -577,34 +577,56 @@ impl<B: AutodiffBackend> RewardLearner<B> for StandardReward<B> {
     }
 }
 
+/// Rows per forward when [`score_rows`] splits a large batch: big enough that burn's per-op
+/// cost is small against the arithmetic, small enough that a layer's activations stay in cache.
+/// Fixed, so the chunks (and the rewards) do not depend on the number of threads.
+const SCORE_CHUNK_ROWS: usize = 2048;
+
 /// Scores flat transition rows (row-major, `env_reward.len()` rows) with `model`: one reward
 /// per row, or [`AlgoError::Config`] if the model returns another count. What SAM's re-scoring
-/// and GAIL's rollouts call.
-pub(crate) fn score_rows<B: burn::tensor::backend::Backend, M: RewardModel<B> + ?Sized>(
+/// and GAIL's rollouts call. Batches above [`SCORE_CHUNK_ROWS`] rows are scored in chunks of
+/// that size on the current rayon pool's threads.
+pub(crate) fn score_rows<B, M>(
     model: &M,
     (obs, act, next_obs): (&[f32], &[f32], &[f32]),
     env_reward: &[f32],
     device: &B::Device,
-) -> Result<Vec<f32>, AlgoError> {
+) -> Result<Vec<f32>, AlgoError>
+where
+    B: burn::tensor::backend::Backend,
+    M: RewardModel<B> + Sync + ?Sized,
+{
+    use rayon::prelude::*;
     let n = env_reward.len();
     if n == 0 {
         return Ok(Vec::new());
     }
     let (od, ad) = (obs.len() / n, act.len() / n);
-    let scored = values(model.reward(&Transitions {
-        obs: tensor2(obs, od, device),
-        action: tensor2(act, ad, device),
-        next_obs: tensor2(next_obs, od, device),
-        env_reward: tensor2(env_reward, 1, device),
-    }));
-    if scored.len() != n {
-        return Err(AlgoError::Config {
-            field: "reward",
-            value: format!("{} rewards for {n} transitions", scored.len()),
-            expected: "a reward model returning one reward per transition ([batch, 1])",
-        });
+    let score = |from: usize, to: usize| {
+        let scored = values(model.reward(&Transitions {
+            obs: tensor2(&obs[from * od..to * od], od, device),
+            action: tensor2(&act[from * ad..to * ad], ad, device),
+            next_obs: tensor2(&next_obs[from * od..to * od], od, device),
+            env_reward: tensor2(&env_reward[from..to], 1, device),
+        }));
+        if scored.len() == to - from {
+            Ok(scored)
+        } else {
+            Err(AlgoError::Config {
+                field: "reward",
+                value: format!("{} rewards for {} transitions", scored.len(), to - from),
+                expected: "a reward model returning one reward per transition ([batch, 1])",
+            })
+        }
+    };
+    if n <= SCORE_CHUNK_ROWS {
+        return score(0, n);
     }
-    Ok(scored)
+    let parts = (0..n.div_ceil(SCORE_CHUNK_ROWS))
+        .into_par_iter()
+        .map(|k| score(k * SCORE_CHUNK_ROWS, ((k + 1) * SCORE_CHUNK_ROWS).min(n)))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(parts.concat())
 }
 
 /// The discriminator's input rows `[normalised obs, action]` from flat observations and actions.

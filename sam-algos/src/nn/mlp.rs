@@ -288,12 +288,10 @@ impl<B: Backend> Mlp<B> {
         self.layers.len() - 1
     }
 
+    /// `x W + b` through burn's `linear` op: one autodiff node with its own backward instead of
+    /// a matmul, a broadcast and an add.
     fn affine(layer: &Linear<B>, x: Tensor<B, 2>) -> Tensor<B, 2> {
-        let y = x.matmul(layer.weight.val());
-        match &layer.bias {
-            Some(b) => y + b.val().unsqueeze_dim(0),
-            None => y,
-        }
+        layer.forward(x)
     }
 
     fn norm(&self, k: usize, a: Tensor<B, 2>) -> (Tensor<B, 2>, Tensor<B, 2>, Tensor<B, 2>) {
@@ -308,16 +306,36 @@ impl<B: Backend> Mlp<B> {
         (y, inv_std, xhat)
     }
 
+    /// The hidden activation. Without autodiff (inference: actors acting, target networks,
+    /// re-scoring) the backend's one-pass kernel; with it, the form whose backward is cheap.
+    fn activate(&self, z: Tensor<B, 2>, inference: bool) -> Tensor<B, 2> {
+        match self.activation {
+            Activation::LeakyRelu(s) if inference => activation::leaky_relu(z, s),
+            a => a.apply(z),
+        }
+    }
+
+    /// Hidden layer `k`'s layer norm. Without autodiff the backend's own kernel (one fused
+    /// pass per row on burn-flex); with it, the decomposition `forward_trace` mirrors.
+    fn normalize(&self, k: usize, a: Tensor<B, 2>, inference: bool) -> Tensor<B, 2> {
+        if inference {
+            self.norms[k].forward(a)
+        } else {
+            self.norm(k, a).0
+        }
+    }
+
     /// The forward pass.
     ///
     /// # Shapes
     /// - `x`: `[batch, input]`; output `[batch, output]`
     pub fn forward(&self, x: Tensor<B, 2>) -> Tensor<B, 2> {
+        let inference = !B::ad_enabled(&x.device());
         let mut h = x;
         for k in 0..self.depth() {
-            h = self.activation.apply(Self::affine(&self.layers[k], h));
+            h = self.activate(Self::affine(&self.layers[k], h), inference);
             if !self.norms.is_empty() {
-                h = self.norm(k, h).0;
+                h = self.normalize(k, h, inference);
             }
         }
         self.output_activation
@@ -408,18 +426,22 @@ impl<B: Backend> Mlp<B> {
             }
             dz
         };
+        // The primal values exactly as `forward` computes them; the tangents from the
+        // decomposed layer norm.
+        let inference = !B::ad_enabled(&device);
         let mut h = x;
         let mut dh: Option<Tensor<B, 2>> = None;
         for k in 0..self.depth() {
             let layer = &self.layers[k];
             let dz = tangent_affine(layer, h.clone(), dh.take());
             let z = Self::affine(layer, h);
-            let mut a = self.activation.apply(z.clone());
+            let mut a = self.activate(z.clone(), inference);
             let mut da = self.activation.derivative(z) * dz;
             if !self.norms.is_empty() {
                 let ln = &self.norms[k];
                 let width = ln.gamma.val().dims()[0];
-                let (y, inv_std, xhat) = self.norm(k, a);
+                let (_, inv_std, xhat) = self.norm(k, a.clone());
+                let y = self.normalize(k, a, inference);
                 // d xhat = inv_std * (da - mean(da) - xhat * mean(xhat * da)).
                 let m1 = da.clone().mean_dim(1);
                 let m2 = (da.clone() * xhat.clone()).mean_dim(1);

@@ -37,7 +37,15 @@ pub struct Collector<B: Backend, P = DeterministicActor<B>> {
     /// learner's current discriminator version (0: never valid).
     pub(crate) reward_cache: Vec<f32>,
     pub(crate) reward_stamp: Vec<u64>,
+    /// Replay slots its rollouts filled since the learner last took them
+    /// ([`Collector::take_fresh`]): the rows to score at collection time when rewards are
+    /// stored rather than re-scored.
+    fresh: Vec<usize>,
 }
+
+/// The reward-cache stamp of a reward stored at collection time (`rescore_rewards = false`):
+/// valid whatever the discriminator's version.
+pub(crate) const STORED_REWARD: u64 = u64::MAX;
 
 impl<B: Backend, P: PerturbablePolicy<B> + Clone> Collector<B, P> {
     /// Collector `rank` (global over all threads and processes) on `env`, seeded
@@ -69,6 +77,7 @@ impl<B: Backend, P: PerturbablePolicy<B> + Clone> Collector<B, P> {
             device: device.clone(),
             reward_cache: Vec::new(),
             reward_stamp: Vec::new(),
+            fresh: Vec::new(),
         })
     }
 
@@ -103,12 +112,16 @@ impl<B: Backend, P: PerturbablePolicy<B> + Clone> Collector<B, P> {
     /// # Errors
     /// [`AlgoError::Data`] for wrong dimensions.
     pub fn store(&mut self, t: Transition<'_>) -> Result<(), AlgoError> {
+        self.push(t).map(|_| ())
+    }
+
+    fn push(&mut self, t: Transition<'_>) -> Result<usize, AlgoError> {
         let i = self.replay.push(t)?;
         // A new transition in slot `i`: its cached reward (if any) was another's.
         if let Some(stamp) = self.reward_stamp.get_mut(i) {
             *stamp = 0;
         }
-        Ok(())
+        Ok(i)
     }
 
     /// Starts the first episode (reset seeded with [`Collector::seed`]) and draws the first
@@ -198,7 +211,7 @@ impl<B: Backend, P: PerturbablePolicy<B> + Clone> Collector<B, P> {
                 Err(e) => return Err(e.into()),
             };
             let obs = std::mem::take(&mut self.obs);
-            self.store(Transition {
+            let slot = self.push(Transition {
                 obs: &obs,
                 action: &action,
                 reward: step.reward as f32,
@@ -206,6 +219,7 @@ impl<B: Backend, P: PerturbablePolicy<B> + Clone> Collector<B, P> {
                 terminated: step.terminated,
                 truncated: step.truncated,
             })?;
+            self.fresh.push(slot);
             self.obs = obs;
             self.new_obs.extend_from_slice(&self.obs);
             self.obs = if step.done() {
@@ -221,6 +235,43 @@ impl<B: Backend, P: PerturbablePolicy<B> + Clone> Collector<B, P> {
     /// Forgets every cached reward (after its replay memory was replaced).
     pub(crate) fn clear_reward_cache(&mut self) {
         self.reward_stamp.iter_mut().for_each(|s| *s = 0);
+    }
+
+    /// Sizes the reward cache to the replay memory's capacity (all entries invalid) if it is not.
+    pub(crate) fn ensure_reward_cache(&mut self) {
+        let cap = self.replay.buffer().capacity();
+        if self.reward_stamp.len() != cap {
+            self.reward_stamp = vec![0; cap];
+            self.reward_cache = vec![0.0; cap];
+        }
+    }
+
+    /// The replay slots filled by rollouts since the last call, oldest first (a slot filled
+    /// twice appears twice).
+    pub(crate) fn take_fresh(&mut self) -> Vec<usize> {
+        std::mem::take(&mut self.fresh)
+    }
+
+    /// The stored reward of each filled replay slot (`NaN` where none is stored), for
+    /// checkpoints when rewards are stored rather than re-scored.
+    pub(crate) fn stored_rewards(&self) -> Vec<f32> {
+        (0..self.replay.buffer().len())
+            .map(|i| match self.reward_stamp.get(i) {
+                Some(&STORED_REWARD) => self.reward_cache[i],
+                _ => f32::NAN,
+            })
+            .collect()
+    }
+
+    /// Restores [`Collector::stored_rewards`] (after the replay memory they belong to).
+    pub(crate) fn restore_stored_rewards(&mut self, rewards: &[f32]) {
+        self.ensure_reward_cache();
+        for (i, &r) in rewards.iter().enumerate().take(self.reward_cache.len()) {
+            if r.is_finite() {
+                self.reward_cache[i] = r;
+                self.reward_stamp[i] = STORED_REWARD;
+            }
+        }
     }
 
     /// The observations acted on since the last call.

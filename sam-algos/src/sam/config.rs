@@ -107,6 +107,15 @@ pub struct SamConfig {
     pub reward_source: RewardSource,
     /// Treat time-limit truncations as terminal, like the original code (false: bootstrap).
     pub truncation_as_terminal: bool,
+    /// When the discriminator scores the transitions of the critic's targets. `true` (default):
+    /// every update re-scores every member of its sampled n-step windows with the current
+    /// discriminator, so all targets use the latest reward (as DAC relabels its batches).
+    /// `false`: each transition is scored once, right after it is collected, and that reward
+    /// is stored with it, as the authors' code does (`sam.py`: `stored_rew =
+    /// d.get_reward(ob, ac)` goes into the replay memory); no re-scoring (most of an update's
+    /// arithmetic on long episodes), but old transitions keep their old discriminators'
+    /// rewards. Only matters with the adversarial reward.
+    pub rescore_rewards: bool,
     /// Behavioural-cloning epochs of the actor over the demonstrations before training (0; the
     /// seed found no consistent benefit for SAM).
     pub bc_epochs: usize,
@@ -175,6 +184,7 @@ impl Default for SamConfig {
             reward: RewardKind::Saturating,
             reward_source: RewardSource::Discriminator,
             truncation_as_terminal: false,
+            rescore_rewards: true,
             bc_epochs: 0,
             bc_lr: 1e-3,
             eval_every: 100,

@@ -11,7 +11,7 @@
 //! collectors and the seed, not on how they are split.
 
 use super::SamConfig;
-use super::collector::Collector;
+use super::collector::{Collector, STORED_REWARD};
 use crate::AlgoError;
 use crate::adversarial::{
     DiscPart, Discriminator, ExpertRows, RewardLearner, RewardSource, StandardReward, score_rows,
@@ -381,10 +381,47 @@ where
         for c in collectors.iter_mut() {
             c.rollout(&self.acting, norm, &self.param_noise, &self.cfg)?;
         }
+        if !self.cfg.rescore_rewards && self.reward.is_learned() {
+            // The authors' timing: each new transition is scored now, by the discriminator of
+            // its collection, and keeps that reward.
+            self.store_fresh_rewards(collectors)?;
+        }
         let new_obs: Vec<Vec<f32>> = collectors.iter_mut().map(|c| c.take_new_obs()).collect();
         if self.cfg.normalize_obs {
             for rows in gather_parts(&self.group, &new_obs) {
                 self.obs_norm.stats.update(&rows);
+            }
+        }
+        Ok(())
+    }
+
+    /// Scores the transitions the collectors' rollouts just stored, in one forward over all of
+    /// them, and stores the rewards (`rescore_rewards = false`).
+    fn store_fresh_rewards(
+        &self,
+        collectors: &mut [Collector<B::InnerBackend, A::InnerModule>],
+    ) -> Result<(), AlgoError> {
+        let (mut obs, mut act, mut next_obs, mut env_reward) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let mut fresh = Vec::with_capacity(collectors.len());
+        for c in collectors.iter_mut() {
+            c.ensure_reward_cache();
+            let slots = c.take_fresh();
+            let rows = c.replay.buffer().gather(&slots, None)?;
+            obs.extend_from_slice(&rows.obs);
+            act.extend_from_slice(&rows.actions);
+            next_obs.extend_from_slice(&rows.next_obs);
+            env_reward.extend_from_slice(&rows.rewards);
+            fresh.push(slots);
+        }
+        let scorer = self.reward.scorer();
+        let scored = score_rows(&scorer, (&obs, &act, &next_obs), &env_reward, &self.device)?;
+        let mut at = 0;
+        for (c, slots) in collectors.iter_mut().zip(&fresh) {
+            for &i in slots {
+                c.reward_cache[i] = scored[at] * self.cfg.reward_scale;
+                c.reward_stamp[i] = STORED_REWARD;
+                at += 1;
             }
         }
         Ok(())
@@ -514,11 +551,17 @@ where
         // Each collector samples its batch (prioritised, with importance weights) and the
         // n-step windows that start at its rows.
         let subs = self.sample_windows(collectors)?;
-        // The current discriminator re-scores every member of every window (original code:
-        // rewards are recomputed at sample time), in one forward over all sub-batches.
-        // Concurrently, the target networks' values at the bootstrap observations.
+        // The current discriminator re-scores every member of every window, in one forward
+        // over all sub-batches (`rescore_rewards`; otherwise the rewards stored at collection
+        // are read, and only rows stored outside rollouts are scored, once). Concurrently, the
+        // target networks' values at the bootstrap observations.
         let scorer = self.reward.scorer();
-        let (version, scale, device) = (self.reward_version, self.cfg.reward_scale, &self.device);
+        let version = if self.cfg.rescore_rewards {
+            self.reward_version
+        } else {
+            STORED_REWARD
+        };
+        let (scale, device) = (self.cfg.reward_scale, &self.device);
         let targets_nets = TargetNets {
             actor: &self.actor_target,
             critic: &self.critic_target,
@@ -618,11 +661,7 @@ where
             (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         let mut needed = Vec::with_capacity(collectors.len());
         for (c, s) in collectors.iter_mut().zip(subs) {
-            let cap = c.replay.buffer().capacity();
-            if c.reward_stamp.len() != cap {
-                c.reward_stamp = vec![0; cap];
-                c.reward_cache = vec![0.0; cap];
-            }
+            c.ensure_reward_cache();
             let mut need = Vec::new();
             for &i in &s.windows.members {
                 if c.reward_stamp[i] != version {
@@ -1067,6 +1106,68 @@ mod tests {
             assert!(d < 1e-6, "{name}: max difference {d}");
             // ... and the step did move them (Adam: ~lr per parameter).
             assert!(max_diff(a, init) > 1e-5, "{name} unchanged");
+        }
+    }
+
+    /// `rescore_rewards = false`: the rows a rollout stores get the discriminator's reward of
+    /// that moment, and keep it through later discriminator updates; with re-scoring the
+    /// targets use the current discriminator's rewards instead.
+    #[test]
+    fn stored_rewards_are_scored_at_collection_and_kept() {
+        let dev = Default::default();
+        let c = SamConfig {
+            rescore_rewards: false,
+            ..cfg()
+        };
+        let env = PointEnv::new();
+        let space = sam_core::Env::action_space(&env).clone();
+        let nets = SamNetworks::<B>::new(2, &space, &c, &dev);
+        let demos = expert();
+        let mut learner =
+            SamLearner::<B, Single>::new(nets, 2, &space, Some(&demos), c.clone(), Single, &dev)
+                .unwrap();
+        let mut collectors: Vec<_> = (0..2)
+            .map(|k| {
+                Collector::new(k, Box::new(PointEnv::new()), &learner.acting, &c, &dev).unwrap()
+            })
+            .collect();
+        learner.start(&mut collectors).unwrap();
+        learner.collect(&mut collectors).unwrap();
+        // What the discriminator of collection time gives the stored rows.
+        let score_now = |l: &SamLearner<B, Single>, col: &Collector<_, _>| {
+            let slots: Vec<usize> = (0..col.replay.buffer().len()).collect();
+            let rows = col.replay.buffer().gather(&slots, None).unwrap();
+            score_rows(
+                &l.reward.scorer(),
+                (&rows.obs, &rows.actions, &rows.next_obs),
+                &rows.rewards,
+                &dev,
+            )
+            .unwrap()
+        };
+        let at_collection: Vec<Vec<f32>> = collectors
+            .iter()
+            .map(|col| score_now(&learner, col))
+            .collect();
+        for (col, want) in collectors.iter().zip(&at_collection) {
+            assert_eq!(col.replay.buffer().len(), c.rollout_steps);
+            assert_eq!(&col.stored_rewards(), want);
+        }
+        for _ in 0..3 {
+            learner.train_step(&mut collectors).unwrap();
+        }
+        for (col, want) in collectors.iter().zip(&at_collection) {
+            assert_eq!(&col.stored_rewards(), want, "stored rewards kept");
+            let now = score_now(&learner, col);
+            assert!(max_diff(&now, want) > 1e-6, "the discriminator did move");
+        }
+        // The next rollout's rows are scored by the discriminator of their collection.
+        learner.collect(&mut collectors).unwrap();
+        for col in &collectors {
+            let stored = col.stored_rewards();
+            let now = score_now(&learner, col);
+            let n = c.rollout_steps;
+            assert_eq!(stored[n..], now[n..]);
         }
     }
 }

@@ -54,6 +54,10 @@ struct CollectorState {
     rng: RngState,
     env: EnvSnapshot,
     obs: Vec<f32>,
+    /// The rewards stored with the replay's transitions (`rescore_rewards = false`, with the
+    /// replay memory; `NaN` where none is stored).
+    #[serde(default)]
+    stored_rewards: Option<Vec<f32>>,
 }
 
 impl<B: AutodiffBackend, G: AllReduce> crate::run::RunWorker for SamAgent<B, G> {
@@ -145,6 +149,8 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run::RunWorker for SamAgent<B, G> 
                 rng: RngState::of(&c.rng),
                 env: c.env().snapshot()?,
                 obs: c.obs().to_vec(),
+                stored_rewards: (l.cfg.checkpoint_replay && !l.cfg.rescore_rewards)
+                    .then(|| c.stored_rewards()),
             };
             write_file(dir, &format!("c{k}-state.msgpack"), &to_msgpack(&state)?)?;
             write_file(
@@ -229,6 +235,9 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run::RunWorker for SamAgent<B, G> 
                 }
                 c.replay = replay;
                 c.clear_reward_cache();
+                if let Some(r) = &s.stored_rewards {
+                    c.restore_stored_rewards(r);
+                }
             }
             c.ou = s.ou;
             c.rng = s.rng.restore();
