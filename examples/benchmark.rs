@@ -7,7 +7,8 @@
 //! ```
 //!
 //! Every run goes to `<out>/<algo>/<env>-s<seed>` (a complete run directory is reused, not
-//! re-run, so an interrupted grid continues where it stopped); the summary goes to
+//! re-run, and an unfinished SAM or GAIL run is resumed from its newest checkpoint, so an
+//! interrupted grid continues where it stopped; unfinished BC runs start over); the summary goes to
 //! `<out>/summary.{csv,md}` and the figures to `<out>/figures/`.
 //!
 //! Ablations: give the variant as a config file and its own folder, e.g.
@@ -20,8 +21,8 @@ use clap::Parser;
 use failure::Failure;
 use sam::algos::gail::PolicyOptimizer;
 use sam::algos::{
-    AlgoError, BcConfig, CpuAutodiff, GailConfig, SamConfig, load_config, train_bc, train_gail,
-    train_sam,
+    AlgoError, BcConfig, CpuAutodiff, GailConfig, SamConfig, load_config, resume_gail, resume_sam,
+    train_bc, train_gail, train_sam,
 };
 use sam::data::Demonstrations;
 use sam::plot::{PlotOptions, RunData, plot_grid, plot_task};
@@ -135,6 +136,9 @@ fn run_job(
     let device = Default::default();
     let quiet = |_: &sam::algos::run::Progress| {};
     let gail_budget = args.gail_interactions.unwrap_or(args.interactions);
+    // An unfinished run of an earlier invocation continues from its newest checkpoint (or
+    // starts again from its config if it wrote none).
+    let started = job.dir.join("config.json").is_file();
     match job.algo.as_str() {
         "sam" => {
             let cfg = SamConfig {
@@ -144,14 +148,25 @@ fn run_job(
                 demos: args.demos,
                 ..bases.sam.clone()
             };
-            train_sam::<CpuAutodiff, _>(
-                |_| make_env(&job.env),
-                Some(&demos),
-                cfg,
-                &job.dir,
-                &device,
-                &quiet,
-            )?;
+            if started {
+                resume_sam::<CpuAutodiff, _>(
+                    |_| make_env(&job.env),
+                    Some(&demos),
+                    &job.dir,
+                    None,
+                    &device,
+                    &quiet,
+                )?;
+            } else {
+                train_sam::<CpuAutodiff, _>(
+                    |_| make_env(&job.env),
+                    Some(&demos),
+                    cfg,
+                    &job.dir,
+                    &device,
+                    &quiet,
+                )?;
+            }
         }
         "gail-trpo" | "gail-ppo" => {
             let cfg = GailConfig {
@@ -166,14 +181,25 @@ fn run_job(
                 },
                 ..bases.gail.clone()
             };
-            train_gail::<CpuAutodiff, _>(
-                |_| make_env(&job.env),
-                Some(&demos),
-                cfg,
-                &job.dir,
-                &device,
-                &quiet,
-            )?;
+            if started {
+                resume_gail::<CpuAutodiff, _>(
+                    |_| make_env(&job.env),
+                    Some(&demos),
+                    &job.dir,
+                    None,
+                    &device,
+                    &quiet,
+                )?;
+            } else {
+                train_gail::<CpuAutodiff, _>(
+                    |_| make_env(&job.env),
+                    Some(&demos),
+                    cfg,
+                    &job.dir,
+                    &device,
+                    &quiet,
+                )?;
+            }
         }
         "bc" => {
             let cfg = BcConfig {
@@ -182,6 +208,8 @@ fn run_job(
                 epochs: args.bc_epochs,
                 ..BcConfig::default()
             };
+            // BC has no checkpoints (it takes seconds): an unfinished run starts over.
+            sam::algos::run::remove_run(&job.dir)?;
             let mut env = make_env(&job.env)?;
             train_bc::<CpuAutodiff>(env.as_mut(), &demos, cfg, &job.dir, &device, &quiet)?;
         }

@@ -31,6 +31,7 @@ fn main() -> Result<(), Failure> {
     cfg.validate()?;
     let demos = args.demos_for(&env_id)?;
     let out = args.out_dir("bc", &env_id, cfg.seed);
+    args.check_new_run(&env_id, &demos, cfg.demos, &out)?;
     println!(
         "BC on {env_id}: {} expert trajectories, {} epochs -> {}",
         cfg.demos,

@@ -37,6 +37,10 @@ pub struct CommonArgs {
     /// Behavioural-cloning epochs before training (0: none).
     #[arg(long)]
     pub bc_epochs: Option<usize>,
+    /// Replace the run already in the run directory (deletes that directory first). Without
+    /// it, a new run refuses a directory that holds one.
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
 /// The config fields the common flags set. `workers` and `interactions` are `None` for a
@@ -167,6 +171,40 @@ impl CommonArgs {
         Ok(sam::data::Demonstrations::load(&path)?)
     }
 
+    /// Everything a new run checks before anything is printed or created: the demonstrations
+    /// against the task, `--demos n` against the file, and the run directory (with
+    /// `--overwrite`, the run in it is deleted now). Returns the statistics of the `n`
+    /// trajectories used.
+    ///
+    /// # Errors
+    /// Each names the flag or file to change.
+    pub fn check_new_run(
+        &self,
+        env_id: &str,
+        demos: &sam::data::Demonstrations,
+        n: usize,
+        out: &std::path::Path,
+    ) -> Result<sam::data::DemoStats, Box<dyn std::error::Error>> {
+        let file = self.demo_path(env_id);
+        let env = sam::envs::make(env_id)?;
+        demos
+            .check_env(&env)
+            .map_err(|e| format!("--demo-file {}: {e}", file.display()))?;
+        let used = demos.first(n).map_err(|_| {
+            format!(
+                "--demos {n}: {} holds {} trajectories",
+                file.display(),
+                demos.trajectories.len()
+            )
+        })?;
+        if self.overwrite {
+            sam::algos::run::remove_run(out)?;
+        } else {
+            sam::algos::run::ensure_no_run(out)?;
+        }
+        Ok(used.stats()?)
+    }
+
     /// The run directory.
     pub fn out_dir(&self, algo: &str, env_id: &str, seed: u64) -> PathBuf {
         self.out
@@ -228,12 +266,20 @@ pub fn resume_run(
     // Under MPI, rank 0 prints.
     let lead = sam::algos::parallel::process_rank() == 0;
     if lead {
-        println!(
-            "resuming {} on {} from {} (newest checkpoint)",
-            info.algorithm,
-            info.env,
-            dir.display()
-        );
+        match sam::algos::run::latest_checkpoint(dir)? {
+            Some(it) => println!(
+                "resuming {} on {} from {} (checkpoint at iteration {it})",
+                info.algorithm,
+                info.env,
+                dir.display()
+            ),
+            None => println!(
+                "{} has no checkpoint yet: starting its {} run on {} again from its config.json",
+                dir.display(),
+                info.algorithm,
+                info.env
+            ),
+        }
     }
     let report = resume(&info.env, &demos, args.interactions)?;
     if lead {

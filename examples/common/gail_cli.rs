@@ -60,7 +60,7 @@ pub fn run(
         PolicyOptimizer::Ppo => "gail-ppo",
     };
     let out = args.out_dir(algo, &env_id, cfg.seed);
-    let stats = demos.first(cfg.demos)?.stats()?;
+    let stats = args.check_new_run(&env_id, &demos, cfg.demos, &out)?;
     if lead {
         println!(
             "GAIL ({:?}) on {env_id}: {} workers, {} interactions, {} expert trajectories (return {:.1} +- {:.1}) -> {}",

@@ -49,7 +49,7 @@ pub fn run(
     cfg.validate()?;
     let demos = args.demos_for(&env_id)?;
     let out = args.out_dir("sam", &env_id, cfg.seed);
-    let stats = demos.first(cfg.demos)?.stats()?;
+    let stats = args.check_new_run(&env_id, &demos, cfg.demos, &out)?;
     if lead {
         println!(
             "SAM on {env_id}: {} workers, {} interactions, {} expert trajectories (return {:.1} +- {:.1}) -> {}",

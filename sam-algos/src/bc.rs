@@ -224,7 +224,9 @@ pub struct BcReport {
 /// (final), `policy_best.{mpk,json}` and `obs_norm_best.json` (best evaluation).
 ///
 /// # Errors
-/// [`AlgoError`] for bad configs, mismatched demonstrations, env or file failures.
+/// [`AlgoError`] for bad configs, mismatched demonstrations, env or file failures;
+/// [`AlgoError::RunExists`] when `run_dir` already holds a run (replace it explicitly with
+/// [`crate::run::remove_run`]) and [`AlgoError::RunDirInUse`] while another process trains in it.
 pub fn train_bc<B: AutodiffBackend>(
     env: &mut dyn Env,
     demos: &Demonstrations,
@@ -249,7 +251,9 @@ pub fn train_bc<B: AutodiffBackend>(
     } else {
         obs.clone()
     };
-    std::fs::create_dir_all(run_dir).map_err(|e| io_err(run_dir, e))?;
+    // One run per directory, nothing overwritten (`run::remove_run` replaces a run).
+    let _lock = crate::run::RunLock::acquire(run_dir)?;
+    crate::run::ensure_no_run(run_dir)?;
     let cfg_json = serde_json::to_string_pretty(&cfg).map_err(|e| io_err(run_dir, e))?;
     write_atomic(&run_dir.join("config.json"), cfg_json.as_bytes())?;
     crate::run::RunInfo::new("bc", &env.spec().id.clone(), cfg.seed, 1, 0, Some(&used))?

@@ -55,6 +55,32 @@ pub enum AlgoError {
         /// What failed.
         message: String,
     },
+    /// Another process holds the run directory's lock.
+    #[error(
+        "run directory {path} is in use by process {pid} on host {host} (lock file {path}/.lock): \
+         wait for that run to end or stop it, or choose another directory; if no such process \
+         runs, delete the lock file"
+    )]
+    RunDirInUse {
+        /// The run directory.
+        path: String,
+        /// The owner's process id (0 if unreadable).
+        pid: u32,
+        /// The owner's host name.
+        host: String,
+    },
+    /// A new run was asked for in a directory that already holds one.
+    #[error(
+        "{path} already holds a run ({what}): continue it with `--resume {path}` (`resume_*`), \
+         replace it with `--overwrite` (`sam_algos::run::remove_run`), or choose another \
+         directory"
+    )]
+    RunExists {
+        /// The run directory.
+        path: String,
+        /// What is there.
+        what: String,
+    },
     /// A checkpoint does not fit the network it is loaded into.
     #[error("checkpoint {path} does not fit: {detail}")]
     Checkpoint {

@@ -67,7 +67,12 @@ pub fn load_config<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, Alg
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("json"))
     {
-        serde_json::from_str(&text).map_err(|e| e.to_string())
+        // serde_json's own message has the position but not the field: name it.
+        let de = &mut serde_json::Deserializer::from_str(&text);
+        serde_path_to_error::deserialize(de).map_err(|e| match e.path().to_string() {
+            p if p == "." => e.inner().to_string(),
+            p => format!("field `{p}`: {}", e.inner()),
+        })
     } else {
         toml::from_str(&text).map_err(|e| e.to_string())
     };
@@ -104,4 +109,31 @@ pub(crate) fn open_logs(
         Some(open("metrics.csv", metrics_header)?),
         Some(open("eval.csv", "seed,interactions,episode,return,length")?),
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn config_errors_name_the_file_the_field_and_the_position() {
+        let dir = std::env::temp_dir().join(format!("sam-config-err-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let json = dir.join("bad.json");
+        std::fs::write(&json, r#"{"gamma": 0.99, "actor_hidden": [64, "x"]}"#).unwrap();
+        let err = load_config::<crate::SamConfig>(&json)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("bad.json"), "{err}");
+        assert!(err.contains("field `actor_hidden[1]`"), "{err}");
+        assert!(err.contains("line 1 column"), "{err}");
+        let toml = dir.join("bad.toml");
+        std::fs::write(&toml, "gamma = 0.99\nnstep = \"abc\"\n").unwrap();
+        let err = load_config::<crate::SamConfig>(&toml)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("bad.toml") && err.contains("line 2"), "{err}");
+        assert!(err.contains("nstep"), "{err}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
 }

@@ -396,7 +396,8 @@ pub struct Td3Report {
 /// Progress lines go to `log`.
 ///
 /// # Errors
-/// [`AlgoError`] from the env, the learner or the file system.
+/// [`AlgoError`] from the env, the learner or the file system; [`AlgoError::RunExists`] and
+/// [`AlgoError::RunDirInUse`] as for [`crate::train_sam`].
 pub fn train_td3<B: AutodiffBackend, E: Env + ?Sized, F: Env + ?Sized>(
     env: &mut E,
     eval_env: &mut F,
@@ -405,7 +406,9 @@ pub fn train_td3<B: AutodiffBackend, E: Env + ?Sized, F: Env + ?Sized>(
     device: &B::Device,
     log: &mut dyn FnMut(&str),
 ) -> Result<Td3Report, AlgoError> {
-    std::fs::create_dir_all(run_dir).map_err(|e| io_err(run_dir, e))?;
+    // One run per directory, nothing overwritten (`run::remove_run` replaces a run).
+    let _lock = crate::run::RunLock::acquire(run_dir)?;
+    crate::run::ensure_no_run(run_dir)?;
     let space = env.action_space().clone();
     let obs_dim = env.observation_space().dim();
     let mut agent = Td3::<B>::new(obs_dim, &space, cfg.clone(), device)?;

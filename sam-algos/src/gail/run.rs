@@ -26,7 +26,9 @@ pub type GailReport = crate::RunReport;
 /// evaluation; load either with [`crate::TrainedPolicy`]).
 ///
 /// # Errors
-/// [`AlgoError`] for bad configs, mismatched demonstrations, env or file failures.
+/// [`AlgoError`] for bad configs, mismatched demonstrations, env or file failures;
+/// [`AlgoError::RunExists`] when `run_dir` already holds a run (replace it explicitly with
+/// [`crate::run::remove_run`]) and [`AlgoError::RunDirInUse`] while another process trains in it.
 pub fn train_gail<B, F>(
     make_env: F,
     demos: Option<&Demonstrations>,
@@ -47,11 +49,13 @@ where
 /// every `checkpoint_every` iterations and at the end): policy, value function, discriminator,
 /// their Adam states, normalisers, generator positions, envs and counters are restored,
 /// `metrics.csv` and `eval.csv` are cut back to the checkpoint, and training goes on —
-/// bit-identically to an uninterrupted run. `interactions`, if given, replaces the budget.
+/// bit-identically to an uninterrupted run. `interactions`, if given, replaces the budget. A
+/// run that stopped before its first checkpoint starts again from its `config.json`.
 ///
 /// # Errors
-/// [`AlgoError::Checkpoint`] when there is no complete checkpoint, when a file is damaged, or
-/// when the env or the demonstrations do not match the run's.
+/// [`AlgoError::Checkpoint`] when there is neither a complete checkpoint nor a `config.json`,
+/// when a file is damaged, or when the env or the demonstrations do not match the run's;
+/// [`AlgoError::RunDirInUse`] while another process trains in `run_dir`.
 pub fn resume_gail<B, F>(
     make_env: F,
     demos: Option<&Demonstrations>,

@@ -564,15 +564,33 @@ pub(crate) struct Opened<C> {
     pub space: sam_core::BoxSpace,
     /// The demonstrations used (the config's first `demos`), checked against the env.
     pub expert: Option<Demonstrations>,
+    /// The run directory's lock, held until the run ends (the writing process only).
+    pub _lock: Option<crate::run::RunLock>,
 }
 
 /// Starts a new run in `run_dir`: checks `cfg`, probes `make_env(0)`, checks and cuts the
-/// demonstrations, creates the directory and writes `config.json` (atomically) and `run.json`.
+/// demonstrations, takes the directory's lock, refuses a directory that already holds a run,
+/// creates the directory and writes `config.json` (atomically) and `run.json`.
 pub(crate) fn open_new<C: RunConfig, F>(
     make_env: &F,
     demos: Option<&Demonstrations>,
     cfg: C,
     run_dir: &Path,
+) -> Result<Opened<C>, AlgoError>
+where
+    F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
+{
+    open_fresh(make_env, demos, cfg, run_dir, None)
+}
+
+/// [`open_new`], or with `lock` given, the restart of a run that wrote no checkpoint (its
+/// directory already holds its config).
+fn open_fresh<C: RunConfig, F>(
+    make_env: &F,
+    demos: Option<&Demonstrations>,
+    cfg: C,
+    run_dir: &Path,
+    lock: Option<crate::run::RunLock>,
 ) -> Result<Opened<C>, AlgoError>
 where
     F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
@@ -591,8 +609,18 @@ where
     let env_id = probe.spec().id.clone();
     let space = probe.action_space().clone();
     drop(probe);
-    // One process writes the run's shared files (MPI: rank 0).
-    if crate::parallel::process_rank() == 0 {
+    // One process writes the run's shared files (MPI: rank 0) and holds the lock.
+    let lead = crate::parallel::process_rank() == 0;
+    let lock = match lock {
+        Some(l) => Some(l),
+        None if lead => {
+            let l = crate::run::RunLock::acquire(run_dir)?;
+            crate::run::ensure_no_run(run_dir)?;
+            Some(l)
+        }
+        None => None,
+    };
+    if lead {
         std::fs::create_dir_all(run_dir).map_err(|e| io_err(run_dir, e))?;
         let cfg_json = serde_json::to_string_pretty(&cfg).map_err(|e| io_err(run_dir, e))?;
         crate::files::write_atomic(&run_dir.join("config.json"), cfg_json.as_bytes())?;
@@ -620,6 +648,7 @@ where
         cfg,
         space,
         expert,
+        _lock: lock,
     })
 }
 
@@ -636,12 +665,14 @@ pub(crate) fn open_latest<C: RunConfig, F>(
 where
     F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
 {
-    let (_, dir) = CheckpointDir::new(run_dir).latest()?.ok_or_else(|| {
-        ckpt_err(
-            &run_dir.join("checkpoints"),
-            "no complete checkpoint to resume from (the run wrote none yet)",
-        )
-    })?;
+    let lock = if crate::parallel::process_rank() == 0 {
+        Some(crate::run::RunLock::acquire(run_dir)?)
+    } else {
+        None
+    };
+    let Some((_, dir)) = CheckpointDir::new(run_dir).latest()? else {
+        return restart(make_env, demos, run_dir, interactions, lock);
+    };
     let meta_path = dir.join("meta.json");
     let text = std::fs::read_to_string(&meta_path).map_err(|e| io_err(&meta_path, e))?;
     let meta: RunMeta<C> = serde_json::from_str(&text).map_err(|e| {
@@ -727,7 +758,58 @@ where
         cfg,
         space,
         expert,
+        _lock: lock,
     })
+}
+
+/// A run that stopped before its first checkpoint starts again from its `config.json`: its
+/// logs and any half-written checkpoint are removed first.
+fn restart<C: RunConfig, F>(
+    make_env: &F,
+    demos: Option<&Demonstrations>,
+    run_dir: &Path,
+    interactions: Option<usize>,
+    lock: Option<crate::run::RunLock>,
+) -> Result<Opened<C>, AlgoError>
+where
+    F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
+{
+    let path = run_dir.join("config.json");
+    if !path.is_file() {
+        return Err(ckpt_err(
+            &run_dir.join("checkpoints"),
+            "no complete checkpoint to resume from, and no config.json to start the run again \
+             from: not a run directory",
+        ));
+    }
+    let mut cfg: C = crate::files::load_config(&path)?;
+    if let Some(n) = interactions {
+        *cfg.interactions_mut() = n;
+    }
+    if crate::parallel::process_rank() == 0 {
+        for f in ["metrics.csv", "eval.csv"] {
+            match std::fs::remove_file(run_dir.join(f)) {
+                Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                    return Err(io_err(&run_dir.join(f), e));
+                }
+                _ => {}
+            }
+        }
+        let ckpts = run_dir.join("checkpoints");
+        if ckpts.exists() {
+            std::fs::remove_dir_all(&ckpts).map_err(|e| io_err(&ckpts, e))?;
+        }
+    }
+    open_fresh(make_env, demos, cfg, run_dir, lock)
+}
+
+/// The iteration of `run_dir`'s newest complete checkpoint, `None` if it has none (a resume
+/// then starts the run again from its `config.json`).
+///
+/// # Errors
+/// [`AlgoError::Io`] when the checkpoint directory cannot be listed.
+pub fn latest_checkpoint(run_dir: &Path) -> Result<Option<usize>, AlgoError> {
+    Ok(CheckpointDir::new(run_dir).latest()?.map(|(it, _)| it))
 }
 
 #[cfg(test)]

@@ -5,6 +5,9 @@
 //! - [`evaluate`]: the one evaluation loop.
 //! - [`RunInfo`] / [`ExpertInfo`]: `run.json`.
 //! - [`TrainedPolicy`] + [`Saved`]: a run's final or best policy, acting as its evaluations did.
+//! - One run per directory: a training process holds the directory's lock ([`LOCK_FILE`]), a
+//!   new run refuses a directory that holds one, and [`remove_run`] is the explicit way to
+//!   replace it.
 //!
 //! Crate-internal: `checkpoint` (the `RunConfig` a learner's config implements, checkpoint
 //! directories, their files and checksums), the run log and the `RunWorker` trait the SAM and
@@ -12,11 +15,15 @@
 
 pub(crate) mod checkpoint;
 mod info;
+mod lock;
 mod log;
 mod runner;
 mod trained;
 
+pub use checkpoint::latest_checkpoint;
 pub use info::{ExpertInfo, RunInfo};
+pub(crate) use lock::RunLock;
+pub use lock::{LOCK_FILE, ensure_no_run, remove_run};
 pub use log::{Progress, RunReport};
 pub(crate) use log::{RunLog, RunWorker};
 pub use runner::evaluate;

@@ -28,7 +28,9 @@ pub type SamReport = RunReport;
 /// receives a [`Progress`] after every iteration.
 ///
 /// # Errors
-/// [`AlgoError`] for bad configs, mismatched demonstrations, env or file failures.
+/// [`AlgoError`] for bad configs, mismatched demonstrations, env or file failures;
+/// [`AlgoError::RunExists`] when `run_dir` already holds a run (replace it explicitly with
+/// [`crate::run::remove_run`]) and [`AlgoError::RunDirInUse`] while another process trains in it.
 pub fn train_sam<B, F>(
     make_env: F,
     demos: Option<&Demonstrations>,
@@ -49,15 +51,18 @@ where
 /// target networks, Adam states, normalisers, Pop-Art statistics, noise and generator states,
 /// replay memories, envs and counters are restored, `metrics.csv` and `eval.csv` are cut back to
 /// the checkpoint, and training goes on to the configured budget. With the replay memories in
-/// the checkpoint (the default) the result is bit-identical to an uninterrupted run.
+/// the checkpoint (the default) the result is bit-identical to an uninterrupted run. A run that
+/// stopped before its first checkpoint starts again from its `config.json`
+/// ([`crate::run::latest_checkpoint`] tells which case applies).
 ///
 /// `interactions`, if given, replaces the budget (to extend a finished run); every other field
 /// comes from the checkpoint. `make_env` and `demos` must be the ones the run was started with.
 ///
 /// # Errors
-/// [`AlgoError::Checkpoint`] when there is no complete checkpoint, when it is damaged (a file
-/// fails its checksum) or of an older format, or when the env or the demonstrations do not
-/// match.
+/// [`AlgoError::Checkpoint`] when there is neither a complete checkpoint nor a `config.json`,
+/// when the checkpoint is damaged (a file fails its checksum) or of an older format, or when
+/// the env or the demonstrations do not match; [`AlgoError::RunDirInUse`] while another
+/// process trains in `run_dir`.
 pub fn resume_sam<B, F>(
     make_env: F,
     demos: Option<&Demonstrations>,
