@@ -401,26 +401,49 @@ where
         &self,
         collectors: &mut [Collector<B::InnerBackend, A::InnerModule>],
     ) -> Result<(), AlgoError> {
+        let fresh: Vec<Vec<usize>> = collectors
+            .iter_mut()
+            .map(|c| {
+                c.ensure_reward_cache();
+                c.take_fresh()
+            })
+            .collect();
+        let scorer = self.reward.scorer();
+        Self::score_slots(
+            &scorer,
+            collectors,
+            &fresh,
+            (STORED_REWARD, self.cfg.reward_scale),
+            &self.device,
+        )
+    }
+
+    /// Scores replay slots `slots[k]` of each collector `k` in one forward and caches the
+    /// rewards (times `scale`) with `stamp`.
+    fn score_slots(
+        scorer: &R::Scorer,
+        collectors: &mut [Collector<B::InnerBackend, A::InnerModule>],
+        slots: &[Vec<usize>],
+        (stamp, scale): (u64, f32),
+        device: &B::Device,
+    ) -> Result<(), AlgoError> {
         let (mut obs, mut act, mut next_obs, mut env_reward) =
             (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        let mut fresh = Vec::with_capacity(collectors.len());
-        for c in collectors.iter_mut() {
-            c.ensure_reward_cache();
-            let slots = c.take_fresh();
-            let rows = c.replay.buffer().gather(&slots, None)?;
-            obs.extend_from_slice(&rows.obs);
-            act.extend_from_slice(&rows.actions);
-            next_obs.extend_from_slice(&rows.next_obs);
-            env_reward.extend_from_slice(&rows.rewards);
-            fresh.push(slots);
+        for (c, slots) in collectors.iter().zip(slots) {
+            if !slots.is_empty() {
+                let rows = c.replay.buffer().gather(slots, None)?;
+                obs.extend_from_slice(&rows.obs);
+                act.extend_from_slice(&rows.actions);
+                next_obs.extend_from_slice(&rows.next_obs);
+                env_reward.extend_from_slice(&rows.rewards);
+            }
         }
-        let scorer = self.reward.scorer();
-        let scored = score_rows(&scorer, (&obs, &act, &next_obs), &env_reward, &self.device)?;
+        let scored = score_rows(scorer, (&obs, &act, &next_obs), &env_reward, device)?;
         let mut at = 0;
-        for (c, slots) in collectors.iter_mut().zip(&fresh) {
+        for (c, slots) in collectors.iter_mut().zip(slots) {
             for &i in slots {
-                c.reward_cache[i] = scored[at] * self.cfg.reward_scale;
-                c.reward_stamp[i] = STORED_REWARD;
+                c.reward_cache[i] = scored[at] * scale;
+                c.reward_stamp[i] = stamp;
                 at += 1;
             }
         }
@@ -657,37 +680,20 @@ where
         subs: &[SubBatch],
         device: &B::Device,
     ) -> Result<Vec<f32>, AlgoError> {
-        let (mut obs, mut act, mut next_obs, mut env_reward) =
-            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         let mut needed = Vec::with_capacity(collectors.len());
         for (c, s) in collectors.iter_mut().zip(subs) {
             c.ensure_reward_cache();
             let mut need = Vec::new();
             for &i in &s.windows.members {
                 if c.reward_stamp[i] != version {
+                    // Stamped now, so a member twice in the windows is scored once.
                     c.reward_stamp[i] = version;
                     need.push(i);
                 }
             }
-            if !need.is_empty() {
-                let rows = c.replay.buffer().gather(&need, None)?;
-                obs.extend_from_slice(&rows.obs);
-                act.extend_from_slice(&rows.actions);
-                next_obs.extend_from_slice(&rows.next_obs);
-                env_reward.extend_from_slice(&rows.rewards);
-            }
             needed.push(need);
         }
-        if !env_reward.is_empty() {
-            let scored = score_rows(scorer, (&obs, &act, &next_obs), &env_reward, device)?;
-            let mut at = 0;
-            for (c, need) in collectors.iter_mut().zip(&needed) {
-                for &i in need {
-                    c.reward_cache[i] = scored[at] * scale;
-                    at += 1;
-                }
-            }
-        }
+        Self::score_slots(scorer, collectors, &needed, (version, scale), device)?;
         let mut out = Vec::new();
         for (c, s) in collectors.iter().zip(subs) {
             out.extend(s.windows.members.iter().map(|&i| c.reward_cache[i]));
