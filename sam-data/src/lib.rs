@@ -42,7 +42,10 @@ mod replay;
 mod rollout;
 mod sum_tree;
 
-pub use demos::{DemoError, DemoStats, Demonstrations, Layout, LoadOptions, Trajectory, record};
+pub use demos::{
+    DemoError, DemoStats, Demonstrations, Layout, LoadOptions, MAX_UNLIMITED_EPISODE, Trajectory,
+    record,
+};
 pub use error::DataError;
 pub use prioritized::PrioritizedReplay;
 pub use replay::{Batch, NStep, NStepBatch, NStepWindows, ReplayBuffer, Transition};

@@ -328,3 +328,83 @@ fn absurd_header_sizes_are_refused_before_allocating() {
     let err = Demonstrations::load_with(fixture("sam_layout.npz"), &opts).unwrap_err();
     assert!(matches!(err, DemoError::TooLarge { .. }), "{err}");
 }
+
+/// A baselines-layout npz whose `obs` entry honestly declares `elements` f32 zeros
+/// (`4 * elements` bytes that deflate to a few hundred kilobytes); `acs`, `rews` and `ep_rets`
+/// hold one zero each.
+fn zip_bomb(elements: u64) -> Vec<u8> {
+    use npyz::zip::{CompressionMethod, ZipWriter, write::FileOptions};
+    use std::io::Write;
+    let mut w = ZipWriter::new(Cursor::new(Vec::new()));
+    let opts = FileOptions::default()
+        .compression_method(CompressionMethod::Deflated)
+        .large_file(true);
+    for (key, n) in [("obs", elements), ("acs", 1), ("rews", 1), ("ep_rets", 1)] {
+        w.start_file(format!("{key}.npy"), opts).unwrap();
+        let dict = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({n},), }}");
+        let pad = 64 - (10 + dict.len() + 1) % 64;
+        let header = format!("{dict}{}\n", " ".repeat(pad));
+        w.write_all(b"\x93NUMPY\x01\x00").unwrap();
+        w.write_all(&(header.len() as u16).to_le_bytes()).unwrap();
+        w.write_all(header.as_bytes()).unwrap();
+        let zeros = vec![0u8; 1 << 20];
+        let mut left = 4 * n;
+        while left > 0 {
+            let k = left.min(zeros.len() as u64) as usize;
+            w.write_all(&zeros[..k]).unwrap();
+            left -= k as u64;
+        }
+    }
+    w.finish().unwrap().into_inner()
+}
+
+#[test]
+fn a_zip_bomb_is_refused_before_it_inflates() {
+    // 400 MB of zeros in ~400 KB: refused by the compression-ratio guard, without inflating.
+    let bytes = zip_bomb(100_000_000);
+    assert!(bytes.len() < 2 << 20, "{} bytes", bytes.len());
+    let err =
+        Demonstrations::from_reader(Cursor::new(bytes.clone()), "bomb", &LoadOptions::default())
+            .unwrap_err()
+            .to_string();
+    assert!(err.contains("zip bomb") && err.contains("`obs`"), "{err}");
+    // With a limit below the declared size, the limit refuses it first, naming the option.
+    let opts = LoadOptions {
+        max_array_bytes: 64 << 20,
+        ..LoadOptions::default()
+    };
+    let err = Demonstrations::from_reader(Cursor::new(bytes), "bomb", &opts).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            DemoError::TooLarge {
+                limit_what: "LoadOptions::max_array_bytes",
+                ..
+            }
+        ),
+        "{err}"
+    );
+    // Small highly compressible entries (flags of zeros) are not bombs: this file is read and
+    // refused for its shapes only.
+    let err = Demonstrations::from_reader(
+        Cursor::new(zip_bomb(1_000_000)),
+        "zeros",
+        &LoadOptions::default(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(!err.contains("zip bomb"), "{err}");
+}
+
+#[test]
+fn recording_an_env_that_never_ends_stops_with_an_error() {
+    // PointEnv alone has no step limit, and a braking actor keeps it from ever leaving.
+    let mut env = PointEnv::new();
+    let mut brake = |obs: &[f32]| vec![(-obs[0] - obs[1]).clamp(-1.0, 1.0)];
+    let err = record(&mut env, &mut brake, 1, 0).unwrap_err().to_string();
+    assert!(err.contains("TimeLimit"), "{err}");
+    assert!(
+        err.contains(&sam_data::MAX_UNLIMITED_EPISODE.to_string()),
+        "{err}"
+    );
+}

@@ -6,7 +6,7 @@ mod record;
 
 pub use error::DemoError;
 pub use npz::{Layout, LoadOptions};
-pub use record::record;
+pub use record::{MAX_UNLIMITED_EPISODE, record};
 
 use rand::{Rng, SeedableRng, rngs::StdRng, seq::SliceRandom};
 use sam_core::{BoxSpace, Env};

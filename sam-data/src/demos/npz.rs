@@ -57,8 +57,10 @@ pub enum Layout {
 pub struct LoadOptions {
     /// Layout to read; `None` detects it from the keys.
     pub layout: Option<Layout>,
-    /// Largest array (in bytes) that is read; headers claiming more are refused before any
-    /// allocation. Default 4 GiB.
+    /// Largest array (in bytes) that is read; headers and zip entries claiming more are refused
+    /// before any allocation, and no entry is inflated past it. Default 512 MiB (1 000
+    /// Walker2d trajectories of 1 000 steps need about 140 MB); raise it for larger datasets.
+    /// Entries above 64 MiB that inflate more than 200x are refused as likely zip bombs.
     pub max_array_bytes: u64,
     /// The environment's step limit, to read a done flag on that step as a truncation (SAM and
     /// baselines layouts, which do not tell the two apart).
@@ -69,7 +71,7 @@ impl Default for LoadOptions {
     fn default() -> Self {
         Self {
             layout: None,
-            max_array_bytes: 4 << 30,
+            max_array_bytes: 512 << 20,
             max_episode_steps: None,
         }
     }
@@ -136,32 +138,42 @@ impl<R: Read + Seek> Reader<R> {
             origin: origin.clone(),
             reason: format!("array `{key}`: {e}"),
         };
-        // Read the whole entry first: the zip CRC is only checked at the end of an entry, and npy
-        // parsing stops after the last element. The read is bounded by the configured limit.
-        let mut bytes = Vec::new();
-        {
-            let entry = self
-                .npz
-                .zip_archive()
-                .by_name(&npyz::npz::file_name_from_array_name(key))
-                .map_err(|e| DemoError::NotNpz {
-                    origin: origin.clone(),
-                    reason: format!("array `{key}`: {e}"),
-                })?;
-            let limit = self.max_bytes.saturating_add(1 << 20);
-            if entry.size() > limit {
-                return Err(DemoError::TooLarge {
-                    origin: origin.clone(),
-                    key: key.into(),
-                    claimed: entry.size(),
-                    limit_what: "LoadOptions::max_array_bytes",
-                    limit: self.max_bytes,
-                });
-            }
-            entry.take(limit).read_to_end(&mut bytes).map_err(corrupt)?;
+        let max = self.max_bytes;
+        let mut entry = self
+            .npz
+            .zip_archive()
+            .by_name(&npyz::npz::file_name_from_array_name(key))
+            .map_err(|e| DemoError::NotNpz {
+                origin: origin.clone(),
+                reason: format!("array `{key}`: {e}"),
+            })?;
+        // The entry's declared sizes, before anything is inflated.
+        let (size, packed) = (entry.size(), entry.compressed_size());
+        let limit = max.saturating_add(1 << 20);
+        if size > limit {
+            return Err(DemoError::TooLarge {
+                origin: origin.clone(),
+                key: key.into(),
+                claimed: size,
+                limit_what: "LoadOptions::max_array_bytes",
+                limit: max,
+            });
         }
-        let entry_size = bytes.len() as u64;
-        let file = npyz::NpyFile::new(std::io::Cursor::new(bytes)).map_err(corrupt)?;
+        if size > BOMB_MIN_BYTES && size / packed.max(1) > BOMB_RATIO {
+            return Err(DemoError::NotNpz {
+                origin,
+                reason: format!(
+                    "array `{key}` inflates {packed} compressed bytes to {size} ({}x): refused \
+                     as a likely zip bomb (recorded demonstrations compress far less)",
+                    size / packed.max(1)
+                ),
+            });
+        }
+        // Header and elements are decoded from the inflating stream straight into the final
+        // buffer (one `f64` per element, allocated once the header's size is checked): no copy
+        // of the entry is held. The stream is bounded by the limit whatever the zip claims.
+        let stream = std::io::BufReader::new((&mut entry).take(limit));
+        let file = npyz::NpyFile::new(stream).map_err(corrupt)?;
         if file.uses_pickled_array() {
             return Err(DemoError::Pickled {
                 origin,
@@ -189,11 +201,11 @@ impl<R: Read + Seek> Reader<R> {
             limit_what,
             limit,
         };
-        if claimed > entry_size {
-            return Err(too_large("the archive entry", entry_size));
+        if claimed > size {
+            return Err(too_large("the archive entry", size));
         }
-        if claimed > self.max_bytes {
-            return Err(too_large("LoadOptions::max_array_bytes", self.max_bytes));
+        if claimed > max {
+            return Err(too_large("LoadOptions::max_array_bytes", max));
         }
         if file.order() == Order::Fortran && shape.len() > 1 {
             return Err(DemoError::Shape {
@@ -203,19 +215,20 @@ impl<R: Read + Seek> Reader<R> {
                 ),
             });
         }
-        let size = ts.size_field();
-        let data: Vec<f64> = match (ts.type_char(), size) {
-            (TypeChar::Float, 4) => conv(file.into_vec::<f32>(), f64::from),
-            (TypeChar::Float, 8) => file.into_vec::<f64>(),
-            (TypeChar::Int, 1) => conv(file.into_vec::<i8>(), f64::from),
-            (TypeChar::Int, 2) => conv(file.into_vec::<i16>(), f64::from),
-            (TypeChar::Int, 4) => conv(file.into_vec::<i32>(), f64::from),
-            (TypeChar::Int, 8) => conv(file.into_vec::<i64>(), |v| v as f64),
-            (TypeChar::Uint, 1) => conv(file.into_vec::<u8>(), f64::from),
-            (TypeChar::Uint, 2) => conv(file.into_vec::<u16>(), f64::from),
-            (TypeChar::Uint, 4) => conv(file.into_vec::<u32>(), f64::from),
-            (TypeChar::Uint, 8) => conv(file.into_vec::<u64>(), |v| v as f64),
-            (TypeChar::Bool, _) => conv(file.into_vec::<bool>(), |b| f64::from(u8::from(b))),
+        let n = usize::try_from(elements).map_err(|_| too_large("this platform", max))?;
+        let size_field = ts.size_field();
+        let data: Vec<f64> = match (ts.type_char(), size_field) {
+            (TypeChar::Float, 4) => decode(file, n, |v: f32| f64::from(v)),
+            (TypeChar::Float, 8) => decode(file, n, |v: f64| v),
+            (TypeChar::Int, 1) => decode(file, n, |v: i8| f64::from(v)),
+            (TypeChar::Int, 2) => decode(file, n, |v: i16| f64::from(v)),
+            (TypeChar::Int, 4) => decode(file, n, |v: i32| f64::from(v)),
+            (TypeChar::Int, 8) => decode(file, n, |v: i64| v as f64),
+            (TypeChar::Uint, 1) => decode(file, n, |v: u8| f64::from(v)),
+            (TypeChar::Uint, 2) => decode(file, n, |v: u16| f64::from(v)),
+            (TypeChar::Uint, 4) => decode(file, n, |v: u32| f64::from(v)),
+            (TypeChar::Uint, 8) => decode(file, n, |v: u64| v as f64),
+            (TypeChar::Bool, _) => decode(file, n, |b: bool| f64::from(u8::from(b))),
             _ => {
                 return Err(DemoError::DType {
                     origin,
@@ -225,6 +238,8 @@ impl<R: Read + Seek> Reader<R> {
             }
         }
         .map_err(corrupt)?;
+        // Read the entry to its end (bounded) so that the zip CRC is checked.
+        std::io::copy(&mut (&mut entry).take(limit), &mut std::io::sink()).map_err(corrupt)?;
         Ok(Array { shape, data })
     }
 
@@ -238,8 +253,27 @@ impl<R: Read + Seek> Reader<R> {
     }
 }
 
-fn conv<T, F: Fn(T) -> f64>(v: std::io::Result<Vec<T>>, f: F) -> std::io::Result<Vec<f64>> {
-    v.map(|v| v.into_iter().map(f).collect())
+/// Entries above this inflated size are checked against [`BOMB_RATIO`].
+const BOMB_MIN_BYTES: u64 = 64 << 20;
+/// Largest inflation ratio accepted for an entry above [`BOMB_MIN_BYTES`] (recorded float
+/// arrays compress 1-3x; flags of zeros far more, but they are small).
+const BOMB_RATIO: u64 = 200;
+
+/// `n` elements of type `T` from `file`, converted to `f64` into one buffer of capacity `n`.
+fn decode<T, R, F>(file: npyz::NpyFile<R>, n: usize, f: F) -> std::io::Result<Vec<f64>>
+where
+    T: npyz::Deserialize,
+    R: Read,
+    F: Fn(T) -> f64,
+{
+    let reader = file
+        .data::<T>()
+        .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e.to_string()))?;
+    let mut out = Vec::with_capacity(n);
+    for v in reader {
+        out.push(f(v?));
+    }
+    Ok(out)
 }
 
 fn shape_err(origin: &str, detail: String) -> DemoError {

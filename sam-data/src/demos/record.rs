@@ -3,6 +3,10 @@
 use super::{DemoError, Demonstrations, Trajectory};
 use sam_core::{Actor, Env};
 
+/// Longest episode [`record`] follows (an env that never ends an episode would otherwise
+/// grow the trajectory until memory runs out); the tasks' own limits are far below it.
+pub const MAX_UNLIMITED_EPISODE: usize = 1_000_000;
+
 /// Runs `n_episodes` episodes of `actor` in `env` and records them.
 ///
 /// The first episode resets with `Some(seed)`, later ones with `None`, so the recording is
@@ -21,7 +25,8 @@ use sam_core::{Actor, Env};
 /// ```
 ///
 /// # Errors
-/// [`DemoError::Record`] when the environment or the actor fails, [`DemoError::Invalid`] for
+/// [`DemoError::Record`] when the environment or the actor fails or an episode runs
+/// [`MAX_UNLIMITED_EPISODE`] steps without ending, [`DemoError::Invalid`] for
 /// `n_episodes == 0`.
 pub fn record<E: Env + ?Sized, A: Actor + ?Sized>(
     env: &mut E,
@@ -73,6 +78,12 @@ pub fn record<E: Env + ?Sized, A: Actor + ?Sized>(
             t.episode_length += 1;
             if step.done() {
                 break;
+            }
+            if t.episode_length >= MAX_UNLIMITED_EPISODE {
+                return Err(DemoError::Record(format!(
+                    "episode {episode} ran {MAX_UNLIMITED_EPISODE} steps without ending: wrap the \
+                     env in sam_core::TimeLimit (memory would grow without bound otherwise)"
+                )));
             }
             obs = step.obs;
         }
