@@ -14,8 +14,9 @@ use std::path::{Path, PathBuf};
 /// The lock file's name inside a run directory.
 pub const LOCK_FILE: &str = ".lock";
 
-/// Files whose presence means a directory holds a run (of any trainer).
-const RUN_MARKERS: [&str; 3] = ["config.json", "run.json", "checkpoints"];
+/// Files whose presence means a directory holds a run (of any trainer); so does a complete
+/// checkpoint (a leftover staging directory alone does not).
+const RUN_MARKERS: [&str; 2] = ["config.json", "run.json"];
 
 /// Held for the whole of a run; removes its lock file when dropped.
 #[derive(Debug)]
@@ -119,16 +120,19 @@ impl Drop for RunLock {
 }
 
 /// Refuses a new run in a directory that already holds one (a `config.json`, `run.json` or
-/// `checkpoints` of any trainer); a missing or unrelated directory is fine. The trainers call
-/// it themselves; call it first to fail before printing or creating anything.
+/// complete checkpoint of any trainer); a missing or unrelated directory is fine. The trainers
+/// call it themselves; call it first to fail before printing or creating anything.
 ///
 /// # Errors
 /// [`AlgoError::RunExists`] naming what is there and the ways on.
 pub fn ensure_no_run(run_dir: &Path) -> Result<(), AlgoError> {
-    let present: Vec<&str> = RUN_MARKERS
+    let mut present: Vec<&str> = RUN_MARKERS
         .into_iter()
         .filter(|m| run_dir.join(m).exists())
         .collect();
+    if crate::run::latest_checkpoint(run_dir).is_ok_and(|c| c.is_some()) {
+        present.push("a complete checkpoint");
+    }
     if present.is_empty() {
         return Ok(());
     }
@@ -161,7 +165,8 @@ pub fn remove_run(run_dir: &Path) -> Result<(), AlgoError> {
     if ensure_no_run(run_dir).is_ok() {
         return Err(AlgoError::Io {
             path: run_dir.display().to_string(),
-            message: "holds no run (no config.json, run.json or checkpoints): not deleting it"
+            message: "holds no run (no config.json, run.json or complete checkpoint): not \
+                      deleting it"
                 .into(),
         });
     }
