@@ -172,8 +172,8 @@ pub fn remove_run(run_dir: &Path) -> Result<(), AlgoError> {
     }
     let lock = RunLock::acquire(run_dir)?;
     std::fs::remove_dir_all(run_dir).map_err(|e| io_err(run_dir, e))?;
-    // The lock file went with the directory.
-    std::mem::forget(lock);
+    // The lock file went with the directory; dropping the guard finds nothing to remove.
+    drop(lock);
     Ok(())
 }
 
