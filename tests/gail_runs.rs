@@ -143,22 +143,8 @@ fn same_seed_and_workers_give_identical_gail_runs() {
     // BC evaluation at 0, then iterations 1 and 2.
     assert_eq!(read(&a, "eval.csv").lines().count(), 1 + 3 * 2);
     assert_eq!(read(&a, "eval.csv"), read(&b, "eval.csv"));
-    let strip = |m: String| {
-        m.lines()
-            .map(|l| {
-                let f: Vec<&str> = l.split(',').collect();
-                [&f[..3], &f[4..17]].concat().join(",")
-            })
-            .collect::<Vec<_>>()
-    };
-    assert_eq!(
-        strip(read(&a, "metrics.csv")),
-        strip(read(&b, "metrics.csv"))
-    );
-    assert_ne!(
-        strip(read(&a, "metrics.csv")),
-        strip(read(&c, "metrics.csv"))
-    );
+    assert_eq!(common::gail_metrics(&a), common::gail_metrics(&b));
+    assert_ne!(common::gail_metrics(&a), common::gail_metrics(&c));
     for d in [a, b, c] {
         std::fs::remove_dir_all(d).ok();
     }
@@ -284,18 +270,7 @@ fn resumed_gail_runs_equal_uninterrupted_ones() {
             .unwrap();
     assert_eq!(r.interactions, 2048);
     let read = |d: &Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
-    let strip = |m: String| {
-        m.lines()
-            .map(|l| {
-                let f: Vec<&str> = l.split(',').collect();
-                [&f[..3], &f[4..17]].concat().join(",")
-            })
-            .collect::<Vec<_>>()
-    };
-    assert_eq!(
-        strip(read(&a, "metrics.csv")),
-        strip(read(&b, "metrics.csv"))
-    );
+    assert_eq!(common::gail_metrics(&a), common::gail_metrics(&b));
     assert_eq!(read(&a, "eval.csv"), read(&b, "eval.csv"));
     let policy = |d: &Path| {
         let (p, _) =

@@ -1,6 +1,9 @@
 //! Checkpoints and resume: training 2N iterations equals training N, checkpointing, resuming
 //! and training N more; killed writers, damaged files and mismatched runs are handled.
 
+mod common;
+
+use common::sam_metrics as metrics;
 use sam::algos::{AlgoError, CpuAutodiff, SamConfig, resume_sam, train_sam};
 use sam::data::Demonstrations;
 use std::path::{Path, PathBuf};
@@ -35,18 +38,6 @@ fn env_maker(id: &'static str) -> impl Fn(usize) -> Result<Box<dyn sam::core::En
 
 fn tmp(name: &str) -> PathBuf {
     std::env::temp_dir().join(format!("sam-resume-test-{name}-{}", std::process::id()))
-}
-
-/// metrics.csv without the timing columns (wall_seconds, updates/s, env steps/s).
-fn metrics(dir: &Path) -> Vec<String> {
-    std::fs::read_to_string(dir.join("metrics.csv"))
-        .unwrap()
-        .lines()
-        .map(|l| {
-            let f: Vec<&str> = l.split(',').collect();
-            [&f[..2], &f[3..12]].concat().join(",")
-        })
-        .collect()
 }
 
 fn read(dir: &Path, f: &str) -> Vec<u8> {
@@ -203,35 +194,79 @@ fn damaged_or_mismatched_checkpoints_are_refused_clearly() {
         }
         other => panic!("{other:?}"),
     }
-    // A damaged file in the newest checkpoint.
-    let newest = dir.join("checkpoints").join("iter-000000008");
-    let p = newest.join("learner-critic.mpk");
-    let mut bytes = std::fs::read(&p).unwrap();
-    let k = bytes.len() / 2;
-    bytes[k] ^= 0x40;
-    std::fs::write(&p, bytes).unwrap();
-    match resume_sam::<CpuAutodiff, _>(
-        env_maker("InvertedPendulum-v5"),
-        Some(&d),
-        &dir,
-        Some(96),
-        &dev,
-        &|_| {},
-    ) {
+    // A damaged file in the newest checkpoint: the resume falls back to the previous intact
+    // one, says so, sets the damaged one aside and ends as the uninterrupted run did.
+    let (eval_before, metrics_before) = (read(&dir, "eval.csv"), metrics(&dir));
+    let damage = |ck: &Path, file: &str| {
+        let p = ck.join(file);
+        let mut bytes = std::fs::read(&p).unwrap();
+        let k = bytes.len() / 2;
+        bytes[k] ^= 0x40;
+        std::fs::write(&p, bytes).unwrap();
+    };
+    let ckpts = dir.join("checkpoints");
+    let newest = ckpts.join("iter-000000008");
+    damage(&newest, "learner-critic.mpk");
+    let resume = || {
+        resume_sam::<CpuAutodiff, _>(
+            env_maker("InvertedPendulum-v5"),
+            Some(&d),
+            &dir,
+            None,
+            &dev,
+            &|_| {},
+        )
+    };
+    let r = resume().unwrap();
+    assert_eq!(r.interactions, 64);
+    assert_eq!(read(&dir, "eval.csv"), eval_before, "eval.csv as before");
+    assert_eq!(metrics(&dir), metrics_before, "metrics.csv as before");
+    let log = std::fs::read_to_string(dir.join("resume.log")).unwrap();
+    assert!(
+        log.contains("iter-000000008 is damaged")
+            && log.contains("learner-critic.mpk")
+            && log.contains("resuming from iter-000000004"),
+        "{log}"
+    );
+    assert!(ckpts.join("damaged-iter-000000008").is_dir(), "set aside");
+    assert!(
+        newest.join("meta.json").is_file(),
+        "iteration 8 written again"
+    );
+    // Every checkpoint damaged (one cut short, one changed): refused, listing both.
+    let p = ckpts.join("iter-000000004").join("meta.json");
+    let text = std::fs::read_to_string(&p).unwrap();
+    let cut = ckpts.join("iter-000000004").join("learner-actor.mpk");
+    let len = std::fs::metadata(&cut).unwrap().len();
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(&cut)
+        .unwrap()
+        .set_len(len / 2)
+        .unwrap();
+    damage(&newest, "learner-actor.mpk");
+    match resume() {
         Err(e @ AlgoError::Checkpoint { .. }) => {
             let m = e.to_string();
             assert!(
-                m.contains("learner-critic.mpk") && m.contains("damaged"),
+                m.contains("no intact checkpoint")
+                    && m.contains("iter-000000004")
+                    && m.contains("iter-000000008")
+                    && m.contains("bytes, meta.json says"),
                 "{m}"
             )
         }
         other => panic!("{other:?}"),
     }
-    // A checkpoint of the earlier one-thread-per-worker layout (format 1) is refused clearly.
+    assert!(text.contains("learner-actor.mpk"));
+    // Repair both (the damage was a flipped byte and a cut) for the format check below.
+    damage(&newest, "learner-actor.mpk");
+    std::fs::remove_dir_all(ckpts.join("iter-000000004")).unwrap();
+    // A checkpoint of an earlier layout (format 2: the whole priority tree) is refused clearly.
     let meta = newest.join("meta.json");
     let text = std::fs::read_to_string(&meta).unwrap();
-    assert!(text.contains("\"format\": 2"), "{text}");
-    std::fs::write(&meta, text.replace("\"format\": 2", "\"format\": 1")).unwrap();
+    assert!(text.contains("\"format\": 3"), "{text}");
+    std::fs::write(&meta, text.replace("\"format\": 3", "\"format\": 2")).unwrap();
     match resume_sam::<CpuAutodiff, _>(
         env_maker("InvertedPendulum-v5"),
         Some(&d),
@@ -243,7 +278,7 @@ fn damaged_or_mismatched_checkpoints_are_refused_clearly() {
         Err(e @ AlgoError::Checkpoint { .. }) => {
             let m = e.to_string();
             assert!(
-                m.contains("format 1") && m.contains("start the run again"),
+                m.contains("format 2") && m.contains("start the run again"),
                 "{m}"
             )
         }

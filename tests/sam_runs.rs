@@ -69,27 +69,19 @@ fn same_seed_and_workers_give_identical_runs() {
         read(&d, "eval.csv"),
         "one compute thread: the same run"
     );
-    let strip = |m: String| {
-        m.lines()
-            .map(|l| {
-                let f: Vec<&str> = l.split(',').collect();
-                [&f[..2], &f[3..12]].concat().join(",")
-            })
-            .collect::<Vec<_>>()
-    };
     assert_eq!(
-        strip(read(&a, "metrics.csv")),
-        strip(read(&b, "metrics.csv")),
+        common::sam_metrics(&a),
+        common::sam_metrics(&b),
         "metrics equal except timings"
     );
     assert_eq!(
-        strip(read(&a, "metrics.csv")),
-        strip(read(&d, "metrics.csv")),
+        common::sam_metrics(&a),
+        common::sam_metrics(&d),
         "one compute thread: the same metrics"
     );
     assert_ne!(
-        strip(read(&a, "metrics.csv")),
-        strip(read(&c, "metrics.csv")),
+        common::sam_metrics(&a),
+        common::sam_metrics(&c),
         "another seed differs"
     );
     for f in ["config.json", "actor.mpk", "actor.json", "obs_norm.json"] {

@@ -41,6 +41,11 @@ pub struct CommonArgs {
     /// it, a new run refuses a directory that holds one.
     #[arg(long)]
     pub overwrite: bool,
+    /// Set one config field, e.g. `--set nstep=10 --set actor_lr=3e-4 --set
+    /// reward_source=environment` (repeatable; values in TOML syntax, bare words as strings;
+    /// applied after the config file and the other flags, checked like a config file).
+    #[arg(long = "set", value_name = "FIELD=VALUE")]
+    pub set: Vec<String>,
 }
 
 /// The config fields the common flags set. `workers` and `interactions` are `None` for a
@@ -59,7 +64,7 @@ pub struct Fields<'a> {
 }
 
 /// A trainer config the common flags override.
-pub trait FlagTarget: serde::de::DeserializeOwned {
+pub trait FlagTarget: serde::de::DeserializeOwned + serde::Serialize {
     /// The fields the flags set.
     fn fields(&mut self) -> Fields<'_>;
 }
@@ -92,6 +97,42 @@ impl FlagTarget for sam::algos::BcConfig {
             interactions: None,
         }
     }
+}
+
+/// Applies `--set FIELD=VALUE` overrides to `cfg`: each value is read as TOML (`10`, `3e-4`,
+/// `true`, `[64, 64]`, `"x"`), a bare word as a string; the result is read back as the config,
+/// so an unknown field or a value of the wrong type is refused naming the `--set` it came from.
+fn apply_sets<C: FlagTarget>(cfg: C, sets: &[String]) -> Result<C, AlgoError> {
+    if sets.is_empty() {
+        return Ok(cfg);
+    }
+    let bad = |set: &str, message: String| AlgoError::ConfigFile {
+        path: format!("--set {set}"),
+        message,
+    };
+    let mut json = serde_json::to_value(&cfg).map_err(|e| bad("", e.to_string()))?;
+    for set in sets {
+        let Some((field, value)) = set.split_once('=') else {
+            return Err(bad(set, "expected FIELD=VALUE".into()));
+        };
+        let field = field.trim();
+        let parse = |v: &str| toml::from_str::<toml::Table>(&format!("v = {v}"));
+        let value = parse(value.trim())
+            .or_else(|_| parse(&format!("{:?}", value.trim())))
+            .map_err(|e| bad(set, e.to_string()))?
+            .remove("v")
+            .ok_or_else(|| bad(set, "no value".into()))?;
+        let value = serde_json::to_value(value).map_err(|e| bad(set, e.to_string()))?;
+        match json.as_object_mut() {
+            Some(map) => {
+                map.insert(field.to_string(), value);
+            }
+            None => return Err(bad(set, "this config has no fields".into())),
+        }
+        // Checked one at a time, so that the error names the `--set` at fault.
+        serde_json::from_value::<C>(json.clone()).map_err(|e| bad(set, e.to_string()))?;
+    }
+    serde_json::from_value(json).map_err(|e| bad("", e.to_string()))
 }
 
 impl CommonArgs {
@@ -129,7 +170,7 @@ impl CommonArgs {
                 (None, None) => {}
             }
         }
-        Ok(cfg)
+        apply_sets(cfg, &self.set)
     }
 
     /// The task id, or `default`.
@@ -246,6 +287,10 @@ pub fn print_outputs(what: &str, seconds: f64, dir: &std::path::Path) {
         dir.display(),
         files.join(", ")
     );
+    let tb = dir.join(sam::algos::run::tensorboard::TB_DIR);
+    if tb.is_dir() {
+        println!("TensorBoard: tensorboard --logdir {}", tb.display());
+    }
 }
 
 /// `--resume DIR` for a trainer: loads the run's `run.json`, finds its task's demonstrations,
@@ -268,7 +313,7 @@ pub fn resume_run(
     if lead {
         match sam::algos::run::latest_checkpoint(dir)? {
             Some(it) => println!(
-                "resuming {} on {} from {} (checkpoint at iteration {it})",
+                "resuming {} on {} from {} (newest checkpoint: iteration {it})",
                 info.algorithm,
                 info.env,
                 dir.display()

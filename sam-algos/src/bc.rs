@@ -17,7 +17,6 @@ use rand::{SeedableRng, rngs::StdRng};
 use sam_core::{Env, Policy};
 use sam_data::Demonstrations;
 use serde::{Deserialize, Serialize};
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Fits `policy` to expert actions by minibatch Adam on the mean squared error between its
@@ -142,6 +141,8 @@ pub struct BcConfig {
     pub eval_every: usize,
     /// Evaluation episodes (10).
     pub eval_episodes: usize,
+    /// Write TensorBoard event files into `<run_dir>/tb/` (true; step = epoch).
+    pub tensorboard: bool,
 }
 
 impl Default for BcConfig {
@@ -158,6 +159,7 @@ impl Default for BcConfig {
             normalize_obs: true,
             eval_every: 20,
             eval_episodes: 10,
+            tensorboard: true,
         }
     }
 }
@@ -258,11 +260,10 @@ pub fn train_bc<B: AutodiffBackend>(
     write_atomic(&run_dir.join("config.json"), cfg_json.as_bytes())?;
     crate::run::RunInfo::new("bc", &env.spec().id.clone(), cfg.seed, 1, 0, Some(&used))?
         .save(run_dir)?;
-    let mut metrics = create_csv(
-        run_dir,
-        "metrics.csv",
-        "epoch,loss,eval_return,wall_seconds",
-    )?;
+    const HEADER: &str = "epoch,loss,eval_return,wall_seconds";
+    let mut metrics = create_csv(run_dir, "metrics.csv", HEADER)?;
+    let mut tb =
+        crate::run::tensorboard::TbLog::create_if(cfg.tensorboard, run_dir, HEADER, "epoch")?;
     let mut eval_csv = create_csv(
         run_dir,
         "eval.csv",
@@ -321,8 +322,7 @@ pub fn train_bc<B: AutodiffBackend>(
         round += 1;
         let episodes = crate::run::eval_episodes(env, &mut { act }, cfg.eval_episodes, seed)?;
         for (k, (ret, len)) in episodes.iter().enumerate() {
-            writeln!(eval_csv, "{},0,{k},{ret},{len},{done}", cfg.seed)
-                .map_err(|e| io_err(run_dir, e))?;
+            eval_csv.row(format_args!("{},0,{k},{ret},{len},{done}", cfg.seed))?;
         }
         let mean = episodes.iter().map(|e| e.0).sum::<f64>() / episodes.len().max(1) as f64;
         let wall = start.elapsed().as_secs_f64();
@@ -333,10 +333,19 @@ pub fn train_bc<B: AutodiffBackend>(
             } else {
                 String::new()
             };
-            writeln!(metrics, "{epoch},{l},{eval},{wall:.3}").map_err(|e| io_err(run_dir, e))?;
+            let row = format!("{epoch},{l},{eval},{wall:.3}");
+            metrics.row(format_args!("{row}"))?;
+            if let Some(tb) = tb.as_mut() {
+                tb.metrics_row(&row)?;
+            }
         }
-        eval_csv.flush().map_err(|e| io_err(run_dir, e))?;
-        metrics.flush().map_err(|e| io_err(run_dir, e))?;
+        if let Some(tb) = tb.as_mut() {
+            let eps: Vec<(f64, f64)> = episodes.iter().map(|e| (e.0, e.1 as f64)).collect();
+            tb.evaluation(done, &eps)?;
+            tb.flush()?;
+        }
+        eval_csv.flush()?;
+        metrics.flush()?;
         report.losses.extend(losses);
         if report.evaluations.iter().all(|e| mean > e.1) {
             save(&acting, "_best")?;

@@ -13,11 +13,12 @@ pub(crate) fn io_err(path: &Path, e: impl std::fmt::Display) -> AlgoError {
 }
 
 /// Creates `dir/name` and writes its header line.
-pub(crate) fn create_csv(dir: &Path, name: &str, header: &str) -> Result<std::fs::File, AlgoError> {
-    let p = dir.join(name);
-    let mut f = std::fs::File::create(&p).map_err(|e| io_err(&p, e))?;
-    writeln!(f, "{header}").map_err(|e| io_err(&p, e))?;
-    Ok(f)
+pub(crate) fn create_csv(dir: &Path, name: &str, header: &str) -> Result<CsvLog, AlgoError> {
+    let path = dir.join(name);
+    let file = std::fs::File::create(&path).map_err(|e| io_err(&path, e))?;
+    let mut log = CsvLog { path, file };
+    log.row(format_args!("{header}"))?;
+    Ok(log)
 }
 
 /// A temporary path beside `path`, for writing before an atomic rename.
@@ -29,11 +30,112 @@ pub(crate) fn temp_beside(path: &Path) -> PathBuf {
     path.with_file_name(format!(".{name}.tmp{}", std::process::id()))
 }
 
-/// Writes `bytes` to a temporary file beside `path`, then renames it over `path`.
+/// The fault-injection seam of every write path (feature `failpoints`, for tests): the fail
+/// point `point` configured as `return(ENOSPC)` (or `EACCES`, `EROFS`, `EIO`, a raw errno) makes
+/// the write fail with that OS error, exactly as the kernel would report it. Without the feature
+/// this is a no-op the compiler removes.
+#[allow(clippy::unnecessary_wraps)]
+pub(crate) fn fault(point: &str) -> std::io::Result<()> {
+    #[cfg(feature = "failpoints")]
+    fail::fail_point!(point, |arg: Option<String>| {
+        let code = match arg.as_deref().unwrap_or("EIO") {
+            "ENOSPC" => 28,
+            "EACCES" => 13,
+            "EROFS" => 30,
+            "EIO" => 5,
+            n => n.parse().unwrap_or(5),
+        };
+        Err(std::io::Error::from_raw_os_error(code))
+    });
+    let _ = point;
+    Ok(())
+}
+
+/// Writes `bytes` as a new file `path` (created or truncated) and syncs it to the disk; a
+/// failed write removes what it left. Fault point `sam::write`.
+pub(crate) fn write_synced(path: &Path, bytes: &[u8]) -> Result<(), AlgoError> {
+    let written = fault("sam::write").and_then(|()| {
+        let mut f = std::fs::File::create(path)?;
+        f.write_all(bytes)?;
+        f.sync_all()
+    });
+    written.map_err(|e| {
+        let _ = std::fs::remove_file(path);
+        io_err(path, e)
+    })
+}
+
+/// Writes `bytes` to a temporary file beside `path`, syncs it, then renames it over `path`: a
+/// reader sees the old file or the new one, never a part. A failed write leaves `path` as it
+/// was and no temporary file behind.
 pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), AlgoError> {
     let tmp = temp_beside(path);
-    std::fs::write(&tmp, bytes).map_err(|e| io_err(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| io_err(path, e))
+    write_synced(&tmp, bytes)?;
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        io_err(path, e)
+    })
+}
+
+/// Reads a small text file (configs, `run.json`, `meta.json`, locks) whole, refusing one larger
+/// than `limit` bytes before reading it: a file of the wrong kind (a dataset given as a config,
+/// a device) cannot make the reader allocate without bound.
+pub(crate) fn read_text_bounded(path: &Path, limit: u64) -> Result<String, AlgoError> {
+    String::from_utf8(read_bytes_bounded(path, limit)?).map_err(|e| io_err(path, e))
+}
+
+/// Reads a file of at most `limit` bytes whole, never more than `limit + 1` bytes whatever it
+/// is (a device or a pipe reports no size).
+pub(crate) fn read_bytes_bounded(path: &Path, limit: u64) -> Result<Vec<u8>, AlgoError> {
+    use std::io::Read;
+    let f = std::fs::File::open(path).map_err(|e| io_err(path, e))?;
+    let mut bytes = Vec::new();
+    f.take(limit + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| io_err(path, e))?;
+    if bytes.len() as u64 > limit {
+        return Err(io_err(
+            path,
+            format!(
+                "larger than {limit} bytes, too large for a file of this kind: is it the right \
+                 file?"
+            ),
+        ));
+    }
+    Ok(bytes)
+}
+
+/// Largest network record read as a policy file (1 GiB; the paper's networks are ~100 KB).
+pub(crate) const MAX_RECORD_BYTES: u64 = 1 << 30;
+
+/// Largest config file read (1 MiB; configs are a few hundred bytes).
+pub(crate) const MAX_CONFIG_BYTES: u64 = 1 << 20;
+
+/// Largest JSON side file read (`meta.json`, `run.json`, policy descriptions, observation
+/// normalisers: 64 MiB, far above what the largest task's files need).
+pub(crate) const MAX_JSON_BYTES: u64 = 64 << 20;
+
+/// An append-only CSV log (`metrics.csv`, `eval.csv`): rows are written whole, and a failed
+/// write names the file. Fault point `sam::log`.
+#[derive(Debug)]
+pub(crate) struct CsvLog {
+    path: PathBuf,
+    file: std::fs::File,
+}
+
+impl CsvLog {
+    /// Writes one row (a line break is appended).
+    pub(crate) fn row(&mut self, row: std::fmt::Arguments<'_>) -> Result<(), AlgoError> {
+        let line = format!("{row}\n");
+        fault("sam::log")
+            .and_then(|()| self.file.write_all(line.as_bytes()))
+            .map_err(|e| io_err(&self.path, e))
+    }
+
+    /// Flushes the file to the OS.
+    pub(crate) fn flush(&mut self) -> Result<(), AlgoError> {
+        self.file.flush().map_err(|e| io_err(&self.path, e))
+    }
 }
 
 /// Saves a module as `<stem>.mpk` (burn's named MessagePack record, full precision) through a
@@ -52,6 +154,10 @@ pub(crate) fn save_record<B: burn::tensor::backend::Backend, M: burn::module::Mo
         .clone()
         .save_file(&tmp, &recorder)
         .map_err(|e| io_err(&tmp, e))?;
+    fault("sam::write").map_err(|e| {
+        let _ = std::fs::remove_file(tmp.with_extension("mpk"));
+        io_err(&mpk, e)
+    })?;
     std::fs::rename(tmp.with_extension("mpk"), &mpk).map_err(|e| io_err(&mpk, e))
 }
 
@@ -62,22 +168,65 @@ pub(crate) fn save_record<B: burn::tensor::backend::Backend, M: burn::module::Mo
 /// [`AlgoError::Io`] if the file cannot be read, [`AlgoError::ConfigFile`] if it does not parse
 /// (the message names the offending field and line).
 pub fn load_config<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, AlgoError> {
-    let text = std::fs::read_to_string(path).map_err(|e| io_err(path, e))?;
-    let parsed = if path
+    let text = read_text_bounded(path, MAX_CONFIG_BYTES)?;
+    let format = if path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("json"))
     {
-        // serde_json's own message has the position but not the field: name it.
-        let de = &mut serde_json::Deserializer::from_str(&text);
-        serde_path_to_error::deserialize(de).map_err(|e| match e.path().to_string() {
-            p if p == "." => e.inner().to_string(),
-            p => format!("field `{p}`: {}", e.inner()),
-        })
+        ConfigFormat::Json
     } else {
-        toml::from_str(&text).map_err(|e| e.to_string())
+        ConfigFormat::Toml
+    };
+    parse_config(&text, format).map_err(|e| match e {
+        AlgoError::ConfigFile { message, .. } => AlgoError::ConfigFile {
+            path: path.display().to_string(),
+            message,
+        },
+        other => other,
+    })
+}
+
+/// The text formats of config files.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ConfigFormat {
+    /// TOML (errors give the line and column).
+    Toml,
+    /// JSON (errors give the field path and the position).
+    Json,
+}
+
+/// Parses a config of type `T` from `text` (what [`load_config`] does after reading the file).
+/// Missing fields take their defaults; unknown fields are refused. The fields are not checked:
+/// the trainers check them (`validate` of each config).
+///
+/// ```
+/// use sam_algos::{ConfigFormat, SamConfig, parse_config};
+/// let cfg: SamConfig = parse_config("nstep = 5\nactor_lr = 3e-4", ConfigFormat::Toml)?;
+/// assert_eq!((cfg.nstep, cfg.actor_lr), (5, 3e-4));
+/// let err = parse_config::<SamConfig>(r#"{"nstep": "five"}"#, ConfigFormat::Json).unwrap_err();
+/// assert!(err.to_string().contains("field `nstep`"));
+/// # Ok::<(), sam_algos::AlgoError>(())
+/// ```
+///
+/// # Errors
+/// [`AlgoError::ConfigFile`] (with the path `<text>`) naming the offending field and position.
+pub fn parse_config<T: serde::de::DeserializeOwned>(
+    text: &str,
+    format: ConfigFormat,
+) -> Result<T, AlgoError> {
+    let parsed = match format {
+        ConfigFormat::Json => {
+            // serde_json's own message has the position but not the field: name it.
+            let de = &mut serde_json::Deserializer::from_str(text);
+            serde_path_to_error::deserialize(de).map_err(|e| match e.path().to_string() {
+                p if p == "." => e.inner().to_string(),
+                p => format!("field `{p}`: {}", e.inner()),
+            })
+        }
+        ConfigFormat::Toml => toml::from_str(text).map_err(|e| e.to_string()),
     };
     parsed.map_err(|message| AlgoError::ConfigFile {
-        path: path.display().to_string(),
+        path: "<text>".into(),
         message,
     })
 }
@@ -90,17 +239,18 @@ pub(crate) fn open_logs(
     lead: bool,
     resuming: bool,
     metrics_header: &str,
-) -> Result<(Option<std::fs::File>, Option<std::fs::File>), AlgoError> {
+) -> Result<(Option<CsvLog>, Option<CsvLog>), AlgoError> {
     if !lead {
         return Ok((None, None));
     }
     let open = |name: &str, header: &str| {
         if resuming {
-            let p = run_dir.join(name);
-            std::fs::OpenOptions::new()
+            let path = run_dir.join(name);
+            let file = std::fs::OpenOptions::new()
                 .append(true)
-                .open(&p)
-                .map_err(|e| io_err(&p, e))
+                .open(&path)
+                .map_err(|e| io_err(&path, e))?;
+            Ok(CsvLog { path, file })
         } else {
             create_csv(run_dir, name, header)
         }

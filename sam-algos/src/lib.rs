@@ -70,7 +70,10 @@ pub mod adversarial;
 pub mod bc;
 mod error;
 mod files;
+#[cfg(feature = "fuzzing")]
+pub mod fuzz;
 pub mod gail;
+mod msgpack_check;
 pub mod nn;
 pub mod noise;
 pub mod normalize;
@@ -82,7 +85,7 @@ pub mod td3;
 
 pub use bc::{BcConfig, train_bc};
 pub use error::AlgoError;
-pub use files::load_config;
+pub use files::{ConfigFormat, load_config, parse_config};
 pub use gail::{GailConfig, resume_gail, train_gail};
 pub use run::{RunReport, Saved, TrainedPolicy};
 pub use sam::{SamConfig, resume_sam, train_sam};

@@ -213,6 +213,11 @@ impl ParamLayout {
         v.out
     }
 
+    /// The shape of every parameter, in visiting order.
+    pub fn shapes(&self) -> Vec<&[usize]> {
+        self.entries.iter().map(|e| e.1.as_slice()).collect()
+    }
+
     /// Total number of scalars.
     pub fn len(&self) -> usize {
         self.len

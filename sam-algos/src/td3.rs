@@ -7,7 +7,7 @@
 //! 1M steps with the published defaults, and shares SAM's deterministic-actor machinery.
 
 use crate::AlgoError;
-use crate::files::{create_csv, io_err, write_atomic};
+use crate::files::{create_csv, write_atomic};
 use crate::nn::{Activation, Init};
 use crate::nn::{ActorSpec, save_actor};
 use crate::nn::{DeterministicActor, QNetwork, TwinQ, tensor2, values};
@@ -21,7 +21,6 @@ use rand_distr::StandardNormal;
 use sam_core::{BoxSpace, Env};
 use sam_data::{ReplayBuffer, Transition};
 use serde::{Deserialize, Serialize};
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -63,6 +62,8 @@ pub struct Td3Config {
     pub total_steps: usize,
     /// Seed of everything.
     pub seed: u64,
+    /// Write TensorBoard event files into `<run_dir>/tb/` (true; step = env steps).
+    pub tensorboard: bool,
 }
 
 impl Default for Td3Config {
@@ -84,6 +85,7 @@ impl Default for Td3Config {
             eval_episodes: 10,
             total_steps: 1_000_000,
             seed: 0,
+            tensorboard: true,
         }
     }
 }
@@ -419,10 +421,10 @@ pub fn train_td3<B: AutodiffBackend, E: Env + ?Sized, F: Env + ?Sized>(
             .as_bytes(),
     )?;
     let open = |name: &str, header: &str| create_csv(run_dir, name, header);
-    let mut metrics = open(
-        "metrics.csv",
-        "steps,updates,episodes,critic_loss,actor_loss,q_mean,eval_return_mean,eval_return_std,wall_seconds,steps_per_second",
-    )?;
+    const HEADER: &str = "steps,updates,episodes,critic_loss,actor_loss,q_mean,eval_return_mean,eval_return_std,wall_seconds,steps_per_second";
+    let mut metrics = open("metrics.csv", HEADER)?;
+    let mut tb =
+        crate::run::tensorboard::TbLog::create_if(cfg.tensorboard, run_dir, HEADER, "steps")?;
     let mut eval_csv = open("eval.csv", "seed,interactions,episode,return,length")?;
     let mut rng = StdRng::seed_from_u64(cfg.seed.wrapping_add(2));
     let start = Instant::now();
@@ -479,22 +481,26 @@ pub fn train_td3<B: AutodiffBackend, E: Env + ?Sized, F: Env + ?Sized>(
             let std =
                 (rets.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / rets.len() as f64).sqrt();
             for (k, (ret, len)) in res.iter().enumerate() {
-                writeln!(eval_csv, "{},{step},{k},{ret},{len}", cfg.seed)
-                    .map_err(|e| io_err(run_dir, e))?;
+                eval_csv.row(format_args!("{},{step},{k},{ret},{len}", cfg.seed))?;
             }
             let secs = start.elapsed().as_secs_f64();
-            writeln!(
-                metrics,
+            let row = format!(
                 "{step},{},{episodes},{},{},{},{mean},{std},{secs:.3},{:.1}",
                 agent.updates(),
                 last.critic_loss,
                 last.actor_loss.map_or(String::new(), |v| v.to_string()),
                 last.q_mean,
                 step as f64 / secs
-            )
-            .map_err(|e| io_err(run_dir, e))?;
-            metrics.flush().map_err(|e| io_err(run_dir, e))?;
-            eval_csv.flush().map_err(|e| io_err(run_dir, e))?;
+            );
+            metrics.row(format_args!("{row}"))?;
+            if let Some(tb) = tb.as_mut() {
+                tb.metrics_row(&row)?;
+                let eps: Vec<(f64, f64)> = res.iter().map(|e| (e.0, e.1 as f64)).collect();
+                tb.evaluation(step, &eps)?;
+                tb.flush()?;
+            }
+            metrics.flush()?;
+            eval_csv.flush()?;
             report.evaluations.push((step, mean, std));
             if mean > report.best_return {
                 report.best_return = mean;

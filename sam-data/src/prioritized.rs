@@ -26,12 +26,82 @@ use rand::Rng;
 /// # Ok::<(), sam_data::DataError>(())
 /// ```
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+#[serde(into = "PrioritizedData", try_from = "PrioritizedData")]
 pub struct PrioritizedReplay {
     buffer: ReplayBuffer,
+    /// Sum and min tree over `raw[i]^alpha`, of [`tree_leaves`] leaves for the rows stored.
     tree: SumTree,
+    /// The priority of every stored row (`len` entries).
     raw: Vec<f64>,
     alpha: f64,
     max_priority: f64,
+}
+
+/// Leaves of the tree over `len` stored rows of a buffer of `capacity`: 1 024 (or the capacity's
+/// power of two, if smaller), doubled as rows arrive. A function of `len` only, so a tree rebuilt
+/// from a checkpoint has the same shape, and the same sums bit for bit, as the one it replaces.
+fn tree_leaves(len: usize, capacity: usize) -> usize {
+    let full = capacity.max(1).next_power_of_two();
+    len.max(1).next_power_of_two().clamp(1024.min(full), full)
+}
+
+/// A tree of `leaves` leaves holding `raw[i]^alpha`.
+fn build_tree(raw: &[f64], alpha: f64, leaves: usize) -> SumTree {
+    SumTree::from_leaves(leaves, raw.iter().map(|p| p.powf(alpha)))
+}
+
+/// The serialised form of a [`PrioritizedReplay`]: the buffer's filled rows and their
+/// priorities; the tree is rebuilt when read back (identical to the one written).
+#[derive(serde::Serialize, serde::Deserialize)]
+struct PrioritizedData {
+    buffer: ReplayBuffer,
+    priorities: Vec<f64>,
+    alpha: f64,
+    max_priority: f64,
+}
+
+impl From<PrioritizedReplay> for PrioritizedData {
+    fn from(p: PrioritizedReplay) -> Self {
+        Self {
+            buffer: p.buffer,
+            priorities: p.raw,
+            alpha: p.alpha,
+            max_priority: p.max_priority,
+        }
+    }
+}
+
+impl TryFrom<PrioritizedData> for PrioritizedReplay {
+    type Error = DataError;
+    fn try_from(d: PrioritizedData) -> Result<Self, DataError> {
+        let damaged = |value: String| DataError::Invalid {
+            name: "priorities",
+            value,
+            expected: "one finite, positive priority per stored row (the file is damaged)",
+        };
+        if d.priorities.len() != d.buffer.len() {
+            return Err(damaged(format!(
+                "{} for {} rows",
+                d.priorities.len(),
+                d.buffer.len()
+            )));
+        }
+        if let Some(p) = d.priorities.iter().find(|p| !(p.is_finite() && **p > 0.0)) {
+            return Err(damaged(p.to_string()));
+        }
+        let (alpha, max) = (d.alpha, d.max_priority);
+        if !((0.0..=1.0).contains(&alpha) && max.is_finite() && max > 0.0) {
+            return Err(damaged(format!("alpha {} max {}", d.alpha, d.max_priority)));
+        }
+        let leaves = tree_leaves(d.buffer.len(), d.buffer.capacity());
+        Ok(Self {
+            tree: build_tree(&d.priorities, d.alpha, leaves),
+            buffer: d.buffer,
+            raw: d.priorities,
+            alpha: d.alpha,
+            max_priority: d.max_priority,
+        })
+    }
 }
 
 impl PrioritizedReplay {
@@ -54,8 +124,8 @@ impl PrioritizedReplay {
         }
         Ok(Self {
             buffer: ReplayBuffer::new(capacity, obs_dim, act_dim)?,
-            tree: SumTree::new(capacity),
-            raw: vec![0.0; capacity],
+            tree: SumTree::new(tree_leaves(0, capacity)),
+            raw: Vec::new(),
             alpha,
             max_priority: 1.0,
         })
@@ -67,14 +137,14 @@ impl PrioritizedReplay {
     /// [`DataError::Invalid`] naming the first inconsistency.
     pub fn validate(&self) -> Result<(), DataError> {
         self.buffer.validate()?;
-        if self.raw.len() != self.buffer.capacity()
-            || self.tree.leaves() < self.raw.len()
+        if self.raw.len() != self.buffer.len()
+            || self.tree.leaves() != tree_leaves(self.buffer.len(), self.buffer.capacity())
             || !self.tree.is_consistent()
         {
             return Err(DataError::Invalid {
                 name: "priorities",
-                value: format!("{} for capacity {}", self.raw.len(), self.buffer.capacity()),
-                expected: "one priority per slot (the file is damaged)",
+                value: format!("{} for {} rows", self.raw.len(), self.buffer.len()),
+                expected: "one priority per stored row (the file is damaged)",
             });
         }
         Ok(())
@@ -106,7 +176,17 @@ impl PrioritizedReplay {
     /// As [`ReplayBuffer::push`].
     pub fn push(&mut self, t: Transition<'_>) -> Result<usize, DataError> {
         let i = self.buffer.push(t)?;
-        self.raw[i] = self.max_priority;
+        if i == self.raw.len() {
+            self.raw.push(self.max_priority);
+            let leaves = tree_leaves(self.raw.len(), self.buffer.capacity());
+            if leaves != self.tree.leaves() {
+                // Grown by doubling: rebuilt, with the sums an incremental tree would hold.
+                self.tree = build_tree(&self.raw, self.alpha, leaves);
+                return Ok(i);
+            }
+        } else {
+            self.raw[i] = self.max_priority;
+        }
         self.tree.set(i, self.max_priority.powf(self.alpha));
         Ok(i)
     }

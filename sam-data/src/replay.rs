@@ -145,7 +145,8 @@ pub struct ReplayBuffer {
 }
 
 /// The serialised form of a [`ReplayBuffer`]: only the filled rows (until the ring is full they
-/// are the first `len`; the storage is re-allocated to the capacity when read back).
+/// are the first `len`), which is also all the buffer holds in memory: a file read back never
+/// allocates more than it contains.
 #[derive(serde::Serialize, serde::Deserialize)]
 struct ReplayData {
     capacity: usize,
@@ -205,31 +206,23 @@ impl TryFrom<ReplayData> for ReplayBuffer {
             && d.next_obs.len() == n * od
             && d.terminated.len() == n
             && d.truncated.len() == n;
-        if !consistent || c == 0 || od == 0 || ad == 0 {
+        if !consistent || c == 0 || od == 0 || ad == 0 || d.head >= c {
             return Err(DataError::Invalid {
                 name: "replay buffer",
                 value: format!("{n} rows of capacity {c}"),
                 expected: "a buffer written by ReplayBuffer (the file is damaged)",
             });
         }
-        let pad = |mut v: Vec<f32>, len: usize| {
-            v.resize(len, 0.0);
-            v
-        };
-        let padb = |mut v: Vec<bool>| {
-            v.resize(c, false);
-            v
-        };
         Ok(Self {
             capacity: c,
             obs_dim: od,
             act_dim: ad,
-            obs: pad(d.obs, c * od),
-            actions: pad(d.actions, c * ad),
-            rewards: pad(d.rewards, c),
-            next_obs: pad(d.next_obs, c * od),
-            terminated: padb(d.terminated),
-            truncated: padb(d.truncated),
+            obs: d.obs,
+            actions: d.actions,
+            rewards: d.rewards,
+            next_obs: d.next_obs,
+            terminated: d.terminated,
+            truncated: d.truncated,
             len: n,
             head: d.head,
         })
@@ -237,7 +230,8 @@ impl TryFrom<ReplayData> for ReplayBuffer {
 }
 
 impl ReplayBuffer {
-    /// An empty buffer; storage is allocated up front.
+    /// An empty buffer. Storage grows with the rows stored (by doubling, never beyond the
+    /// capacity), so a large capacity costs nothing until it is used.
     ///
     /// # Errors
     /// [`DataError::Invalid`] for a zero capacity or zero dimensions.
@@ -259,12 +253,12 @@ impl ReplayBuffer {
             capacity,
             obs_dim,
             act_dim,
-            obs: vec![0.0; capacity * obs_dim],
-            actions: vec![0.0; capacity * act_dim],
-            rewards: vec![0.0; capacity],
-            next_obs: vec![0.0; capacity * obs_dim],
-            terminated: vec![false; capacity],
-            truncated: vec![false; capacity],
+            obs: Vec::new(),
+            actions: Vec::new(),
+            rewards: Vec::new(),
+            next_obs: Vec::new(),
+            terminated: Vec::new(),
+            truncated: Vec::new(),
             len: 0,
             head: 0,
         })
@@ -276,16 +270,16 @@ impl ReplayBuffer {
     /// # Errors
     /// [`DataError::Invalid`] naming the first inconsistency.
     pub fn validate(&self) -> Result<(), DataError> {
-        let c = self.capacity;
+        let (c, n) = (self.capacity, self.len);
         let checks = [
-            ("obs", self.obs.len() == c * self.obs_dim),
-            ("actions", self.actions.len() == c * self.act_dim),
-            ("rewards", self.rewards.len() == c),
-            ("next_obs", self.next_obs.len() == c * self.obs_dim),
-            ("terminated", self.terminated.len() == c),
-            ("truncated", self.truncated.len() == c),
-            ("len", self.len <= c),
-            ("head", self.head < c.max(1)),
+            ("obs", self.obs.len() == n * self.obs_dim),
+            ("actions", self.actions.len() == n * self.act_dim),
+            ("rewards", self.rewards.len() == n),
+            ("next_obs", self.next_obs.len() == n * self.obs_dim),
+            ("terminated", self.terminated.len() == n),
+            ("truncated", self.truncated.len() == n),
+            ("len", n <= c),
+            ("head", self.head < c.max(1) && (n == c || self.head == n)),
         ];
         for (name, ok) in checks {
             if !ok {
@@ -347,12 +341,32 @@ impl ReplayBuffer {
         }
         let i = self.head;
         let (o, a) = (self.obs_dim, self.act_dim);
-        self.obs[i * o..(i + 1) * o].copy_from_slice(t.obs);
-        self.actions[i * a..(i + 1) * a].copy_from_slice(t.action);
-        self.next_obs[i * o..(i + 1) * o].copy_from_slice(t.next_obs);
-        self.rewards[i] = t.reward;
-        self.terminated[i] = t.terminated;
-        self.truncated[i] = t.truncated;
+        if self.len < self.capacity {
+            // Still filling (then `head == len`): rows are appended, the storage growing by
+            // doubling up to the capacity exactly.
+            if self.rewards.len() == self.rewards.capacity() {
+                let more = self.len.max(1024).min(self.capacity - self.len);
+                self.obs.reserve_exact(more * o);
+                self.actions.reserve_exact(more * a);
+                self.next_obs.reserve_exact(more * o);
+                self.rewards.reserve_exact(more);
+                self.terminated.reserve_exact(more);
+                self.truncated.reserve_exact(more);
+            }
+            self.obs.extend_from_slice(t.obs);
+            self.actions.extend_from_slice(t.action);
+            self.next_obs.extend_from_slice(t.next_obs);
+            self.rewards.push(t.reward);
+            self.terminated.push(t.terminated);
+            self.truncated.push(t.truncated);
+        } else {
+            self.obs[i * o..(i + 1) * o].copy_from_slice(t.obs);
+            self.actions[i * a..(i + 1) * a].copy_from_slice(t.action);
+            self.next_obs[i * o..(i + 1) * o].copy_from_slice(t.next_obs);
+            self.rewards[i] = t.reward;
+            self.terminated[i] = t.terminated;
+            self.truncated[i] = t.truncated;
+        }
         self.head = (self.head + 1) % self.capacity;
         self.len = (self.len + 1).min(self.capacity);
         Ok(i)

@@ -22,6 +22,23 @@ impl SumTree {
         }
     }
 
+    /// A tree of `leaves` leaves (a power of two, at least the values' count) holding `values`
+    /// first and zeros after: the same sums and minima, bit for bit, as setting the leaves one
+    /// by one (every inner node is the sum and the minimum of its two children either way).
+    pub fn from_leaves(leaves: usize, values: impl IntoIterator<Item = f64>) -> Self {
+        let mut t = Self::new(leaves);
+        let n = t.leaves;
+        for (i, v) in values.into_iter().take(n).enumerate() {
+            t.sum[n + i] = v;
+            t.min[n + i] = v;
+        }
+        for node in (1..n).rev() {
+            t.sum[node] = t.sum[2 * node] + t.sum[2 * node + 1];
+            t.min[node] = t.min[2 * node].min(t.min[2 * node + 1]);
+        }
+        t
+    }
+
     /// Sets leaf `i` to `value` (`>= 0`).
     pub fn set(&mut self, i: usize, value: f64) {
         let mut node = i + self.leaves;
@@ -104,6 +121,20 @@ mod tests {
         );
         t.set(2, 0.0);
         assert_eq!(t.total(), 7.5);
+        // Built at once from its leaves: the same arrays, bit for bit.
+        let values = [1.0, 2.0, 0.0, 4.0, 0.5];
+        let built = SumTree::from_leaves(8, values);
+        assert_eq!(
+            (built.sum.clone(), built.min.clone()),
+            (t.sum.clone(), t.min.clone())
+        );
+        let odd: Vec<f64> = (0..100).map(|i| 0.1 + f64::from(i % 7) / 3.0).collect();
+        let mut one_by_one = SumTree::new(128);
+        for (i, v) in odd.iter().enumerate() {
+            one_by_one.set(i, *v);
+        }
+        let at_once = SumTree::from_leaves(128, odd);
+        assert!(one_by_one.sum == at_once.sum && one_by_one.min == at_once.min);
         assert_eq!(t.find(3.0), 3, "zero leaves are never found");
     }
 }

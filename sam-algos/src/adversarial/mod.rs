@@ -78,6 +78,12 @@ pub struct DiscStats {
     pub d_expert: f64,
     /// Mean `D` on policy rows.
     pub d_policy: f64,
+    /// Accuracy on expert rows: the fraction with `D > 0.5`.
+    #[serde(default)]
+    pub acc_expert: f64,
+    /// Accuracy on policy rows: the fraction with `D < 0.5`.
+    #[serde(default)]
+    pub acc_policy: f64,
 }
 
 /// The expert `(s, a)` rows a discriminator is trained against.
@@ -338,6 +344,8 @@ impl<B: AutodiffBackend> Discriminator<B> {
         let stats = DiscStats {
             loss: f64::from(values(loss.clone().inner())[0]),
             penalty: f64::from(values(penalty.clone().inner().unsqueeze_dim::<2>(0))[0]),
+            acc_expert: fraction(&values(le.clone().inner()), |l| l > 0.0),
+            acc_policy: fraction(&values(lp.clone().inner()), |l| l < 0.0),
             d_expert: mean(&values(activation::sigmoid(le).inner())),
             d_policy: mean(&values(activation::sigmoid(lp).inner())),
         };
@@ -660,6 +668,11 @@ fn reward_from_logits<B: burn::tensor::backend::Backend>(
         RewardKind::NonSaturating => activation::sigmoid(logits).add_scalar(1e-8).log(),
         RewardKind::Logit => logits,
     }
+}
+
+/// The fraction of `v` for which `pred` holds (0 for an empty slice).
+fn fraction(v: &[f32], pred: impl Fn(f32) -> bool) -> f64 {
+    v.iter().filter(|&&x| pred(x)).count() as f64 / v.len().max(1) as f64
 }
 
 fn mean(v: &[f32]) -> f64 {

@@ -130,6 +130,14 @@ pub struct GailConfig {
     /// Write a checkpoint every this many iterations, and at the end (5 = 61 440 interactions
     /// with the defaults; 0: only at the end).
     pub checkpoint_every: usize,
+    /// Also write a checkpoint when this many minutes of wall time have passed since the last
+    /// one (10; 0: by iterations only), so that a long run killed early loses at most this much
+    /// work. Under MPI the lead process's clock decides for every process. Checkpoints change
+    /// nothing in the run: its results do not depend on when they were written.
+    pub checkpoint_minutes: f64,
+    /// Write TensorBoard event files into `<run_dir>/tb/` (true): every `metrics.csv` column and
+    /// each evaluation's return statistics, at step = interactions ([`crate::run::tensorboard`]).
+    pub tensorboard: bool,
     /// Complete checkpoints kept (2).
     pub keep_checkpoints: usize,
 }
@@ -183,6 +191,8 @@ impl Default for GailConfig {
             eval_every: 1,
             eval_episodes: 10,
             checkpoint_every: 5,
+            checkpoint_minutes: 10.0,
+            tensorboard: true,
             keep_checkpoints: 2,
         }
     }
@@ -234,6 +244,13 @@ impl GailConfig {
             if v == 0 {
                 return bad(field, v.to_string(), "at least 1");
             }
+        }
+        if !(self.checkpoint_minutes.is_finite() && self.checkpoint_minutes >= 0.0) {
+            return bad(
+                "checkpoint_minutes",
+                self.checkpoint_minutes.to_string(),
+                "a finite number of minutes >= 0 (0: by iterations only)",
+            );
         }
         if self.workers > 64 {
             return bad("workers", self.workers.to_string(), "at most 64");

@@ -45,8 +45,9 @@ where
     launch::<B, F>(make_env, &run, run_dir, device, progress)
 }
 
-/// Continues a GAIL run from the newest complete checkpoint in `run_dir/checkpoints` (written
-/// every `checkpoint_every` iterations and at the end): policy, value function, discriminator,
+/// Continues a GAIL run from the newest intact checkpoint in `run_dir/checkpoints` (written
+/// every `checkpoint_every` iterations, every `checkpoint_minutes` and at the end; damaged newer
+/// ones are set aside as [`crate::resume_sam`] does): policy, value function, discriminator,
 /// their Adam states, normalisers, generator positions, envs and counters are restored,
 /// `metrics.csv` and `eval.csv` are cut back to the checkpoint, and training goes on —
 /// bit-identically to an uninterrupted run. `interactions`, if given, replaces the budget. A
@@ -54,7 +55,8 @@ where
 ///
 /// # Errors
 /// [`AlgoError::Checkpoint`] when there is neither a complete checkpoint nor a `config.json`,
-/// when a file is damaged, or when the env or the demonstrations do not match the run's;
+/// when every checkpoint is damaged, or when the env or the demonstrations do not match the
+/// run's;
 /// [`AlgoError::RunDirInUse`] while another process trains in `run_dir`.
 pub fn resume_gail<B, F>(
     make_env: F,
@@ -154,6 +156,11 @@ fn start_worker<B: AutodiffBackend, G: AllReduce>(
     )
 }
 
+/// The columns of a GAIL run's `metrics.csv` (one row per generator step).
+pub const METRICS_HEADER: &str = "iteration,g_step,interactions,wall_seconds,surrogate,kl,\
+    step_info,clip_fraction,value_loss,entropy,policy_std,reward_mean,env_reward_mean,disc_loss,\
+    grad_penalty,d_expert,d_policy,acc_expert,acc_policy,env_steps_per_second";
+
 fn run_worker<B: AutodiffBackend, G: AllReduce>(
     worker: &mut GailWorker<B, G>,
     env: &mut dyn Env,
@@ -170,7 +177,7 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
         run_dir,
         run,
         progress,
-        "iteration,g_step,interactions,wall_seconds,surrogate,kl,step_info,clip_fraction,value_loss,entropy,policy_std,reward_mean,env_reward_mean,disc_loss,grad_penalty,d_expert,d_policy,env_steps_per_second",
+        METRICS_HEADER,
     )?;
     let mut interactions = log.resumed_interactions();
     let mut obs = match restored {
@@ -199,7 +206,7 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
             let env_mean = r.env_rewards.iter().map(|&x| f64::from(x)).sum::<f64>()
                 / r.env_rewards.len() as f64;
             log.metrics_row(format_args!(
-                "{it},{g},{interactions},{wall:.3},{},{},{},{},{},{},{},{},{env_mean},{},{},{},{},{:.1}",
+                "{it},{g},{interactions},{wall:.3},{},{},{},{},{},{},{},{},{env_mean},{},{},{},{},{},{},{:.1}",
                 s.surrogate,
                 s.kl,
                 s.step_info,
@@ -212,6 +219,8 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
                 s.disc.penalty,
                 s.disc.d_expert,
                 s.disc.d_policy,
+                s.disc.acc_expert,
+                s.disc.acc_policy,
                 interactions as f64 / wall.max(1e-9)
             ))?;
             last = Some(r);

@@ -27,7 +27,7 @@ use serde::{Deserialize, Serialize};
 
 /// A GAIL worker's serde state in a checkpoint.
 #[derive(Serialize, Deserialize)]
-struct GailState {
+pub(crate) struct GailState {
     rank: usize,
     obs_norm: ObsNormalizer,
     disc_obs_norm: Option<ObsNormalizer>,

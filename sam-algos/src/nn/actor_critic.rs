@@ -5,7 +5,6 @@ use crate::files::{io_err, write_atomic};
 use crate::nn::Activation;
 use crate::nn::{Init, Mlp, MlpConfig};
 use burn::module::Module;
-use burn::record::{FullPrecisionSettings, NamedMpkFileRecorder};
 use burn::tensor::{Tensor, TensorData, backend::Backend};
 use sam_core::{BoxSpace, Critic, PerturbablePolicy, Policy};
 use serde::{Deserialize, Serialize};
@@ -263,7 +262,7 @@ pub fn load_actor<B: burn::tensor::backend::Backend>(
 ) -> Result<(DeterministicActor<B>, ActorSpec), AlgoError> {
     let stem = path.with_extension("");
     let json = stem.with_extension("json");
-    let text = std::fs::read_to_string(&json).map_err(|e| io_err(&json, e))?;
+    let text = crate::files::read_text_bounded(&json, crate::files::MAX_JSON_BYTES)?;
     let spec: ActorSpec = serde_json::from_str(&text).map_err(|e| AlgoError::Checkpoint {
         path: json.display().to_string(),
         detail: e.to_string(),
@@ -283,18 +282,13 @@ pub fn load_actor<B: burn::tensor::backend::Backend>(
         Init::Default,
         device,
     );
-    let recorder = NamedMpkFileRecorder::<FullPrecisionSettings>::new();
     let mpk = stem.with_extension("mpk");
     if !mpk.exists() {
         return Err(io_err(&mpk, "no such file"));
     }
-    let actor = actor
-        .load_file(&mpk, &recorder, device)
-        .map_err(|e| AlgoError::Checkpoint {
-            path: mpk.display().to_string(),
-            detail: e.to_string(),
-        })?;
-    Ok((actor, spec))
+    // The file recorder writes exactly the bytes recorder's format; read once, checked.
+    let bytes = crate::files::read_bytes_bounded(&mpk, crate::files::MAX_RECORD_BYTES)?;
+    Ok((super::module_from_bytes(actor, bytes, &mpk, device)?, spec))
 }
 
 /// Builds a `[rows, cols]` tensor from row-major data.

@@ -171,10 +171,9 @@ pub fn load_policy<B: Backend>(
     path: &std::path::Path,
     device: &B::Device,
 ) -> Result<(GaussianPolicy<B>, PolicySpec), crate::AlgoError> {
-    use burn::record::{FullPrecisionSettings, NamedMpkFileRecorder};
     let stem = path.with_extension("");
     let json = stem.with_extension("json");
-    let text = std::fs::read_to_string(&json).map_err(|e| crate::files::io_err(&json, e))?;
+    let text = crate::files::read_text_bounded(&json, crate::files::MAX_JSON_BYTES)?;
     let spec: PolicySpec =
         serde_json::from_str(&text).map_err(|e| crate::AlgoError::Checkpoint {
             path: json.display().to_string(),
@@ -184,15 +183,7 @@ pub fn load_policy<B: Backend>(
         GaussianPolicy::<B>::config(spec.obs_dim, spec.act_dim, &spec.hidden, spec.activation);
     let policy = GaussianPolicy::from_net(cfg.init(device), 0.0, device);
     let mpk = stem.with_extension("mpk");
-    let policy = policy
-        .load_file(
-            &mpk,
-            &NamedMpkFileRecorder::<FullPrecisionSettings>::new(),
-            device,
-        )
-        .map_err(|e| crate::AlgoError::Checkpoint {
-            path: mpk.display().to_string(),
-            detail: e.to_string(),
-        })?;
-    Ok((policy, spec))
+    // The file recorder writes exactly the bytes recorder's format; read once, checked.
+    let bytes = crate::files::read_bytes_bounded(&mpk, crate::files::MAX_RECORD_BYTES)?;
+    Ok((super::module_from_bytes(policy, bytes, &mpk, device)?, spec))
 }

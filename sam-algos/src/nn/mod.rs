@@ -27,6 +27,128 @@ mod actor_critic;
 mod gaussian;
 mod mlp;
 
+/// Loads a network record (burn's named MessagePack, full precision: what [`save_actor`],
+/// [`save_policy`] and checkpoints write) into a module of the architecture of `m`: the bytes
+/// are checked first ([`check_record`]), burn's decoding is guarded ([`decode_record`]) and the
+/// result must fit `m` ([`check_loaded`]). `what` names the file in errors.
+pub(crate) fn module_from_bytes<B: burn::tensor::backend::Backend, M: burn::module::Module<B>>(
+    m: M,
+    bytes: Vec<u8>,
+    what: &std::path::Path,
+    device: &B::Device,
+) -> Result<M, crate::AlgoError> {
+    use burn::record::{FullPrecisionSettings, NamedMpkBytesRecorder, Recorder};
+    check_record(what, &bytes)?;
+    let loaded = decode_record(what, || {
+        let record = Recorder::<B>::load(
+            &NamedMpkBytesRecorder::<FullPrecisionSettings>::default(),
+            bytes,
+            device,
+        )
+        .map_err(|e| crate::AlgoError::Checkpoint {
+            path: what.display().to_string(),
+            detail: e.to_string(),
+        })?;
+        Ok(m.clone().load_record(record))
+    })?;
+    check_loaded(&m, &loaded, what)?;
+    Ok(loaded)
+}
+
+/// Checks a record's bytes before burn decodes them (`crate::msgpack_check`): burn preallocates
+/// tensor shapes from declared lengths.
+pub(crate) fn check_record(what: &std::path::Path, bytes: &[u8]) -> Result<(), crate::AlgoError> {
+    crate::msgpack_check::check(bytes).map_err(|e| crate::AlgoError::Checkpoint {
+        path: what.display().to_string(),
+        detail: format!("not a network record ({e})"),
+    })
+}
+
+/// Runs burn's decoding of a network or optimiser record (`what` names the file): burn panics on
+/// some malformed records (a parameter id that is not valid base32, found by fuzzing) instead of
+/// returning an error, so the panic is caught here and reported as the file's error.
+pub(crate) fn decode_record<T>(
+    what: &std::path::Path,
+    decode: impl FnOnce() -> Result<T, crate::AlgoError>,
+) -> Result<T, crate::AlgoError> {
+    quiet_panics::install();
+    let result = quiet_panics::QUIET.with(|q| {
+        q.set(true);
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(decode));
+        q.set(false);
+        r
+    });
+    result.unwrap_or_else(|panic| {
+        let why = panic
+            .downcast_ref::<&str>()
+            .map(|s| (*s).to_string())
+            .or_else(|| panic.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "malformed".into());
+        Err(crate::AlgoError::Checkpoint {
+            path: what.display().to_string(),
+            detail: format!("not a network record this version can read (burn: {why})"),
+        })
+    })
+}
+
+/// A panic hook that stays silent for panics [`decode_record`] turns into errors (on the thread
+/// that decodes, while it decodes) and hands every other panic to the hook it replaced.
+mod quiet_panics {
+    use std::cell::Cell;
+    use std::sync::Once;
+
+    thread_local! {
+        pub(super) static QUIET: Cell<bool> = const { Cell::new(false) };
+    }
+
+    pub(super) fn install() {
+        static ONCE: Once = Once::new();
+        ONCE.call_once(|| {
+            let previous = std::panic::take_hook();
+            std::panic::set_hook(Box::new(move |info| {
+                if !QUIET.with(Cell::get) {
+                    previous(info);
+                }
+            }));
+        });
+    }
+}
+
+/// Checks a module loaded from a record against the module it replaced: the same parameter
+/// shapes (burn loads a record of another network's shape without complaint, and the first
+/// forward pass would then panic) and finite values.
+fn check_loaded<B: burn::tensor::backend::Backend, M: burn::module::Module<B>>(
+    template: &M,
+    loaded: &M,
+    path: &std::path::Path,
+) -> Result<(), crate::AlgoError> {
+    let (want, got) = (
+        crate::optim::ParamLayout::of::<B, M>(template),
+        crate::optim::ParamLayout::of::<B, M>(loaded),
+    );
+    let bad = |detail: String| crate::AlgoError::Checkpoint {
+        path: path.display().to_string(),
+        detail,
+    };
+    if want.shapes() != got.shapes() {
+        return Err(bad(format!(
+            "holds a network of another shape (parameters {:?}, expected {:?}): is it the right \
+             file?",
+            got.shapes(),
+            want.shapes()
+        )));
+    }
+    if let Some(x) = crate::optim::flat_params(loaded)
+        .into_iter()
+        .find(|x| !x.is_finite())
+    {
+        return Err(bad(format!(
+            "holds a non-finite parameter ({x}): the network it saved had diverged"
+        )));
+    }
+    Ok(())
+}
+
 pub(crate) use actor_critic::gather_rows;
 pub use actor_critic::{
     ActorSpec, DeterministicActor, QNetwork, TwinQ, load_actor, save_actor, tensor2, values,

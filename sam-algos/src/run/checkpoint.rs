@@ -36,17 +36,7 @@ pub(crate) fn module_bytes<B: Backend, M: Module<B>>(m: &M) -> Result<Vec<u8>, A
         .map_err(|e| ckpt_err(Path::new("<module>"), e))
 }
 
-/// Loads bytes from [`module_bytes`] into a module of the same architecture.
-pub(crate) fn module_from_bytes<B: Backend, M: Module<B>>(
-    m: M,
-    bytes: Vec<u8>,
-    what: &Path,
-    device: &B::Device,
-) -> Result<M, AlgoError> {
-    let record =
-        Recorder::<B>::load(&Rec::default(), bytes, device).map_err(|e| ckpt_err(what, e))?;
-    Ok(m.load_record(record))
-}
+pub(crate) use crate::nn::module_from_bytes;
 
 /// An optimiser's state (Adam moments and step counts) as bytes.
 pub(crate) fn optim_bytes<B, M, O>(o: &O) -> Result<Vec<u8>, AlgoError>
@@ -71,9 +61,12 @@ where
     M: burn::module::AutodiffModule<B>,
     O: Optimizer<M, B>,
 {
-    let record: O::Record =
-        Recorder::<B>::load(&Rec::default(), bytes, device).map_err(|e| ckpt_err(what, e))?;
-    Ok(o.load_record(record))
+    crate::nn::check_record(what, &bytes)?;
+    crate::nn::decode_record(what, || {
+        let record: O::Record =
+            Recorder::<B>::load(&Rec::default(), bytes, device).map_err(|e| ckpt_err(what, e))?;
+        Ok(o.load_record(record))
+    })
 }
 
 /// The exact position of a ChaCha generator (seed, stream, word position).
@@ -123,10 +116,12 @@ pub(crate) struct FileEntry {
     pub fnv1a: u64,
 }
 
-/// Writes `bytes` as `dir/name` and returns its entry.
+/// Writes `bytes` as `dir/name` (synced; fault points `sam::checkpoint` and `sam::write`) and
+/// returns its entry.
 pub(crate) fn write_file(dir: &Path, name: &str, bytes: &[u8]) -> Result<FileEntry, AlgoError> {
     let p = dir.join(name);
-    std::fs::write(&p, bytes).map_err(|e| io_err(&p, e))?;
+    crate::files::fault("sam::checkpoint").map_err(|e| io_err(&p, e))?;
+    crate::files::write_synced(&p, bytes)?;
     Ok(FileEntry {
         name: name.to_string(),
         bytes: bytes.len() as u64,
@@ -141,15 +136,27 @@ pub(crate) fn read_file(dir: &Path, name: &str, files: &[FileEntry]) -> Result<V
         .iter()
         .find(|f| f.name == name)
         .ok_or_else(|| ckpt_err(&p, "not listed in meta.json"))?;
-    let bytes = std::fs::read(&p).map_err(|e| io_err(&p, e))?;
-    if bytes.len() as u64 != entry.bytes || fnv1a(&bytes) != entry.fnv1a {
+    // The size is checked before reading: a damaged file is never read whole into memory.
+    let len = std::fs::metadata(&p).map_err(|e| io_err(&p, e))?.len();
+    if len != entry.bytes {
         return Err(ckpt_err(
             &p,
             format!(
-                "damaged: {} bytes with checksum {:016x}, meta.json says {} bytes / {:016x}; \
-                 resume from an older checkpoint (delete this one)",
+                "damaged: {len} bytes, meta.json says {} (the file changed after it was \
+                 written)",
+                entry.bytes
+            ),
+        ));
+    }
+    let bytes = std::fs::read(&p).map_err(|e| io_err(&p, e))?;
+    let sum = fnv1a(&bytes);
+    if bytes.len() as u64 != entry.bytes || sum != entry.fnv1a {
+        return Err(ckpt_err(
+            &p,
+            format!(
+                "damaged: {} bytes with checksum {sum:016x}, meta.json says {} bytes / {:016x} \
+                 (the file changed after it was written)",
                 bytes.len(),
-                fnv1a(&bytes),
                 entry.bytes,
                 entry.fnv1a
             ),
@@ -168,6 +175,7 @@ pub(crate) fn from_msgpack<T: serde::de::DeserializeOwned>(
     bytes: &[u8],
     what: &Path,
 ) -> Result<T, AlgoError> {
+    crate::msgpack_check::check(bytes).map_err(|e| ckpt_err(what, e))?;
     rmp_serde::from_slice(bytes).map_err(|e| ckpt_err(what, e))
 }
 
@@ -245,6 +253,17 @@ impl CheckpointDir {
     pub(crate) fn latest(&self) -> Result<Option<(usize, PathBuf)>, AlgoError> {
         Ok(self.complete()?.pop())
     }
+
+    /// Moves the damaged checkpoint of iteration `it` out of the rotation, to
+    /// `damaged-iter-<it>` (replacing an older one of that name).
+    fn set_aside(&self, it: usize) -> Result<(), AlgoError> {
+        let from = self.root.join(format!("iter-{it:09}"));
+        let to = self.root.join(format!("damaged-iter-{it:09}"));
+        if to.exists() {
+            std::fs::remove_dir_all(&to).map_err(|e| io_err(&to, e))?;
+        }
+        std::fs::rename(&from, &to).map_err(|e| io_err(&from, e))
+    }
 }
 
 /// Truncates a CSV log to its header and the rows `keep` accepts (used when resuming: rows
@@ -279,6 +298,10 @@ pub(crate) struct Schedule {
     pub checkpoint_every: usize,
     /// Checkpoints kept.
     pub keep_checkpoints: usize,
+    /// Also checkpoint after this many minutes of wall time since the last one (0: never).
+    pub checkpoint_minutes: f64,
+    /// Write TensorBoard event files.
+    pub tensorboard: bool,
 }
 
 /// What a learner's config must offer to be run, checkpointed and resumed.
@@ -336,6 +359,8 @@ macro_rules! run_config_fields {
                 eval_episodes: self.eval_episodes,
                 checkpoint_every: self.checkpoint_every,
                 keep_checkpoints: self.keep_checkpoints,
+                checkpoint_minutes: self.checkpoint_minutes,
+                tensorboard: self.tensorboard,
             }
         }
         fn check(&self) -> Result<(), $crate::AlgoError> {
@@ -414,7 +439,7 @@ pub(crate) fn expert_fingerprint(d: Option<&Demonstrations>) -> u64 {
 
 /// A worker's env and current observation in a checkpoint.
 #[derive(Serialize, Deserialize)]
-struct RunState {
+pub(crate) struct RunState {
     obs: Vec<f32>,
     env: EnvSnapshot,
 }
@@ -670,26 +695,10 @@ where
     } else {
         None
     };
-    let Some((_, dir)) = CheckpointDir::new(run_dir).latest()? else {
+    let Some((dir, meta)) = newest_intact::<C>(run_dir)? else {
         return restart(make_env, demos, run_dir, interactions, lock);
     };
-    let meta_path = dir.join("meta.json");
-    let text = std::fs::read_to_string(&meta_path).map_err(|e| io_err(&meta_path, e))?;
-    let meta: RunMeta<C> = serde_json::from_str(&text).map_err(|e| {
-        ckpt_err(
-            &meta_path,
-            format!("unreadable ({e}); resume from an older checkpoint (delete this one)"),
-        )
-    })?;
     let bad = |detail: String| ckpt_err(&dir, detail);
-    if meta.format != C::FORMAT {
-        return Err(bad(format!(
-            "checkpoint format {} but this version reads format {}: {}",
-            meta.format,
-            C::FORMAT,
-            C::FORMAT_CHANGE
-        )));
-    }
     let processes = crate::parallel::process_count();
     if meta.processes != processes {
         return Err(bad(format!(
@@ -760,6 +769,125 @@ where
         expert,
         _lock: lock,
     })
+}
+
+/// Why a checkpoint cannot be resumed from.
+enum Unusable {
+    /// Its files are damaged (unreadable `meta.json`, a file missing, cut or changed): an older
+    /// checkpoint may still serve.
+    Damaged(AlgoError),
+    /// It is intact but cannot be read by this version (another format): no older checkpoint
+    /// of the run can be either.
+    Refused(AlgoError),
+}
+
+/// Reads a complete checkpoint's `meta.json` (format first) and checks every file it lists as
+/// loading it will ([`read_file`]: present, of the listed size, checked before reading, and
+/// checksum), one file at a time.
+fn verify<C: RunConfig>(dir: &Path) -> Result<RunMeta<C>, Unusable> {
+    let meta_path = dir.join("meta.json");
+    let damaged = |e: AlgoError| Unusable::Damaged(e);
+    let text = crate::files::read_text_bounded(&meta_path, crate::files::MAX_JSON_BYTES)
+        .map_err(damaged)?;
+    let unreadable =
+        |e: serde_json::Error| Unusable::Damaged(ckpt_err(&meta_path, format!("unreadable ({e})")));
+    #[derive(Deserialize)]
+    struct Format {
+        format: u32,
+    }
+    let format: Format = serde_json::from_str(&text).map_err(unreadable)?;
+    if format.format != C::FORMAT {
+        return Err(Unusable::Refused(ckpt_err(
+            dir,
+            format!(
+                "checkpoint format {} but this version reads format {}: {}",
+                format.format,
+                C::FORMAT,
+                C::FORMAT_CHANGE
+            ),
+        )));
+    }
+    let meta: RunMeta<C> = serde_json::from_str(&text).map_err(unreadable)?;
+    for f in &meta.files {
+        read_file(dir, &f.name, &meta.files).map_err(damaged)?;
+    }
+    Ok(meta)
+}
+
+/// The newest checkpoint of `run_dir` whose files are all intact, with its metadata, or `None`
+/// when the run has no complete checkpoint. Damaged newer ones are moved aside to
+/// `checkpoints/damaged-iter-<N>` (kept for inspection, out of the rotation) by the lead
+/// process, and what happened is written to stderr and to `resume.log`.
+///
+/// # Errors
+/// A checkpoint this version cannot read (another format), or damage in every checkpoint.
+fn newest_intact<C: RunConfig>(run_dir: &Path) -> Result<Option<(PathBuf, RunMeta<C>)>, AlgoError> {
+    let ckpts = CheckpointDir::new(run_dir);
+    let all = ckpts.complete()?;
+    if all.is_empty() {
+        return Ok(None);
+    }
+    let lead = crate::parallel::process_rank() == 0;
+    let mut damaged = Vec::new();
+    for (it, dir) in all.into_iter().rev() {
+        match verify::<C>(&dir) {
+            Ok(meta) => {
+                if lead {
+                    let mut lines: Vec<String> = damaged
+                        .iter()
+                        .map(|(d, e): &(usize, AlgoError)| {
+                            format!(
+                                "checkpoint iter-{d:09} is damaged ({e}): moved to \
+                                 checkpoints/damaged-iter-{d:09}; resuming from iter-{it:09}"
+                            )
+                        })
+                        .collect();
+                    for (d, _) in &damaged {
+                        ckpts.set_aside(*d)?;
+                    }
+                    for l in &lines {
+                        eprintln!("warning: {}: {l}", run_dir.display());
+                    }
+                    lines.push(format!(
+                        "resumed from iter-{it:09} ({} interactions)",
+                        meta.interactions
+                    ));
+                    append_resume_log(run_dir, &lines)?;
+                }
+                return Ok(Some((dir, meta)));
+            }
+            Err(Unusable::Refused(e)) => return Err(e),
+            Err(Unusable::Damaged(e)) => damaged.push((it, e)),
+        }
+    }
+    let list: Vec<String> = damaged
+        .iter()
+        .map(|(d, e)| format!("iter-{d:09}: {e}"))
+        .collect();
+    Err(ckpt_err(
+        &ckpts.root,
+        format!(
+            "no intact checkpoint to resume from ({}); move checkpoints/ aside to start the run \
+             again from its config.json",
+            list.join("; ")
+        ),
+    ))
+}
+
+/// Appends `lines` to `run_dir/resume.log`, each stamped with the Unix time.
+fn append_resume_log(run_dir: &Path, lines: &[String]) -> Result<(), AlgoError> {
+    use std::io::Write;
+    let path = run_dir.join("resume.log");
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let text: String = lines.iter().map(|l| format!("{now} {l}\n")).collect();
+    std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&path)
+        .and_then(|mut f| f.write_all(text.as_bytes()))
+        .map_err(|e| io_err(&path, e))
 }
 
 /// A run that stopped before its first checkpoint starts again from its `config.json`: its

@@ -25,7 +25,7 @@ pub(crate) struct RunLock {
     owner: String,
 }
 
-fn this_host() -> String {
+pub(crate) fn this_host() -> String {
     std::fs::read_to_string("/proc/sys/kernel/hostname")
         .or_else(|_| std::fs::read_to_string("/etc/hostname"))
         .map(|h| h.trim().to_string())
@@ -73,7 +73,7 @@ impl RunLock {
                     return Ok(Self { path, owner });
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
-                    let text = std::fs::read_to_string(&path).unwrap_or_default();
+                    let text = crate::files::read_text_bounded(&path, 4096).unwrap_or_default();
                     let mut fields = text.split_whitespace();
                     let pid = fields.next().and_then(|p| p.parse::<u32>().ok());
                     let host = fields.next().unwrap_or("").to_string();

@@ -6,12 +6,10 @@
 
 use super::checkpoint::Schedule;
 use crate::AlgoError;
-use crate::files::io_err;
+use crate::files::CsvLog;
 use crate::parallel::AllReduce;
 use crate::run::checkpoint::{FileEntry, Opened, RunConfig, RunMeta};
 use sam_core::Env;
-use std::fs::File;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -119,9 +117,13 @@ pub(crate) struct RunLog<'a, C> {
     run_dir: &'a Path,
     lead: bool,
     /// `metrics.csv`, open on worker 0 only.
-    pub metrics: Option<File>,
-    eval_csv: Option<File>,
+    pub metrics: Option<CsvLog>,
+    eval_csv: Option<CsvLog>,
+    /// TensorBoard events (worker 0, when the config asks for them).
+    tb: Option<crate::run::tensorboard::TbLog>,
     start: Instant,
+    /// When this process last wrote a checkpoint (or started).
+    last_checkpoint: Instant,
     wall_offset: f64,
     eval_round: u64,
     /// `(interactions, mean return)` of every evaluation so far (resumed ones included).
@@ -160,12 +162,24 @@ impl<'a, C: RunConfig> RunLog<'a, C> {
         let lead = worker.rank() == 0;
         let (metrics, eval_csv) =
             crate::files::open_logs(run_dir, lead, resume.is_some(), plan.metrics_header)?;
+        let tb = if lead && plan.schedule.tensorboard {
+            use crate::run::tensorboard::TbLog;
+            let (header, step) = (plan.metrics_header, "interactions");
+            Some(match resume {
+                Some(_) => TbLog::rebuild(run_dir, header, step)?,
+                None => TbLog::create(run_dir, header, step)?,
+            })
+        } else {
+            None
+        };
         let mut log = Self {
             run_dir,
             lead,
             metrics,
             eval_csv,
+            tb,
             start: Instant::now(),
+            last_checkpoint: Instant::now(),
             wall_offset: 0.0,
             eval_round: 0,
             evaluations: Vec::new(),
@@ -228,12 +242,15 @@ impl<'a, C: RunConfig> RunLog<'a, C> {
 
     /// Writes a `metrics.csv` row (worker 0 only).
     pub(crate) fn metrics_row(&mut self, row: std::fmt::Arguments<'_>) -> Result<(), AlgoError> {
-        if let Some(m) = self.metrics.as_mut() {
-            m.write_fmt(row)
-                .and_then(|()| m.write_all(b"\n"))
-                .map_err(|e| io_err(self.run_dir, e))?;
+        let Some(m) = self.metrics.as_mut() else {
+            return Ok(());
+        };
+        let line = row.to_string();
+        m.row(format_args!("{line}"))?;
+        match self.tb.as_mut() {
+            Some(tb) => tb.metrics_row(&line),
+            None => Ok(()),
         }
-        Ok(())
     }
 
     /// Runs the schedule's evaluation episodes of the worker's noise-free actor on `eval_env`
@@ -260,11 +277,14 @@ impl<'a, C: RunConfig> RunLog<'a, C> {
         )?;
         if let Some(f) = self.eval_csv.as_mut() {
             for (k, (ret, len)) in done.iter().enumerate() {
-                writeln!(f, "{seed},{interactions},{k},{ret},{len}")
-                    .map_err(|e| io_err(self.run_dir, e))?;
+                f.row(format_args!("{seed},{interactions},{k},{ret},{len}"))?;
             }
         }
         let mean = done.iter().map(|e| e.0).sum::<f64>() / done.len().max(1) as f64;
+        if let Some(tb) = self.tb.as_mut() {
+            let episodes: Vec<(f64, f64)> = done.iter().map(|e| (e.0, e.1 as f64)).collect();
+            tb.evaluation(interactions, &episodes)?;
+        }
         self.evaluations.push((interactions, mean));
         if mean > self.best {
             self.best = mean;
@@ -293,12 +313,33 @@ impl<'a, C: RunConfig> RunLog<'a, C> {
         self.checkpoint_if_due(worker, env_obs, it, interactions)
     }
 
+    /// Whether `checkpoint_minutes` have passed since the last checkpoint, on worker 0's clock:
+    /// members' clocks differ, and a checkpoint is collective, so worker 0 decides and every
+    /// member learns its answer (one small exchange per iteration, only in groups of several
+    /// and when timed checkpoints are on).
+    fn time_for_checkpoint<G: AllReduce + ?Sized>(&self, group: &G) -> bool {
+        let minutes = self.plan.schedule.checkpoint_minutes;
+        if minutes <= 0.0 {
+            return false;
+        }
+        let mine = self.last_checkpoint.elapsed().as_secs_f64() >= minutes * 60.0;
+        if group.size() == 1 {
+            return mine;
+        }
+        let mut flag = [if mine { 1.0 } else { 0.0 }];
+        group.broadcast(&mut flag);
+        flag[0] > 0.5
+    }
+
     fn flush(&mut self) -> Result<(), AlgoError> {
         for f in [self.metrics.as_mut(), self.eval_csv.as_mut()]
             .into_iter()
             .flatten()
         {
-            f.flush().map_err(|e| io_err(self.run_dir, e))?;
+            f.flush()?;
+        }
+        if let Some(tb) = self.tb.as_mut() {
+            tb.flush()?;
         }
         Ok(())
     }
@@ -321,9 +362,10 @@ impl<'a, C: RunConfig> RunLog<'a, C> {
     }
 
     /// Writes a checkpoint after iteration `it` when it is due (every `checkpoint_every`
-    /// iterations, 0 = never, and always after the last one): the logs are flushed, every worker
-    /// stages its state (and, when given, its env snapshot and observation), and worker 0 commits, keeping the last
-    /// `keep_checkpoints`.
+    /// iterations, 0 = never; when `checkpoint_minutes` of wall time have passed since the last
+    /// one, as worker 0's clock says for the whole group; and always after the last iteration):
+    /// the logs are flushed, every worker stages its state (and, when given, its env snapshot
+    /// and observation), and worker 0 commits, keeping the last `keep_checkpoints`.
     fn checkpoint_if_due<W: RunWorker>(
         &mut self,
         worker: &W,
@@ -336,9 +378,11 @@ impl<'a, C: RunConfig> RunLog<'a, C> {
             self.plan.schedule.keep_checkpoints,
         );
         let due = every > 0 && it.is_multiple_of(every);
-        if !(due || it == self.plan.iterations) {
+        let timed = self.time_for_checkpoint(worker.group());
+        if !(due || timed || it == self.plan.iterations) {
             return Ok(());
         }
+        self.last_checkpoint = Instant::now();
         self.flush()?;
         let meta = RunMeta {
             iteration: it,

@@ -5,6 +5,7 @@
 //! - [`evaluate`]: the one evaluation loop.
 //! - [`RunInfo`] / [`ExpertInfo`]: `run.json`.
 //! - [`TrainedPolicy`] + [`Saved`]: a run's final or best policy, acting as its evaluations did.
+//! - [`tensorboard`]: the run's TensorBoard event files (`tb/`) and their tags.
 //! - One run per directory: a training process holds the directory's lock ([`LOCK_FILE`]), a
 //!   new run refuses a directory that holds one, and [`remove_run`] is the explicit way to
 //!   replace it.
@@ -18,6 +19,7 @@ mod info;
 mod lock;
 mod log;
 mod runner;
+pub mod tensorboard;
 mod trained;
 
 pub use checkpoint::latest_checkpoint;

@@ -1,7 +1,6 @@
 //! A trained policy loaded back from its run directory, ready to act.
 
 use crate::AlgoError;
-use crate::files::io_err;
 use crate::nn::{DeterministicActor, GaussianPolicy, tensor2, values};
 use crate::normalize::ObsNormalizer;
 use burn::tensor::backend::Backend;
@@ -101,7 +100,7 @@ impl<B: Backend> TrainedPolicy<B> {
         };
         let norm_path = run_dir.join(format!("obs_norm{s}.json"));
         let norm = if norm_path.is_file() {
-            let text = std::fs::read_to_string(&norm_path).map_err(|e| io_err(&norm_path, e))?;
+            let text = crate::files::read_text_bounded(&norm_path, crate::files::MAX_JSON_BYTES)?;
             let n: ObsNormalizer =
                 serde_json::from_str(&text).map_err(|e| AlgoError::Checkpoint {
                     path: norm_path.display().to_string(),

@@ -41,6 +41,11 @@ pub struct Collector<B: Backend, P = DeterministicActor<B>> {
     /// ([`Collector::take_fresh`]): the rows to score at collection time when rewards are
     /// stored rather than re-scored.
     fresh: Vec<usize>,
+    /// Return and length of the exploration episode under way (env rewards).
+    pub(crate) episode: (f64, usize),
+    /// `(return, length)` of the exploration episodes finished since the last
+    /// [`Collector::take_episodes`].
+    finished: Vec<(f64, usize)>,
 }
 
 /// The reward-cache stamp of a reward stored at collection time (`rescore_rewards = false`):
@@ -77,6 +82,8 @@ impl<B: Backend, P: PerturbablePolicy<B> + Clone> Collector<B, P> {
             device: device.clone(),
             reward_cache: Vec::new(),
             reward_stamp: Vec::new(),
+            episode: (0.0, 0),
+            finished: Vec::new(),
             fresh: Vec::new(),
         })
     }
@@ -205,6 +212,7 @@ impl<B: Backend, P: PerturbablePolicy<B> + Clone> Collector<B, P> {
                 Ok(s) => s,
                 Err(EnvError::Unstable { .. }) => {
                     self.obs = self.env.reset(None)?;
+                    self.episode = (0.0, 0);
                     self.reset_noise(acting, noise, cfg);
                     continue;
                 }
@@ -220,9 +228,12 @@ impl<B: Backend, P: PerturbablePolicy<B> + Clone> Collector<B, P> {
                 truncated: step.truncated,
             })?;
             self.fresh.push(slot);
+            self.episode.0 += step.reward;
+            self.episode.1 += 1;
             self.obs = obs;
             self.new_obs.extend_from_slice(&self.obs);
             self.obs = if step.done() {
+                self.finished.push(std::mem::take(&mut self.episode));
                 self.reset_noise(acting, noise, cfg);
                 self.env.reset(None)?
             } else {
@@ -232,6 +243,12 @@ impl<B: Backend, P: PerturbablePolicy<B> + Clone> Collector<B, P> {
         Ok(())
     }
 
+    /// `(return, length)` of the exploration episodes (noisy actor, env reward) finished since
+    /// the last call; an episode ended by a diverged simulation is not counted.
+    pub fn take_episodes(&mut self) -> Vec<(f64, usize)> {
+        std::mem::take(&mut self.finished)
+    }
+
     /// Forgets every cached reward (after its replay memory was replaced).
     pub(crate) fn clear_reward_cache(&mut self) {
         self.reward_stamp.iter_mut().for_each(|s| *s = 0);
@@ -239,10 +256,12 @@ impl<B: Backend, P: PerturbablePolicy<B> + Clone> Collector<B, P> {
 
     /// Sizes the reward cache to the replay memory's capacity (all entries invalid) if it is not.
     pub(crate) fn ensure_reward_cache(&mut self) {
-        let cap = self.replay.buffer().capacity();
-        if self.reward_stamp.len() != cap {
-            self.reward_stamp = vec![0; cap];
-            self.reward_cache = vec![0.0; cap];
+        // One entry per stored row (slots are always below the replay's length), grown with the
+        // replay rather than sized to its capacity.
+        let n = self.replay.len();
+        if self.reward_stamp.len() < n {
+            self.reward_stamp.resize(n, 0);
+            self.reward_cache.resize(n, 0.0);
         }
     }
 

@@ -128,6 +128,14 @@ pub struct SamConfig {
     /// Write a checkpoint every this many iterations, and at the end (500 iterations = 8 000
     /// interactions with 4 workers, a few minutes of training; 0: only at the end).
     pub checkpoint_every: usize,
+    /// Also write a checkpoint when this many minutes of wall time have passed since the last
+    /// one (10; 0: by iterations only), so that a long run killed early loses at most this much
+    /// work. Under MPI the lead process's clock decides for every process. Checkpoints change
+    /// nothing in the run: its results do not depend on when they were written.
+    pub checkpoint_minutes: f64,
+    /// Write TensorBoard event files into `<run_dir>/tb/` (true): every `metrics.csv` column and
+    /// each evaluation's return statistics, at step = interactions ([`crate::run::tensorboard`]).
+    pub tensorboard: bool,
     /// Complete checkpoints kept; older ones are deleted (2).
     pub keep_checkpoints: usize,
     /// Include the replay memories in checkpoints (true; without them a resumed run refills
@@ -190,6 +198,8 @@ impl Default for SamConfig {
             eval_every: 100,
             eval_episodes: 10,
             checkpoint_every: 500,
+            checkpoint_minutes: 10.0,
+            tensorboard: true,
             keep_checkpoints: 2,
             checkpoint_replay: true,
         }
@@ -222,6 +232,13 @@ impl SamConfig {
         };
         if !(self.bc_lr.is_finite() && self.bc_lr > 0.0) {
             return bad("bc_lr", self.bc_lr.to_string(), "a finite value > 0");
+        }
+        if !(self.checkpoint_minutes.is_finite() && self.checkpoint_minutes >= 0.0) {
+            return bad(
+                "checkpoint_minutes",
+                self.checkpoint_minutes.to_string(),
+                "a finite number of minutes >= 0 (0: by iterations only)",
+            );
         }
         for (field, v) in [
             ("workers", self.workers),

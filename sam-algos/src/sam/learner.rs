@@ -87,6 +87,12 @@ pub struct SamStats {
     pub reward_mean: f64,
     /// Current parameter-noise std.
     pub param_noise_std: f64,
+    /// Pop-Art's running mean of the targets (0 without `normalize_returns`).
+    #[serde(default)]
+    pub popart_mean: f64,
+    /// Pop-Art's running standard deviation of the targets (1 without `normalize_returns`).
+    #[serde(default)]
+    pub popart_std: f64,
 }
 
 /// Freshly initialised networks (from `cfg.seed`, with our own generator, so that every learner
@@ -318,8 +324,15 @@ where
 
     /// Latest statistics.
     pub fn stats(&self) -> SamStats {
+        let (popart_mean, popart_std) = if self.cfg.normalize_returns {
+            self.popart.mean_std()
+        } else {
+            (0.0, 1.0)
+        };
         SamStats {
             param_noise_std: self.param_noise.std,
+            popart_mean,
+            popart_std,
             ..self.last
         }
     }

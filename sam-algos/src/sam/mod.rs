@@ -15,7 +15,7 @@ pub mod collector;
 pub mod config;
 pub mod learner;
 pub mod run;
-mod state;
+pub(crate) mod state;
 
 pub use collector::Collector;
 pub use config::SamConfig;

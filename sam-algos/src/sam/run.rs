@@ -47,7 +47,9 @@ where
     launch::<B, F>(make_env, &run, run_dir, device, progress)
 }
 
-/// Continues a SAM run from the newest complete checkpoint in `run_dir/checkpoints`: networks,
+/// Continues a SAM run from the newest intact checkpoint in `run_dir/checkpoints` (a newer one
+/// whose files fail their sizes or checksums is moved to `checkpoints/damaged-iter-<N>`, which
+/// is said on stderr and in `resume.log`): networks,
 /// target networks, Adam states, normalisers, Pop-Art statistics, noise and generator states,
 /// replay memories, envs and counters are restored, `metrics.csv` and `eval.csv` are cut back to
 /// the checkpoint, and training goes on to the configured budget. With the replay memories in
@@ -60,8 +62,8 @@ where
 ///
 /// # Errors
 /// [`AlgoError::Checkpoint`] when there is neither a complete checkpoint nor a `config.json`,
-/// when the checkpoint is damaged (a file fails its checksum) or of an older format, or when
-/// the env or the demonstrations do not match; [`AlgoError::RunDirInUse`] while another
+/// when every checkpoint is damaged, when the newest is of an older format, or when the env or
+/// the demonstrations do not match; [`AlgoError::RunDirInUse`] while another
 /// process trains in `run_dir`.
 pub fn resume_sam<B, F>(
     make_env: F,
@@ -169,6 +171,13 @@ fn start_agent<B: AutodiffBackend, G: AllReduce>(
     run_agent(&mut agent, eval_env, run, run_dir, progress)
 }
 
+/// The columns of a SAM run's `metrics.csv` (one row per iteration; the episode columns are
+/// empty when no exploration episode ended in the iteration).
+pub const METRICS_HEADER: &str = "iteration,interactions,wall_seconds,critic_loss,actor_loss,\
+    disc_loss,grad_penalty,d_expert,d_policy,acc_expert,acc_policy,q_mean,reward_mean,\
+    param_noise_std,popart_mean,popart_std,episode_return,episode_length,updates_per_second,\
+    env_steps_per_second";
+
 fn run_agent<B: AutodiffBackend, G: AllReduce>(
     agent: &mut SamAgent<B, G>,
     mut eval_env: Option<Box<dyn Env>>,
@@ -178,14 +187,7 @@ fn run_agent<B: AutodiffBackend, G: AllReduce>(
 ) -> Result<Option<SamReport>, AlgoError> {
     let cfg = &run.cfg;
     let iterations = cfg.iterations();
-    let (mut log, resumed) = RunLog::open(
-        agent,
-        None,
-        run_dir,
-        run,
-        progress,
-        "iteration,interactions,wall_seconds,critic_loss,actor_loss,disc_loss,grad_penalty,d_expert,d_policy,q_mean,reward_mean,param_noise_std,updates_per_second,env_steps_per_second",
-    )?;
+    let (mut log, resumed) = RunLog::open(agent, None, run_dir, run, progress, METRICS_HEADER)?;
     if resumed.is_none() {
         agent.learner.behavioural_cloning(cfg.bc_epochs)?;
         agent.learner.start(&mut agent.collectors)?;
@@ -204,17 +206,37 @@ fn run_agent<B: AutodiffBackend, G: AllReduce>(
         let s = agent.learner.stats();
         let wall = log.wall();
         let ups = (cfg.train_steps * (cfg.g_steps + cfg.d_steps)) as f64 / train_secs.max(1e-9);
+        // Exploration episodes this process's collectors finished in this iteration.
+        let episodes: Vec<(f64, usize)> = agent
+            .collectors
+            .iter_mut()
+            .flat_map(|c| c.take_episodes())
+            .collect();
+        let (ep_return, ep_length) = if episodes.is_empty() {
+            (String::new(), String::new())
+        } else {
+            let n = episodes.len() as f64;
+            (
+                (episodes.iter().map(|e| e.0).sum::<f64>() / n).to_string(),
+                (episodes.iter().map(|e| e.1 as f64).sum::<f64>() / n).to_string(),
+            )
+        };
         log.metrics_row(format_args!(
-            "{it},{interactions},{wall:.3},{},{},{},{},{},{},{},{},{},{ups:.1},{:.1}",
+            "{it},{interactions},{wall:.3},{},{},{},{},{},{},{},{},{},{},{},{},{},\
+             {ep_return},{ep_length},{ups:.1},{:.1}",
             s.critic_loss,
             s.actor_loss,
             s.disc.loss,
             s.disc.penalty,
             s.disc.d_expert,
             s.disc.d_policy,
+            s.disc.acc_expert,
+            s.disc.acc_policy,
             s.q_mean,
             s.reward_mean,
             s.param_noise_std,
+            s.popart_mean,
+            s.popart_std,
             interactions as f64 / wall
         ))?;
         log.end_iteration(agent, eval_env.as_mut(), None, it, interactions)?;
@@ -235,10 +257,10 @@ use crate::run::checkpoint::run_config_fields;
 
 impl RunConfig for super::SamConfig {
     run_config_fields!();
-    const FORMAT: u32 = 2;
-    const FORMAT_CHANGE: &'static str = "format 2 holds one learner and per-collector files \
-        (format 1, of one thread per worker, is no longer read); start the run again, or finish \
-        it with the version that wrote it";
+    const FORMAT: u32 = 3;
+    const FORMAT_CHANGE: &'static str = "format 3 stores each replay memory's priorities for \
+        its filled rows only (formats 1-2 stored the whole priority tree and are no longer \
+        read); start the run again, or finish it with the version that wrote it";
     fn algorithm(&self) -> &'static str {
         match self.reward_source {
             crate::adversarial::RewardSource::Discriminator => "sam",

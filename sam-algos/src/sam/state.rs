@@ -35,7 +35,7 @@ pub(crate) struct SamAgent<B: AutodiffBackend, G: AllReduce> {
 }
 
 #[derive(Serialize, Deserialize)]
-struct LearnerState {
+pub(crate) struct LearnerState {
     workers: usize,
     obs_dim: usize,
     obs_norm: ObsNormalizer,
@@ -47,9 +47,9 @@ struct LearnerState {
 }
 
 #[derive(Serialize, Deserialize)]
-struct CollectorState {
+pub(crate) struct CollectorState {
     rank: usize,
-    replay: Option<PrioritizedReplay>,
+    pub(crate) replay: Option<PrioritizedReplay>,
     ou: OuNoise,
     rng: RngState,
     env: EnvSnapshot,
@@ -57,7 +57,10 @@ struct CollectorState {
     /// The rewards stored with the replay's transitions (`rescore_rewards = false`, with the
     /// replay memory; `NaN` where none is stored).
     #[serde(default)]
-    stored_rewards: Option<Vec<f32>>,
+    pub(crate) stored_rewards: Option<Vec<f32>>,
+    /// Return and length of the exploration episode under way.
+    #[serde(default)]
+    episode: (f64, usize),
 }
 
 impl<B: AutodiffBackend, G: AllReduce> crate::run::RunWorker for SamAgent<B, G> {
@@ -151,6 +154,7 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run::RunWorker for SamAgent<B, G> 
                 obs: c.obs().to_vec(),
                 stored_rewards: (l.cfg.checkpoint_replay && !l.cfg.rescore_rewards)
                     .then(|| c.stored_rewards()),
+                episode: c.episode,
             };
             write_file(dir, &format!("c{k}-state.msgpack"), &to_msgpack(&state)?)?;
             write_file(
@@ -240,6 +244,7 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run::RunWorker for SamAgent<B, G> 
                 }
             }
             c.ou = s.ou;
+            c.episode = s.episode;
             c.rng = s.rng.restore();
             c.restore_env(&s.env, s.obs)?;
             let (b, p) = file(format!("c{k}-perturbed.mpk"))?;

@@ -91,10 +91,19 @@ struct Reader<R: Read + Seek> {
     origin: String,
     keys: Vec<String>,
     max_bytes: u64,
+    /// Decoded bytes the arrays still read may use (see [`DECODED_PER_BYTE`]).
+    budget: u64,
 }
 
 impl<R: Read + Seek> Reader<R> {
-    fn new(reader: R, origin: String, max_bytes: u64) -> Result<Self, DemoError> {
+    fn new(mut reader: R, origin: String, max_bytes: u64) -> Result<Self, DemoError> {
+        let file_bytes = reader
+            .seek(std::io::SeekFrom::End(0))
+            .and_then(|n| reader.seek(std::io::SeekFrom::Start(0)).map(|_| n))
+            .map_err(|e| DemoError::NotNpz {
+                origin: origin.clone(),
+                reason: e.to_string(),
+            })?;
         let npz = NpzArchive::new(reader).map_err(|e| DemoError::NotNpz {
             origin: origin.clone(),
             reason: e.to_string(),
@@ -105,6 +114,7 @@ impl<R: Read + Seek> Reader<R> {
             origin,
             keys,
             max_bytes,
+            budget: DECODED_FREE_BYTES.saturating_add(file_bytes.saturating_mul(DECODED_PER_BYTE)),
         })
     }
 
@@ -216,6 +226,21 @@ impl<R: Read + Seek> Reader<R> {
             });
         }
         let n = usize::try_from(elements).map_err(|_| too_large("this platform", max))?;
+        // Decoded, every element is an f64: a file may not decode to more than its own size
+        // allows (amplification of booleans or zeros), whatever its entries claim one by one.
+        let decoded = elements.saturating_mul(8);
+        if decoded > self.budget {
+            return Err(DemoError::NotNpz {
+                origin,
+                reason: format!(
+                    "array `{key}` would decode to {decoded} bytes, more than a file of this size \
+                     can hold ({} bytes left of {DECODED_FREE_BYTES} + {DECODED_PER_BYTE} per \
+                     file byte): refused as a likely zip bomb",
+                    self.budget
+                ),
+            });
+        }
+        self.budget -= decoded;
         let size_field = ts.size_field();
         let data: Vec<f64> = match (ts.type_char(), size_field) {
             (TypeChar::Float, 4) => decode(file, n, |v: f32| f64::from(v)),
@@ -253,13 +278,21 @@ impl<R: Read + Seek> Reader<R> {
     }
 }
 
+/// Decoded bytes every file may use whatever its size (64 MiB) ...
+const DECODED_FREE_BYTES: u64 = 64 << 20;
+/// ... plus this many per byte of the file: recorded floats decode to 2-6x their compressed
+/// size (f64 from f32 that deflate 1-3x), flags of zeros to far more but they are small; a
+/// file whose arrays add up to more is a bomb.
+const DECODED_PER_BYTE: u64 = 256;
+
 /// Entries above this inflated size are checked against [`BOMB_RATIO`].
 const BOMB_MIN_BYTES: u64 = 64 << 20;
 /// Largest inflation ratio accepted for an entry above [`BOMB_MIN_BYTES`] (recorded float
 /// arrays compress 1-3x; flags of zeros far more, but they are small).
 const BOMB_RATIO: u64 = 200;
 
-/// `n` elements of type `T` from `file`, converted to `f64` into one buffer of capacity `n`.
+/// `n` elements of type `T` from `file`, converted to `f64` into one buffer grown as they
+/// arrive (never beyond `n`).
 fn decode<T, R, F>(file: npyz::NpyFile<R>, n: usize, f: F) -> std::io::Result<Vec<f64>>
 where
     T: npyz::Deserialize,
@@ -269,8 +302,13 @@ where
     let reader = file
         .data::<T>()
         .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e.to_string()))?;
-    let mut out = Vec::with_capacity(n);
+    // The buffer grows with the elements that actually arrive (doubling, never past the `n`
+    // the header declares): a small file that declares a large array costs what it holds.
+    let mut out = Vec::with_capacity(n.min(1 << 16));
     for v in reader {
+        if out.len() == out.capacity() {
+            out.reserve_exact(out.len().min(n.saturating_sub(out.len())).max(1));
+        }
         out.push(f(v?));
     }
     Ok(out)
