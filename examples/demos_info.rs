@@ -1,8 +1,11 @@
-//! Print statistics of a demonstration file, one `name: value` per line.
+//! Print statistics of a demonstration file or dataset, one `name: value` per line.
 //!
 //! ```text
-//! cargo run --example demos_info -- FILE [--layout native|sam|baselines] [--max-episode-steps N]
+//! cargo run --example demos_info -- PATH [--layout native|sam|baselines|minari|d4rl] [--max-episode-steps N]
 //! ```
+//!
+//! `PATH` is an `.npz` file, a Minari dataset (its directory, `data/` directory or
+//! `main_data.hdf5`) or a D4RL-style HDF5 file.
 
 use clap::{Parser, ValueEnum};
 use sam::data::{Demonstrations, Layout, LoadOptions};
@@ -17,13 +20,19 @@ enum LayoutArg {
     Sam,
     /// OpenAI baselines' GAIL layout.
     Baselines,
+    /// A Farama Minari dataset (HDF5).
+    Minari,
+    /// A D4RL-style HDF5 file.
+    D4rl,
 }
 
 /// Command-line options.
 #[derive(Parser)]
-#[command(about = "Statistics of an expert demonstration file (.npz)")]
+#[command(
+    about = "Statistics of expert demonstrations: an .npz file, a Minari dataset or a D4RL-style HDF5 file"
+)]
 struct Args {
-    /// The .npz file.
+    /// The .npz file, Minari dataset directory (or its main_data.hdf5) or D4RL-style file.
     file: std::path::PathBuf,
     /// Layout; detected from the keys when omitted.
     #[arg(long, value_enum)]
@@ -40,6 +49,8 @@ fn main() -> ExitCode {
             LayoutArg::Native => Layout::Native,
             LayoutArg::Sam => Layout::Sam,
             LayoutArg::Baselines => Layout::Baselines,
+            LayoutArg::Minari => Layout::Minari,
+            LayoutArg::D4rl => Layout::D4rl,
         }),
         max_episode_steps: args.max_episode_steps,
         ..LoadOptions::default()

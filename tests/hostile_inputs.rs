@@ -296,6 +296,29 @@ fn mutated_files_give_errors_never_panics_or_unbounded_memory() {
         r
     }));
 
+    // HDF5 demonstrations (Minari recorded by `minari`, D4RL and hostile files by h5py).
+    let hdf5_dir = root.join("sam-data/tests/fixtures/hdf5");
+    let mut hdf5_seeds: Vec<Vec<u8>> = files_in(&hdf5_dir)
+        .into_iter()
+        .filter(|(n, _)| n.ends_with(".hdf5"))
+        .map(|(_, b)| b)
+        .collect();
+    hdf5_seeds
+        .push(std::fs::read(hdf5_dir.join("minari/hopper-random-v0/data/main_data.hdf5")).unwrap());
+    let hdf5 = |b: &[u8]| {
+        sam::data::Demonstrations::from_hdf5_bytes(
+            b.to_vec(),
+            "<mutated>",
+            &sam::data::LoadOptions::default(),
+        )
+        .map(|_| ())
+        .map_err(|e| e.to_string())
+    };
+    report.push((
+        "hdf5 demonstrations",
+        fuzz("hdf5", &hdf5_seeds, 100, &mut rng, &hdf5),
+    ));
+
     // Configs in TOML and JSON.
     let toml = "seed = 3\nworkers = 2\nnstep = 10\nactor_lr = 1e-4\nactor_hidden = [64, 64]\n\
                 reward_source = \"discriminator\"\n[extra]\n"
@@ -347,6 +370,9 @@ fn mutated_files_give_errors_never_panics_or_unbounded_memory() {
         };
         for (k, s) in seeds.iter().enumerate() {
             write("demos_npz", &format!("seed-{k}.npz"), s);
+        }
+        for (k, s) in hdf5_seeds.iter().enumerate() {
+            write("demos_hdf5", &format!("seed-{k}.hdf5"), s);
         }
         for (k, s) in config_seeds.iter().enumerate() {
             write("config", &format!("seed-{k}"), s);

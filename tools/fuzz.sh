@@ -12,7 +12,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 secs="${1:-300}"
 SAM_FUZZ_CORPUS="$PWD/fuzz/corpus" cargo test --test hostile_inputs -q > /dev/null
-for target in demos_npz config checkpoint; do
+for target in demos_npz demos_hdf5 config checkpoint; do
   echo "== $target: ${secs}s, corpus $(ls fuzz/corpus/$target | wc -l) seeds"
   (cd fuzz && cargo +nightly fuzz run "$target" "corpus/$target" -- \
       -max_total_time="$secs" -rss_limit_mb=2048 -malloc_limit_mb=512 -print_final_stats=1 2>&1 \

@@ -31,7 +31,8 @@ pub struct CommonArgs {
     /// flags override it.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Demonstration file (default data/demos/<env>.npz).
+    /// Demonstrations (default data/demos/<env>.npz): an .npz file, a Minari dataset directory
+    /// (or its main_data.hdf5) or a D4RL-style HDF5 file.
     #[arg(long)]
     pub demo_file: Option<PathBuf>,
     /// Behavioural-cloning epochs before training (0: none).

@@ -44,6 +44,7 @@ mod checker;
 mod env;
 mod error;
 mod policy;
+mod quiet;
 mod space;
 pub mod testing;
 
@@ -55,4 +56,5 @@ pub use policy::{
     Critic, DiagGaussian, PerturbablePolicy, Policy, RewardModel, StochasticPolicy, Transitions,
     ValueFunction, act_flat,
 };
+pub use quiet::catch_panic_quietly;
 pub use space::{BoxSpace, EnvSpec};

@@ -9,7 +9,8 @@
 //!   the value of the final observation.
 //!
 //! - [`Demonstrations`] of [`Trajectory`]s: `.npz` files in the native, SAM and baselines
-//!   layouts ([`Layout`], autodetected), selection ([`Demonstrations::first`], `random`,
+//!   layouts, and with the `hdf5` feature Farama Minari datasets and D4RL-style HDF5 files
+//!   ([`Layout`], autodetected), selection ([`Demonstrations::first`], `random`,
 //!   `subsample`, `split`), [`DemoStats`], validation against an env, [`record`]ing from an
 //!   [`Actor`](sam_core::Actor), atomic writes.
 //!

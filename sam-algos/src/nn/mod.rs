@@ -71,47 +71,12 @@ pub(crate) fn decode_record<T>(
     what: &std::path::Path,
     decode: impl FnOnce() -> Result<T, crate::AlgoError>,
 ) -> Result<T, crate::AlgoError> {
-    quiet_panics::install();
-    let result = quiet_panics::QUIET.with(|q| {
-        q.set(true);
-        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(decode));
-        q.set(false);
-        r
-    });
-    result.unwrap_or_else(|panic| {
-        let why = panic
-            .downcast_ref::<&str>()
-            .map(|s| (*s).to_string())
-            .or_else(|| panic.downcast_ref::<String>().cloned())
-            .unwrap_or_else(|| "malformed".into());
+    sam_core::catch_panic_quietly(decode).unwrap_or_else(|why| {
         Err(crate::AlgoError::Checkpoint {
             path: what.display().to_string(),
             detail: format!("not a network record this version can read (burn: {why})"),
         })
     })
-}
-
-/// A panic hook that stays silent for panics [`decode_record`] turns into errors (on the thread
-/// that decodes, while it decodes) and hands every other panic to the hook it replaced.
-mod quiet_panics {
-    use std::cell::Cell;
-    use std::sync::Once;
-
-    thread_local! {
-        pub(super) static QUIET: Cell<bool> = const { Cell::new(false) };
-    }
-
-    pub(super) fn install() {
-        static ONCE: Once = Once::new();
-        ONCE.call_once(|| {
-            let previous = std::panic::take_hook();
-            std::panic::set_hook(Box::new(move |info| {
-                if !QUIET.with(Cell::get) {
-                    previous(info);
-                }
-            }));
-        });
-    }
 }
 
 /// Checks a module loaded from a record against the module it replaced: the same parameter

@@ -146,6 +146,26 @@ pub enum DemoError {
         /// What is required.
         expected: String,
     },
+    /// The file is not a readable HDF5 file, or its HDF5 content is not a Minari or D4RL
+    /// dataset sam can read.
+    #[error("{origin}: {reason}")]
+    Hdf5 {
+        /// File path.
+        origin: String,
+        /// What the HDF5 reader said or what does not fit.
+        reason: String,
+    },
+    /// The file is HDF5 (a Minari or D4RL dataset) but this build reads HDF5 only with the
+    /// `hdf5` feature.
+    #[error(
+        "{origin} is an HDF5 file (a Minari or D4RL dataset), which this build cannot read: \
+         enable the `hdf5` feature (`sam` has it by default; for `sam-data` add \
+         `features = [\"hdf5\"]` to the dependency, or pass `--features hdf5` to cargo)"
+    )]
+    Hdf5Disabled {
+        /// File path.
+        origin: String,
+    },
     /// The environment or the actor failed during recording.
     #[error("recording failed: {0}")]
     Record(String),

@@ -50,6 +50,21 @@ pub enum Layout {
     Sam,
     /// OpenAI baselines' GAIL layout.
     Baselines,
+    /// A Farama Minari dataset (feature `hdf5`): a directory `<id>/data/` with
+    /// `main_data.hdf5` and `metadata.json`; groups `episode_0`, `episode_1`, ... (numeric
+    /// order), each with `observations` `[T + 1, obs_dim]` (one longer than the actions),
+    /// `actions` `[T, act_dim]`, `rewards`, `terminations`, `truncations` `[T]`. The env id and
+    /// spaces come from `metadata.json` (or the file's root attributes), and the episodes'
+    /// `total_steps` and `rewards_sum` attributes are checked against the data. Dict
+    /// observation spaces are refused.
+    Minari,
+    /// A D4RL-style flat HDF5 file (feature `hdf5`): `observations` `[M, obs_dim]`, `actions`
+    /// `[M, act_dim]`, `rewards`, `terminals` `[M]`, optional `timeouts` `[M]` and
+    /// `next_observations` `[M, obs_dim]`. An episode ends after a `terminals` (terminated) or
+    /// `timeouts` (truncated) flag, or after [`LoadOptions::max_episode_steps`] steps; the steps
+    /// after the last flag form a final truncated episode. Without `next_observations`, the last
+    /// step of each episode repeats its own observation as next observation.
+    D4rl,
 }
 
 /// Options of [`Demonstrations::load_with`].
@@ -286,10 +301,10 @@ const DECODED_FREE_BYTES: u64 = 64 << 20;
 const DECODED_PER_BYTE: u64 = 256;
 
 /// Entries above this inflated size are checked against [`BOMB_RATIO`].
-const BOMB_MIN_BYTES: u64 = 64 << 20;
+pub(super) const BOMB_MIN_BYTES: u64 = 64 << 20;
 /// Largest inflation ratio accepted for an entry above [`BOMB_MIN_BYTES`] (recorded float
 /// arrays compress 1-3x; flags of zeros far more, but they are small).
-const BOMB_RATIO: u64 = 200;
+pub(super) const BOMB_RATIO: u64 = 200;
 
 /// `n` elements of type `T` from `file`, converted to `f64` into one buffer grown as they
 /// arrive (never beyond `n`).
@@ -321,7 +336,7 @@ fn shape_err(origin: &str, detail: String) -> DemoError {
     }
 }
 
-fn check_finite(origin: &str, key: &str, v: &[f64]) -> Result<(), DemoError> {
+pub(super) fn check_finite(origin: &str, key: &str, v: &[f64]) -> Result<(), DemoError> {
     match v.iter().position(|x| !x.is_finite()) {
         Some(index) => Err(DemoError::NonFinite {
             origin: origin.into(),
@@ -333,7 +348,7 @@ fn check_finite(origin: &str, key: &str, v: &[f64]) -> Result<(), DemoError> {
     }
 }
 
-fn to_f32(v: &[f64]) -> Vec<f32> {
+pub(super) fn to_f32(v: &[f64]) -> Vec<f32> {
     v.iter().map(|&x| x as f32).collect()
 }
 
@@ -355,8 +370,46 @@ fn check_returns(origin: &str, trajs: &[Trajectory]) -> Result<(), DemoError> {
     Ok(())
 }
 
+/// Reads into `buf` until it is full or the reader ends; the number of bytes read.
+fn read_up_to(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
+    let mut n = 0;
+    while n < buf.len() {
+        match r.read(&mut buf[n..]) {
+            Ok(0) => break,
+            Ok(k) => n += k,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(n)
+}
+
+/// A Minari dataset (directory or its HDF5 file) or a D4RL-style file.
+#[cfg(feature = "hdf5")]
+fn load_hdf5(path: &Path, opts: &LoadOptions) -> Result<Demonstrations, DemoError> {
+    let file = super::hdf5::resolve(path)?;
+    let demos = super::hdf5::load(&file, opts)?;
+    check_returns(&file.display().to_string(), &demos.trajectories)?;
+    Ok(demos)
+}
+
+#[cfg(not(feature = "hdf5"))]
+fn load_hdf5(path: &Path, _opts: &LoadOptions) -> Result<Demonstrations, DemoError> {
+    Err(DemoError::Hdf5Disabled {
+        origin: path.display().to_string(),
+    })
+}
+
 impl Demonstrations {
     /// Loads a file in any supported layout, detected from its keys.
+    ///
+    /// `path` may be an `.npz` file (native, SAM or baselines layout), or, with the `hdf5`
+    /// feature, a Farama Minari dataset - its directory (`<id>/`, holding
+    /// `data/main_data.hdf5`), its `data/` directory or its `main_data.hdf5` - or a D4RL-style
+    /// HDF5 file; HDF5 is recognised by its signature, whatever the file is called. The HDF5
+    /// layouts are [`Layout::Minari`] and [`Layout::D4rl`]; sizes are bounded as for npz
+    /// ([`LoadOptions::max_array_bytes`], a decoded budget per file byte, bounded inflation of
+    /// compressed chunks), and external files or links inside an HDF5 file are never followed.
     ///
     /// # Errors
     /// Any [`DemoError`]: unreadable, corrupt or truncated files, unknown layouts, missing keys,
@@ -371,11 +424,39 @@ impl Demonstrations {
     /// As [`Demonstrations::load`].
     pub fn load_with(path: impl AsRef<Path>, opts: &LoadOptions) -> Result<Self, DemoError> {
         let path = path.as_ref();
-        let file = File::open(path).map_err(|source| DemoError::Io {
+        let io = |source| DemoError::Io {
             path: path.into(),
             source,
-        })?;
+        };
+        let hdf5_layout = matches!(opts.layout, Some(Layout::Minari | Layout::D4rl));
+        if path.is_dir() || hdf5_layout {
+            return load_hdf5(path, opts);
+        }
+        let mut file = File::open(path).map_err(io)?;
+        let mut head = [0u8; 8];
+        let n = read_up_to(&mut file, &mut head).map_err(io)?;
+        if head[..n] == super::HDF5_SIGNATURE[..] {
+            return load_hdf5(path, opts);
+        }
+        file.seek(std::io::SeekFrom::Start(0)).map_err(io)?;
         Self::from_reader(BufReader::new(file), &path.display().to_string(), opts)
+    }
+
+    /// Reads a Minari or D4RL HDF5 file held in memory (feature `hdf5`); `origin` names it in
+    /// error messages. A Minari file's env id and spaces then come from its root attributes
+    /// only (`metadata.json` lives beside the file).
+    ///
+    /// # Errors
+    /// As [`Demonstrations::load`].
+    #[cfg(feature = "hdf5")]
+    pub fn from_hdf5_bytes(
+        bytes: Vec<u8>,
+        origin: &str,
+        opts: &LoadOptions,
+    ) -> Result<Self, DemoError> {
+        let demos = super::hdf5::from_bytes(bytes, origin, opts)?;
+        check_returns(origin, &demos.trajectories)?;
+        Ok(demos)
     }
 
     /// Reads demonstrations from any seekable reader; `origin` names it in error messages.
@@ -401,6 +482,15 @@ impl Demonstrations {
             }
         };
         let demos = match layout {
+            Layout::Minari | Layout::D4rl => {
+                return Err(DemoError::Invalid {
+                    name: "layout",
+                    value: format!("{layout:?}"),
+                    expected: "an npz layout: HDF5 datasets are read from files, with \
+                               Demonstrations::load"
+                        .into(),
+                });
+            }
             Layout::Native => read_native(&mut r)?,
             Layout::Sam => read_sam(&mut r, opts)?,
             Layout::Baselines => read_baselines(&mut r, opts)?,
