@@ -14,7 +14,7 @@ use failure::Failure;
 mod cli;
 
 use clap::Parser;
-use cli::{CommonArgs, print_outputs, progress_printer};
+use cli::{CommonArgs, parse_with_defaults, print_outputs, progress_printer};
 use sam::algos::{BcConfig, CpuAutodiff, train_bc};
 
 /// Train the behavioural-cloning baseline from expert demonstrations.
@@ -25,7 +25,11 @@ struct Args {
 }
 
 fn main() -> Result<(), Failure> {
-    let Args { common: args } = Args::parse();
+    let Args { common: args } = parse_with_defaults::<Args>(&CommonArgs::defaults(
+        BcConfig::default(),
+        "bc",
+        "InvertedPendulum-v5",
+    ));
     let cfg = args.config(BcConfig::default())?;
     let env_id = args.env_id("InvertedPendulum-v5");
     cfg.validate()?;

@@ -23,6 +23,10 @@
 
 pub use sam_algos as algos;
 pub use sam_core as core;
+/// burn, the tensor and autodiff library the traits and learners are generic over
+/// (`sam::burn::tensor::Tensor`, `sam::burn::tensor::backend::Backend`): use it to write your own
+/// networks and reward models without a burn dependency of your own.
+pub use sam_core::burn;
 pub use sam_data as data;
 pub use sam_envs as envs;
 

@@ -63,6 +63,7 @@ fn runs_write_tensorboard_scalars_and_resume_rebuilds_them() {
         "eval/return_min",
         "eval/return_max",
         "eval/length_mean",
+        "eval/normalized_score",
         "train/critic_loss",
         "train/actor_loss",
         "train/q_mean",
@@ -91,6 +92,15 @@ fn runs_write_tensorboard_scalars_and_resume_rebuilds_them() {
         let mean = eps.iter().map(|e| e.0.parse::<f64>().unwrap()).sum::<f64>() / eps.len() as f64;
         let step: i64 = n.parse().unwrap();
         assert_eq!(sa[&("eval/return_mean".to_string(), step)], mean as f32);
+        // (R - R_random) / (R_expert - R_random), with the task's and run.json's returns.
+        let info = sam::algos::run::RunInfo::load(&a).unwrap();
+        let (random, expert) = (
+            info.random_return.unwrap(),
+            info.expert.unwrap().return_mean,
+        );
+        assert_eq!(random, 5.34);
+        let score = sa[&("eval/normalized_score".to_string(), step)];
+        assert_eq!(score, ((mean - random) / (expert - random)) as f32);
     }
     // Killed after iteration 6 (checkpoint at 4): the resume cuts the CSVs back and writes the
     // events again from them; the result equals the uninterrupted run's but for timings.

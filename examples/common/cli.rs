@@ -3,7 +3,7 @@
 use clap::Args;
 use sam::algos::AlgoError;
 use sam::algos::run::Progress;
-use std::io::{IsTerminal, Write};
+use std::io::IsTerminal;
 use std::path::PathBuf;
 
 /// The flags every trainer takes.
@@ -12,16 +12,16 @@ pub struct CommonArgs {
     /// Task id (InvertedPendulum-v5, InvertedDoublePendulum-v5, Reacher-v5, Hopper-v5, Walker2d-v5).
     #[arg(long)]
     pub env: Option<String>,
-    /// Number of expert trajectories (the first N of the file).
+    /// Number of expert trajectories used (the first N of the file).
     #[arg(long)]
     pub demos: Option<usize>,
-    /// Seed.
+    /// Seed of everything the run draws (networks, noise, replay sampling, environments).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Worker threads.
+    /// Workers (collectors, each with its own environment, replay and noise).
     #[arg(long)]
     pub workers: Option<usize>,
-    /// Total environment interactions over all workers.
+    /// Budget in environment interactions (steps), summed over all workers.
     #[arg(long)]
     pub interactions: Option<usize>,
     /// Run directory (default runs/<algo>/<env>-s<seed>).
@@ -35,7 +35,7 @@ pub struct CommonArgs {
     /// (or its main_data.hdf5) or a D4RL-style HDF5 file.
     #[arg(long)]
     pub demo_file: Option<PathBuf>,
-    /// Behavioural-cloning epochs before training (0: none).
+    /// Behavioural-cloning epochs (passes over the demonstrations) before training; 0: none.
     #[arg(long)]
     pub bc_epochs: Option<usize>,
     /// Replace the run already in the run directory (deletes that directory first). Without
@@ -134,6 +134,57 @@ fn apply_sets<C: FlagTarget>(cfg: C, sets: &[String]) -> Result<C, AlgoError> {
         serde_json::from_value::<C>(json.clone()).map_err(|e| bad(set, e.to_string()))?;
     }
     serde_json::from_value(json).map_err(|e| bad("", e.to_string()))
+}
+
+/// Parses the command line of `A`, with the default of each flag named in `defaults` appended to
+/// its help (`[default: ...]`). The trainers' flags are options, so that a flag overrides a
+/// config file only when it is given; the defaults shown are those of the config the trainer
+/// starts from.
+pub fn parse_with_defaults<A: clap::Parser>(defaults: &[(&str, String)]) -> A {
+    let mut cmd = A::command();
+    for (id, value) in defaults {
+        if cmd.get_arguments().any(|a| a.get_id() == id) {
+            cmd = cmd.mut_arg(*id, |a| {
+                let help = a.get_help().map(ToString::to_string).unwrap_or_default();
+                let long = a.get_long_help().map(ToString::to_string);
+                let a = a.help(format!("{help} [default: {value}]"));
+                match long {
+                    Some(long) => a.long_help(format!("{long}\n\n[default: {value}]")),
+                    None => a,
+                }
+            });
+        }
+    }
+    let mut matches = cmd.get_matches();
+    A::from_arg_matches_mut(&mut matches).unwrap_or_else(|e| e.exit())
+}
+
+impl CommonArgs {
+    /// The defaults of the common flags for a trainer whose run directories are
+    /// `runs/<algo>/...`, whose task is `env` and whose config starts as `cfg`: what `--help`
+    /// shows (`parse_with_defaults`).
+    pub fn defaults<C: FlagTarget>(
+        mut cfg: C,
+        algo: &str,
+        env: &str,
+    ) -> Vec<(&'static str, String)> {
+        let f = cfg.fields();
+        let mut out = vec![
+            ("env", env.to_string()),
+            ("demos", f.demos.to_string()),
+            ("seed", f.seed.to_string()),
+            ("bc_epochs", f.bc_epochs.to_string()),
+            ("out", format!("runs/{algo}/<env>-s<seed>")),
+            ("demo_file", "data/demos/<env>.npz".to_string()),
+        ];
+        if let Some(w) = f.workers {
+            out.push(("workers", w.to_string()));
+        }
+        if let Some(i) = f.interactions {
+            out.push(("interactions", i.to_string()));
+        }
+        out
+    }
 }
 
 impl CommonArgs {
@@ -338,18 +389,43 @@ pub fn resume_run(
     Ok(())
 }
 
-/// A live progress line on a terminal; one plain line per evaluation otherwise.
+/// A live progress bar (`indicatif`: rate, ETA, latest evaluation) on a terminal, with one
+/// permanent line per evaluation above it; one plain line per evaluation otherwise (logs, CI).
 pub fn progress_printer() -> impl Fn(&Progress) + Sync {
-    let tty = std::io::stdout().is_terminal();
-    move |p: &Progress| {
-        if tty {
-            print!("\r{p}");
-            if p.evaluated {
-                println!();
+    let bar = std::io::stdout().is_terminal().then(|| {
+        let bar =
+            indicatif::ProgressBar::with_draw_target(None, indicatif::ProgressDrawTarget::stdout());
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{wide_bar} {human_pos}/{human_len} interactions  {per_sec}  eta {eta}  {msg}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        bar
+    });
+    // A resumed run starts part-way: its first position is not progress made at this rate.
+    let started = std::sync::atomic::AtomicBool::new(false);
+    move |p: &Progress| match &bar {
+        Some(bar) => {
+            bar.set_length(p.total as u64);
+            bar.set_position(p.interactions as u64);
+            if !started.swap(true, std::sync::atomic::Ordering::Relaxed) {
+                bar.reset_eta();
             }
-            let _ = std::io::stdout().flush();
-        } else if p.evaluated {
-            println!("{p}");
+            if let Some(r) = p.last_eval {
+                bar.set_message(format!("eval return {r:.2}"));
+            }
+            if p.evaluated {
+                bar.println(p.to_string());
+            }
+            if p.interactions >= p.total {
+                bar.finish_and_clear();
+            }
+        }
+        None => {
+            if p.evaluated {
+                println!("{p}");
+            }
         }
     }
 }

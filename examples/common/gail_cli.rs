@@ -1,6 +1,8 @@
 //! The command line shared by `train_gail` and `hopper_gail`.
 
-use crate::cli::{CommonArgs, env_factory, print_outputs, progress_printer, resume_run};
+use crate::cli::{
+    CommonArgs, env_factory, parse_with_defaults, print_outputs, progress_printer, resume_run,
+};
 use clap::Parser;
 use sam::algos::gail::PolicyOptimizer;
 use sam::algos::{CpuAutodiff, GailConfig, resume_gail, train_gail};
@@ -19,6 +21,18 @@ pub struct Args {
     resume: Option<std::path::PathBuf>,
 }
 
+/// What `--help` shows as each flag's default: the config this trainer starts from.
+fn defaults(env: &str, interactions: usize) -> Vec<(&'static str, String)> {
+    let cfg = GailConfig {
+        interactions,
+        ..GailConfig::default()
+    };
+    let optimizer = format!("{:?}", cfg.optimizer).to_lowercase();
+    let mut d = CommonArgs::defaults(cfg, "gail-<optimizer>", env);
+    d.push(("optimizer", optimizer));
+    d
+}
+
 /// Parses the flags and trains.
 pub fn run(
     default_env: &str,
@@ -28,7 +42,7 @@ pub fn run(
         common: args,
         optimizer,
         resume,
-    } = Args::parse();
+    } = parse_with_defaults::<Args>(&defaults(default_env, default_interactions));
     // Under `mpirun` (feature `mpi`) every process runs one worker; rank 0 writes and prints.
     #[cfg(feature = "mpi")]
     let _mpi = sam::algos::parallel::mpi::init()?;

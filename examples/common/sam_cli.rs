@@ -1,6 +1,8 @@
 //! The command line shared by `train_sam` and `hopper_sam`.
 
-use crate::cli::{CommonArgs, env_factory, print_outputs, progress_printer, resume_run};
+use crate::cli::{
+    CommonArgs, env_factory, parse_with_defaults, print_outputs, progress_printer, resume_run,
+};
 use clap::Parser;
 use sam::algos::{CpuAutodiff, SamConfig, resume_sam, train_sam};
 
@@ -15,6 +17,15 @@ pub struct Args {
     resume: Option<std::path::PathBuf>,
 }
 
+/// What `--help` shows as each flag's default: the config this trainer starts from.
+fn defaults(env: &str, interactions: usize) -> Vec<(&'static str, String)> {
+    let cfg = SamConfig {
+        interactions,
+        ..SamConfig::default()
+    };
+    CommonArgs::defaults(cfg, "sam", env)
+}
+
 /// Parses the flags and trains.
 pub fn run(
     default_env: &str,
@@ -23,7 +34,7 @@ pub fn run(
     let Args {
         common: args,
         resume,
-    } = Args::parse();
+    } = parse_with_defaults::<Args>(&defaults(default_env, default_interactions));
     // Under `mpirun` (feature `mpi`) every process runs its share of the collectors; rank 0
     // writes and prints.
     #[cfg(feature = "mpi")]

@@ -259,6 +259,7 @@ pub fn train_bc<B: AutodiffBackend>(
     let cfg_json = serde_json::to_string_pretty(&cfg).map_err(|e| io_err(run_dir, e))?;
     write_atomic(&run_dir.join("config.json"), cfg_json.as_bytes())?;
     crate::run::RunInfo::new("bc", &env.spec().id.clone(), cfg.seed, 1, 0, Some(&used))?
+        .with_random_return(env.spec().random_return)
         .save(run_dir)?;
     const HEADER: &str = "epoch,loss,eval_return,wall_seconds";
     let mut metrics = create_csv(run_dir, "metrics.csv", HEADER)?;

@@ -136,6 +136,39 @@ pub fn validate_action(env_id: &str, space: &BoxSpace, action: &[f32]) -> Result
     Ok(())
 }
 
+/// The returns of `episodes` episodes of a uniformly random policy: actions drawn from the
+/// action space by a `StdRng` seeded with `seed`, the env reset with `Some(seed)` for the first
+/// episode and `None` after (the procedure of the `rollout` example, which measured every
+/// task's [`EnvSpec::random_return`]). An episode that has not ended after its step limit
+/// (`max_episode_steps`, or 100 000 steps when the env has none) ends there.
+///
+/// # Errors
+/// The env's errors.
+pub fn random_policy_returns(
+    env: &mut dyn Env,
+    episodes: usize,
+    seed: u64,
+) -> Result<Vec<f64>, EnvError> {
+    use rand::SeedableRng;
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    let space = env.action_space().clone();
+    let limit = env.spec().max_episode_steps.unwrap_or(100_000);
+    let mut out = Vec::with_capacity(episodes.min(1 << 16));
+    for episode in 0..episodes {
+        env.reset((episode == 0).then_some(seed))?;
+        let mut ret = 0.0;
+        for _ in 0..limit {
+            let step = env.step(&space.sample(&mut rng))?;
+            ret += step.reward;
+            if step.done() {
+                break;
+            }
+        }
+        out.push(ret);
+    }
+    Ok(out)
+}
+
 /// Ends episodes after a fixed number of steps by setting [`Step::truncated`], like Gymnasium's
 /// `TimeLimit`. The only source of truncation in sam.
 ///

@@ -49,8 +49,11 @@ mod space;
 pub mod testing;
 
 pub use actor::Actor;
+/// The burn version every trait here is generic over (`Tensor`, `Backend`, `Module`), so that a
+/// crate depending on sam needs no burn dependency of its own and cannot pick a mismatched one.
+pub use burn;
 pub use checker::{CheckReport, check_env};
-pub use env::{Env, EnvSnapshot, Step, TimeLimit, validate_action};
+pub use env::{Env, EnvSnapshot, Step, TimeLimit, random_policy_returns, validate_action};
 pub use error::{CheckError, CoreError, EnvError};
 pub use policy::{
     Critic, DiagGaussian, PerturbablePolicy, Policy, RewardModel, StochasticPolicy, Transitions,

@@ -127,6 +127,33 @@ pub struct EnvSpec {
     pub max_episode_steps: Option<usize>,
     /// Return above which the task counts as solved, if defined.
     pub reward_threshold: Option<f64>,
+    /// Mean return of a uniformly random policy, if measured: the zero of the normalised score
+    /// `(R - R_random) / (R_expert - R_random)` (see [`EnvSpec::normalized_score`]).
+    #[serde(default)]
+    pub random_return: Option<f64>,
+}
+
+impl EnvSpec {
+    /// The normalised score `(ret - R_random) / (expert - R_random)` of a return `ret`: 0 for
+    /// the random policy, 1 for the expert whose mean return is `expert`. `None` when the task
+    /// has no [`random_return`](Self::random_return) or `expert` does not exceed it.
+    ///
+    /// ```
+    /// use sam_core::EnvSpec;
+    /// let spec = EnvSpec {
+    ///     id: "Reacher-v5".into(),
+    ///     max_episode_steps: Some(50),
+    ///     reward_threshold: Some(-3.75),
+    ///     random_return: Some(-42.83),
+    /// };
+    /// // Reacher's returns are negative: an expert at -4.8, a learner at -8.6.
+    /// let score = spec.normalized_score(-8.6, -4.8).unwrap();
+    /// assert!((score - 0.9001).abs() < 1e-3);
+    /// ```
+    pub fn normalized_score(&self, ret: f64, expert: f64) -> Option<f64> {
+        let random = self.random_return?;
+        (expert > random && ret.is_finite()).then(|| (ret - random) / (expert - random))
+    }
 }
 
 #[cfg(test)]

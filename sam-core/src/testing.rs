@@ -36,6 +36,7 @@ impl PointEnv {
                 id: "Point-v0".into(),
                 max_episode_steps: None,
                 reward_threshold: None,
+                random_return: None,
             },
             obs_space: BoxSpace::unbounded(2),
             act_space: BoxSpace::new(vec![-1.0], vec![1.0]).expect("valid bounds"),

@@ -224,8 +224,8 @@ fn a_corrupted_minari_file_gives_an_error_never_a_panic() {
 fn a_minari_dataset_written_from_our_npz_loads_to_the_same_trajectories() {
     // tools/npz_to_minari.py data/demos/InvertedPendulum-v5.npz ... --episodes 2: the `minari`
     // package wrote it from the shipped expert demonstrations.
-    let shipped = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../data/demos/InvertedPendulum-v5.npz");
+    let shipped =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../data/demos/InvertedPendulum-v5.npz");
     let npz = Demonstrations::load(shipped).unwrap().first(2).unwrap();
     let m = Demonstrations::load(fixture("minari/sam/invertedpendulum/expert-v0")).unwrap();
     assert_eq!(m.env_id, npz.env_id);

@@ -64,7 +64,12 @@
 //!
 //! impl Task for Upright {
 //!     fn spec(&self) -> EnvSpec {
-//!         EnvSpec { id: "Upright-v0".into(), max_episode_steps: Some(200), reward_threshold: None }
+//!         EnvSpec {
+//!             id: "Upright-v0".into(),
+//!             max_episode_steps: Some(200),
+//!             reward_threshold: None,
+//!             random_return: None,
+//!         }
 //!     }
 //!     fn observation_dim(&self) -> usize { 3 }
 //!     fn observe(&self, sim: &MujocoSim, obs: &mut Vec<f32>) {

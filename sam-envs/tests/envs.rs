@@ -184,3 +184,26 @@ fn hopper_standing_still_gets_healthy_reward_then_falls() {
         assert!(steps < 1000, "full-torque hopper should fall");
     }
 }
+
+/// Every task's `random_return` is what its documented measurement gives: the mean over 100
+/// uniformly random episodes, seed 0 (`rollout --env ID --episodes 100 --seed 0`).
+#[test]
+fn random_returns_are_the_measured_means_of_100_random_episodes() {
+    for id in ENV_IDS {
+        let mut env = make(id).unwrap();
+        let stated = env.spec().random_return.unwrap();
+        let returns = sam_core::random_policy_returns(env.as_mut(), 100, 0).unwrap();
+        let mean = returns.iter().sum::<f64>() / returns.len() as f64;
+        assert!(
+            (mean - stated).abs() < 1e-3,
+            "{id}: measured {mean}, stated {stated}"
+        );
+        // The normalised score puts the random policy at 0 and the expert at 1.
+        let spec = env.spec();
+        assert!(spec.normalized_score(stated, stated + 100.0).unwrap().abs() < 1e-12);
+        assert_eq!(
+            spec.normalized_score(stated + 100.0, stated + 100.0),
+            Some(1.0)
+        );
+    }
+}

@@ -632,6 +632,7 @@ where
     };
     let obs_dim = probe.observation_space().dim();
     let env_id = probe.spec().id.clone();
+    let random_return = probe.spec().random_return;
     let space = probe.action_space().clone();
     drop(probe);
     // One process writes the run's shared files (MPI: rank 0) and holds the lock.
@@ -657,6 +658,7 @@ where
             cfg.interactions(),
             expert.as_ref(),
         )?
+        .with_random_return(random_return)
         .save(run_dir)?;
     }
     let meta = RunMeta::fresh(

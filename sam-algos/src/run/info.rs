@@ -37,6 +37,10 @@ pub struct RunInfo {
     pub interactions: usize,
     /// The demonstrations imitated, if any.
     pub expert: Option<ExpertInfo>,
+    /// The task's random-policy return ([`sam_core::EnvSpec::random_return`]), the zero of the
+    /// normalised score; `None` for tasks without one (and in runs written before it existed).
+    #[serde(default)]
+    pub random_return: Option<f64>,
     /// The `sam` version that wrote the run.
     pub version: String,
 }
@@ -74,8 +78,26 @@ impl RunInfo {
             workers,
             interactions,
             expert,
+            random_return: None,
             version: env!("CARGO_PKG_VERSION").to_string(),
         })
+    }
+
+    /// The same description with the task's random-policy return (pass
+    /// `env.spec().random_return`).
+    #[must_use]
+    pub fn with_random_return(mut self, random_return: Option<f64>) -> Self {
+        self.random_return = random_return;
+        self
+    }
+
+    /// The normalised score `(ret - R_random) / (R_expert - R_random)` of a return: 0 for the
+    /// random policy, 1 for the demonstrations' mean return. `None` without demonstrations, a
+    /// random-policy return, or an expert above it.
+    pub fn normalized_score(&self, ret: f64) -> Option<f64> {
+        let random = self.random_return?;
+        let expert = self.expert.as_ref()?.return_mean;
+        (expert > random && ret.is_finite()).then(|| (ret - random) / (expert - random))
     }
 
     /// Writes `run_dir/run.json` atomically.

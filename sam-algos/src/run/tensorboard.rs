@@ -2,7 +2,9 @@
 //!
 //! Every `metrics.csv` row becomes one scalar per numeric column, and every evaluation round of
 //! `eval.csv` its return mean, standard deviation, minimum and maximum and its mean episode
-//! length, all at step = interactions (BC: epochs). The CSV files stay the record: on resume
+//! length, and its normalised score `eval/normalized_score` (`(R - R_random) / (R_expert -
+//! R_random)`, when `run.json` holds the demonstrations' return and the task's random-policy
+//! return), all at step = interactions (BC: epochs). The CSV files stay the record: on resume
 //! the event files are written again from the CSVs as cut back to the checkpoint, so TensorBoard
 //! never shows the rows a killed process wrote after its last checkpoint.
 //!
@@ -43,6 +45,8 @@ pub(crate) struct TbLog {
     /// The `metrics.csv` columns, and the one that holds the step.
     columns: Vec<String>,
     step_column: usize,
+    /// The run's description, for the normalised score (`None` without `run.json`).
+    info: Option<crate::run::RunInfo>,
 }
 
 impl std::fmt::Debug for TbLog {
@@ -73,11 +77,17 @@ impl TbLog {
             .map_err(|e| io_err(&path, e))?;
         let columns: Vec<String> = header.split(',').map(str::to_owned).collect();
         let step_column = columns.iter().position(|c| c == step).unwrap_or(0);
+        let info = run_dir
+            .join("run.json")
+            .is_file()
+            .then(|| crate::run::RunInfo::load(run_dir))
+            .transpose()?;
         Ok(Self {
             writer,
             path,
             columns,
             step_column,
+            info,
         })
     }
 
@@ -204,6 +214,9 @@ impl TbLog {
             ("eval/length_mean", len),
         ] {
             self.scalar(tag, step, v)?;
+        }
+        if let Some(score) = self.info.as_ref().and_then(|i| i.normalized_score(mean)) {
+            self.scalar("eval/normalized_score", step, score)?;
         }
         Ok(())
     }

@@ -63,6 +63,8 @@ impl Task for InvertedDoublePendulum {
             id: "InvertedDoublePendulum-v5".into(),
             max_episode_steps: Some(1000),
             reward_threshold: Some(9100.0),
+            // `rollout --env ID --episodes 100 --seed 0` (uniform actions), mean return.
+            random_return: Some(48.338),
         }
     }
 

@@ -54,6 +54,8 @@ impl Task for InvertedPendulum {
             id: "InvertedPendulum-v5".into(),
             max_episode_steps: Some(1000),
             reward_threshold: Some(950.0),
+            // `rollout --env ID --episodes 100 --seed 0` (uniform actions), mean return.
+            random_return: Some(5.340),
         }
     }
 

@@ -92,7 +92,7 @@ impl LocomotionConfig {
 
 macro_rules! locomotion_task {
     ($name:ident, $id:literal, $asset:ident, $preset:ident, $nq:literal, $threshold:expr,
-     $doc:literal) => {
+     $random:expr, $doc:literal) => {
         #[doc = $doc]
         #[derive(Debug, Clone)]
         pub struct $name {
@@ -124,6 +124,8 @@ macro_rules! locomotion_task {
                     id: $id.into(),
                     max_episode_steps: Some(1000),
                     reward_threshold: $threshold,
+                    // Measured with the default options only (other weights, other returns).
+                    random_return: (self.config == LocomotionConfig::$preset()).then_some($random),
                 }
             }
 
@@ -159,6 +161,8 @@ locomotion_task!(
     hopper,
     6,
     Some(3800.0),
+    // `rollout --env Hopper-v5 --episodes 100 --seed 0` (uniform actions), mean return.
+    16.819,
     "`Hopper-v5`: a one-legged planar robot hops forward.\n\n\
      - timestep 0.002 x frame skip 4; action 3 in [-1, 1]; limit 1000 steps; threshold 3800.\n\
      - observation (11): `qpos[1..]` (5), `clip(qvel, -10, 10)` (6).\n\
@@ -175,6 +179,7 @@ locomotion_task!(
     walker2d,
     9,
     None,
+    2.399,
     "`Walker2d-v5`: a two-legged planar robot walks forward.\n\n\
      - timestep 0.002 x frame skip 4; action 6 in [-1, 1]; limit 1000 steps; no threshold.\n\
      - observation (17): `qpos[1..]` (8), `clip(qvel, -10, 10)` (9).\n\

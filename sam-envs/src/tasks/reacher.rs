@@ -76,6 +76,8 @@ impl Task for Reacher {
             id: "Reacher-v5".into(),
             max_episode_steps: Some(50),
             reward_threshold: Some(-3.75),
+            // `rollout --env ID --episodes 100 --seed 0` (uniform actions), mean return.
+            random_return: (self.config == ReacherConfig::default()).then_some(-42.833),
         }
     }
 
