@@ -4,7 +4,9 @@
 //! collectors: the batched learner (one learner thread, a compute pool of 2) against the engine
 //! of one learner thread per collector averaging gradients (`threads = W`, one-thread pools: the
 //! engine before the batched learner), and at W = 4 the batched learner with the rewards stored
-//! at collection (`rescore_rewards = false`, the authors' timing).
+//! at collection (`rescore_rewards = false`, the authors' timing). At W = 4 each also without
+//! the fused hidden layer (`nn::fused::set_enabled(false)`: burn's decomposition, the build
+//! before it), so the previous and the current training path run side by side.
 //! An iteration is 4 env steps per collector and 20 training steps of 1 discriminator and 3
 //! actor-critic updates. Also the window re-scoring alone (4 x 32 x 96 = 12 288 rows through the
 //! 64-64 discriminator) against its FLOP count and this machine's single-core matmul rate.
@@ -82,7 +84,14 @@ fn iteration<G: AllReduce>(l: &mut SamLearner<B, G>, c: &mut [Collector<Cpu>]) {
 }
 
 /// `iters` iterations of the batched learner over `w` collectors.
-fn batched(w: usize, rescore_rewards: bool, iters: u64, d: &Demonstrations) -> Duration {
+fn batched(
+    w: usize,
+    rescore_rewards: bool,
+    fused: bool,
+    iters: u64,
+    d: &Demonstrations,
+) -> Duration {
+    sam_algos::nn::fused::set_enabled(fused);
     let cfg = SamConfig {
         workers: w,
         rescore_rewards,
@@ -104,7 +113,8 @@ fn batched(w: usize, rescore_rewards: bool, iters: u64, d: &Demonstrations) -> D
 }
 
 /// `iters` iterations of `w` learner threads of one collector each, averaging gradients.
-fn threaded(w: usize, iters: u64, d: &Demonstrations) -> Duration {
+fn threaded(w: usize, fused: bool, iters: u64, d: &Demonstrations) -> Duration {
+    sam_algos::nn::fused::set_enabled(fused);
     let cfg = SamConfig {
         workers: w,
         threads: w,
@@ -142,17 +152,30 @@ fn bench_iteration(c: &mut Criterion) {
     g.sample_size(10).measurement_time(Duration::from_secs(20));
     for w in [1usize, 2, 4] {
         g.bench_with_input(BenchmarkId::new("batched", w), &w, |b, &w| {
-            b.iter_custom(|iters| batched(w, true, iters, &d))
+            b.iter_custom(|iters| batched(w, true, true, iters, &d))
         });
         if w == 4 {
+            g.bench_with_input(BenchmarkId::new("batched_unfused", w), &w, |b, &w| {
+                b.iter_custom(|iters| batched(w, true, false, iters, &d))
+            });
             g.bench_with_input(
                 BenchmarkId::new("batched_stored_rewards", w),
                 &w,
-                |b, &w| b.iter_custom(|iters| batched(w, false, iters, &d)),
+                |b, &w| b.iter_custom(|iters| batched(w, false, true, iters, &d)),
+            );
+            g.bench_with_input(
+                BenchmarkId::new("batched_stored_rewards_unfused", w),
+                &w,
+                |b, &w| b.iter_custom(|iters| batched(w, false, false, iters, &d)),
+            );
+            g.bench_with_input(
+                BenchmarkId::new("thread_per_worker_unfused", w),
+                &w,
+                |b, &w| b.iter_custom(|iters| threaded(w, false, iters, &d)),
             );
         }
         g.bench_with_input(BenchmarkId::new("thread_per_worker", w), &w, |b, &w| {
-            b.iter_custom(|iters| threaded(w, iters, &d))
+            b.iter_custom(|iters| threaded(w, true, iters, &d))
         });
     }
     g.finish();

@@ -325,6 +325,20 @@ impl<B: Backend> Mlp<B> {
         }
     }
 
+    /// Hidden layer `k`'s activation and layer norm as one autodiff node ([`super::fused`]),
+    /// when training with layer norm and a (leaky) ReLU on a backend that has it.
+    fn fused(&self, k: usize, z: &Tensor<B, 2>, inference: bool) -> Option<Tensor<B, 2>> {
+        if inference || self.norms.is_empty() {
+            return None;
+        }
+        let slope = match self.activation {
+            Activation::LeakyRelu(s) => s,
+            Activation::Relu => 0.0,
+            _ => return None,
+        };
+        super::fused::act_norm(z, &self.norms[k], slope, LAYER_NORM_EPS)
+    }
+
     /// The forward pass.
     ///
     /// # Shapes
@@ -333,10 +347,18 @@ impl<B: Backend> Mlp<B> {
         let inference = !B::ad_enabled(&x.device());
         let mut h = x;
         for k in 0..self.depth() {
-            h = self.activate(Self::affine(&self.layers[k], h), inference);
-            if !self.norms.is_empty() {
-                h = self.normalize(k, h, inference);
-            }
+            let z = Self::affine(&self.layers[k], h);
+            h = match self.fused(k, &z, inference) {
+                Some(y) => y,
+                None => {
+                    let a = self.activate(z, inference);
+                    if self.norms.is_empty() {
+                        a
+                    } else {
+                        self.normalize(k, a, inference)
+                    }
+                }
+            };
         }
         self.output_activation
             .apply(Self::affine(&self.layers[self.depth()], h))

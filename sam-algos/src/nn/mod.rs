@@ -8,6 +8,8 @@
 //!   [`load_actor`] with an [`ActorSpec`].
 //! - GAIL's and BC's [`GaussianPolicy`] and [`ValueNet`]; [`save_policy`] / [`load_policy`].
 //! - [`tensor2`] / [`values`]: flat rows to tensors and back.
+//! - [`fused`]: a hidden layer (leaky ReLU, then layer norm) as one autodiff node when training
+//!   on the crate's CPU backends.
 //!
 //! # Example
 //! ```
@@ -24,6 +26,7 @@
 //! ```
 
 mod actor_critic;
+pub mod fused;
 mod gaussian;
 mod mlp;
 
