@@ -1,5 +1,7 @@
 //! The benchmark grid: tasks x algorithms x seeds, run in parallel, then a summary table (CSV and
-//! markdown: interactions to 90% of the expert's return, final return) and the figures.
+//! markdown, on the normalised score `(R - R_random) / (R_expert - R_random)`, 0 for a uniformly
+//! random policy and 1 for the demonstrations: interactions to 0.9, best, mean of the last ten
+//! evaluations, final; final return; wall time) and the figures.
 //!
 //! ```text
 //! cargo run --release --example benchmark -- --envs InvertedPendulum-v5 \
@@ -25,7 +27,7 @@ use sam::algos::{
     train_bc, train_gail, train_sam,
 };
 use sam::data::Demonstrations;
-use sam::plot::{PlotOptions, RunData, plot_grid, plot_task};
+use sam::plot::{PlotOptions, RunData, ScoreSummary, plot_grid, plot_task};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
@@ -222,27 +224,16 @@ fn run_job(
     Ok(())
 }
 
-/// Per seed: the first evaluation whose mean return reaches 90% of the expert's, and the final
-/// evaluation's mean.
-fn seed_summary(run: &RunData) -> (Option<usize>, f64) {
-    let curve = run.curve();
-    let target = run
-        .info
-        .expert
-        .as_ref()
-        .map(|e| 0.9 * e.return_mean)
-        .unwrap_or(f64::INFINITY);
-    let reached = curve.iter().find(|(_, m)| *m >= target).map(|(x, _)| *x);
-    // BC evaluates at interactions 0 only: its final evaluation is the last line.
-    let last = if run.info.algorithm == "bc" {
-        let n = run.evals.iter().filter(|e| e.episode == 0).count().max(1);
-        let per = run.evals.len() / n;
-        let tail = &run.evals[run.evals.len() - per..];
-        tail.iter().map(|e| e.ret).sum::<f64>() / per.max(1) as f64
-    } else {
-        curve.last().map(|c| c.1).unwrap_or(f64::NAN)
-    };
-    (reached, last)
+/// Per seed, on the normalised score `(R - R_random) / (R_expert - R_random)` (R_random: the
+/// task's measured random-policy return): first evaluation at 0.9, best, mean of the last ten,
+/// final; and the final mean return. The score is `None` for a run without one (no expert).
+fn seed_summary(run: &RunData) -> (Option<ScoreSummary>, f64) {
+    let random = sam::envs::make(&run.info.env)
+        .ok()
+        .and_then(|e| e.spec().random_return);
+    let score = run.scores(random).and_then(|s| ScoreSummary::of(&s));
+    let last = run.rounds().last().map_or(f64::NAN, |r| r.1);
+    (score, last)
 }
 
 fn mean_std(v: &[f64]) -> (f64, f64) {
@@ -335,12 +326,22 @@ fn main() -> Result<(), Failure> {
         std::env::args().skip(1).collect::<Vec<_>>().join(" ")
     );
     let mut csv = String::from(
-        "env,algorithm,seeds,reached_90,interactions_to_90_median,interactions_to_90_per_seed,final_mean,final_std,expert_mean,wall_seconds_mean\n",
+        "env,algorithm,seeds,reached_0.9,interactions_to_0.9_median,interactions_to_0.9_per_seed,\
+         best_score_per_seed,last10_score_per_seed,final_score_per_seed,last10_score_mean,\
+         final_return_mean,final_return_std,expert_mean,random_return,wall_seconds_mean\n",
     );
     let mut md = format!(
-        "Produced by `{command}` (working directory: the repository root).\n\n| task | algorithm | seeds | reached 90% of expert | interactions to 90% (median; per seed) | final return (mean +- sd over seeds) | expert | wall time per run |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n"
+        "Produced by `{command}` (working directory: the repository root). Scores are normalised: \
+         (R - R_random) / (R_expert - R_random).\n\n| task | algorithm | seeds | reached 0.9 | \
+         interactions to 0.9 (median; per seed) | last-ten score (mean; per seed) | best score \
+         per seed | final return (mean +- sd) | expert / random | wall time per run |\n| --- | \
+         --- | --- | --- | --- | --- | --- | --- | --- | --- |\n"
     );
+    let join = |v: &[String], sep: &str| v.join(sep);
     for env in &args.envs {
+        let random = sam::envs::make(env)
+            .ok()
+            .and_then(|e| e.spec().random_return);
         for algo in &args.algos {
             let mine: Vec<&RunData> = runs
                 .iter()
@@ -349,14 +350,27 @@ fn main() -> Result<(), Failure> {
             if mine.is_empty() {
                 continue;
             }
-            let per: Vec<(Option<usize>, f64)> = mine.iter().map(|r| seed_summary(r)).collect();
-            let mut reached: Vec<usize> = per.iter().filter_map(|p| p.0).collect();
+            let per: Vec<(Option<ScoreSummary>, f64)> =
+                mine.iter().map(|r| seed_summary(r)).collect();
+            let scores: Vec<Option<&ScoreSummary>> = per.iter().map(|p| p.0.as_ref()).collect();
+            let mut reached: Vec<usize> = scores
+                .iter()
+                .filter_map(|s| s.and_then(|s| s.first_at_0_9))
+                .collect();
             reached.sort_unstable();
             let median = reached.get(reached.len() / 2).copied();
-            let per_seed: Vec<String> = per
-                .iter()
-                .map(|p| p.0.map_or("never".to_string(), |x| x.to_string()))
-                .collect();
+            let column = |f: &dyn Fn(&ScoreSummary) -> String| -> Vec<String> {
+                scores
+                    .iter()
+                    .map(|s| s.map_or("-".to_string(), f))
+                    .collect()
+            };
+            let to_09 = column(&|s| s.first_at_0_9.map_or("never".into(), |x| x.to_string()));
+            let best = column(&|s| format!("{:.3}", s.best));
+            let last10 = column(&|s| format!("{:.3}", s.last10));
+            let last = column(&|s| format!("{:.3}", s.last));
+            let l10: Vec<f64> = scores.iter().filter_map(|s| s.map(|s| s.last10)).collect();
+            let (l10m, _) = mean_std(&l10);
             let finals: Vec<f64> = per.iter().map(|p| p.1).collect();
             let (fm, fs) = mean_std(&finals);
             let expert = mine[0]
@@ -364,22 +378,28 @@ fn main() -> Result<(), Failure> {
                 .expert
                 .as_ref()
                 .map_or(f64::NAN, |e| e.return_mean);
+            let random = random.unwrap_or(f64::NAN);
             let walls: Vec<f64> = mine.iter().filter_map(|r| wall_seconds(&r.dir)).collect();
             let (wm, _) = mean_std(&walls);
+            let median = median.map_or(String::new(), |m| m.to_string());
             csv.push_str(&format!(
-                "{env},{algo},{},{},{},{},{fm:.1},{fs:.1},{expert:.1},{wm:.0}\n",
+                "{env},{algo},{},{},{median},{},{},{},{},{l10m:.3},{fm:.1},{fs:.1},{expert:.1},{random:.3},{wm:.0}\n",
                 mine.len(),
                 reached.len(),
-                median.map_or(String::new(), |m| m.to_string()),
-                per_seed.join(" "),
+                join(&to_09, " "),
+                join(&best, " "),
+                join(&last10, " "),
+                join(&last, " "),
             ));
             md.push_str(&format!(
-                "| {env} | {algo} | {} | {}/{} | {} ({}) | {fm:.1} +- {fs:.1} | {expert:.1} | {wm:.0} s |\n",
+                "| {env} | {algo} | {} | {}/{} | {} ({}) | {l10m:.3} ({}) | {} | {fm:.1} +- {fs:.1} | {expert:.1} / {random:.1} | {wm:.0} s |\n",
                 mine.len(),
                 reached.len(),
                 mine.len(),
-                median.map_or("-".to_string(), |m| m.to_string()),
-                per_seed.join(", "),
+                if median.is_empty() { "-" } else { &median },
+                join(&to_09, ", "),
+                join(&last10, ", "),
+                join(&best, ", "),
             ));
         }
     }

@@ -164,6 +164,38 @@ impl RunData {
         })
     }
 
+    /// Mean return of each evaluation round, `(interactions, mean)`, in file order: a round
+    /// starts at its episode 0, so behavioural cloning's per-epoch evaluations (all at 0
+    /// interactions) stay apart, unlike in [`RunData::curve`].
+    pub fn rounds(&self) -> Vec<(usize, f64)> {
+        let mut out: Vec<(usize, f64, usize)> = Vec::new();
+        for e in &self.evals {
+            match out.last_mut() {
+                Some(r) if e.episode != 0 => {
+                    r.1 += e.ret;
+                    r.2 += 1;
+                }
+                _ => out.push((e.interactions, e.ret, 1)),
+            }
+        }
+        out.into_iter().map(|(x, s, n)| (x, s / n as f64)).collect()
+    }
+
+    /// The run's evaluation rounds on the normalised score `(R - R_random) / (R_expert -
+    /// R_random)` ([`RunInfo::normalized_score`]), with `random` standing in for runs whose
+    /// `run.json` predates `random_return` (pass the task's `EnvSpec::random_return`). `None`
+    /// without an expert return or a random-policy return.
+    pub fn scores(&self, random: Option<f64>) -> Option<Vec<(usize, f64)>> {
+        let mut info = self.info.clone();
+        if info.random_return.is_none() {
+            info.random_return = random;
+        }
+        self.rounds()
+            .into_iter()
+            .map(|(x, r)| info.normalized_score(r).map(|s| (x, s)))
+            .collect()
+    }
+
     /// Mean return per evaluation, `(interactions, mean)`, in order.
     pub fn curve(&self) -> Vec<(usize, f64)> {
         let mut by: BTreeMap<usize, (f64, usize)> = BTreeMap::new();
@@ -175,6 +207,41 @@ impl RunData {
         by.into_iter()
             .map(|(x, (s, n))| (x, s / n as f64))
             .collect()
+    }
+}
+
+/// A run's evaluations summarised on the normalised score (0: random policy, 1: the expert).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScoreSummary {
+    /// Interactions of the first evaluation at or above `0.9`.
+    pub first_at_0_9: Option<usize>,
+    /// The best evaluation's score.
+    pub best: f64,
+    /// The mean score of the last ten evaluations (fewer if the run has fewer).
+    pub last10: f64,
+    /// The final evaluation's score.
+    pub last: f64,
+}
+
+impl ScoreSummary {
+    /// The summary of `(interactions, score)` rounds in order; `None` if there are none.
+    ///
+    /// ```
+    /// use sam::plot::ScoreSummary;
+    /// let s = ScoreSummary::of(&[(100, 0.2), (200, 0.95), (300, 0.85)]).unwrap();
+    /// assert_eq!(s.first_at_0_9, Some(200));
+    /// assert_eq!((s.best, s.last), (0.95, 0.85));
+    /// assert!((s.last10 - 2.0 / 3.0).abs() < 1e-12);
+    /// ```
+    pub fn of(scores: &[(usize, f64)]) -> Option<Self> {
+        let last = scores.last()?.1;
+        let tail = &scores[scores.len().saturating_sub(10)..];
+        Some(Self {
+            first_at_0_9: scores.iter().find(|s| s.1 >= 0.9).map(|s| s.0),
+            best: scores.iter().map(|s| s.1).fold(f64::NEG_INFINITY, f64::max),
+            last10: tail.iter().map(|s| s.1).sum::<f64>() / tail.len() as f64,
+            last,
+        })
     }
 }
 
@@ -608,4 +675,61 @@ pub fn tasks(runs: &[RunData]) -> Vec<String> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run(evals: &[(usize, usize, f64)], random: Option<f64>) -> RunData {
+        let mut info = RunInfo::new("bc", "Task-v0", 0, 1, 0, None).unwrap();
+        info.expert = Some(ExpertInfo {
+            trajectories: 4,
+            return_mean: 100.0,
+            return_std: 0.0,
+            return_min: 100.0,
+            return_max: 100.0,
+        });
+        info.random_return = random;
+        RunData {
+            dir: PathBuf::new(),
+            info,
+            evals: evals
+                .iter()
+                .map(|&(interactions, episode, ret)| EvalRow {
+                    interactions,
+                    episode,
+                    ret,
+                    length: 1,
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn rounds_keep_evaluations_at_the_same_interactions_apart_and_scores_normalise_them() {
+        // Two BC rounds at 0 interactions, then one at 50.
+        let r = run(
+            &[
+                (0, 0, 10.0),
+                (0, 1, 30.0),
+                (0, 0, 50.0),
+                (0, 1, 70.0),
+                (50, 0, 100.0),
+            ],
+            Some(10.0),
+        );
+        assert_eq!(r.rounds(), vec![(0, 20.0), (0, 60.0), (50, 100.0)]);
+        assert_eq!(r.curve(), vec![(0, 40.0), (50, 100.0)]);
+        // (R - 10) / (100 - 10).
+        let s = r.scores(None).unwrap();
+        assert_eq!(s, vec![(0, 10.0 / 90.0), (0, 50.0 / 90.0), (50, 1.0)]);
+        // An old run.json without random_return takes the task's; without either, no score.
+        let old = run(&[(0, 0, 55.0)], None);
+        assert_eq!(old.scores(Some(10.0)).unwrap(), vec![(0, 0.5)]);
+        assert!(old.scores(None).is_none());
+        let summary = ScoreSummary::of(&s).unwrap();
+        assert_eq!(summary.first_at_0_9, Some(50));
+        assert_eq!(summary.last, 1.0);
+    }
 }

@@ -24,15 +24,15 @@ pub struct CommonArgs {
     /// Budget in environment interactions (steps), summed over all workers.
     #[arg(long)]
     pub interactions: Option<usize>,
-    /// Run directory (default runs/<algo>/<env>-s<seed>).
+    /// Run directory.
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Config file, TOML (`.toml`) or JSON (`.json`), with any subset of the config's fields;
     /// flags override it.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Demonstrations (default data/demos/<env>.npz): an .npz file, a Minari dataset directory
-    /// (or its main_data.hdf5) or a D4RL-style HDF5 file.
+    /// Demonstrations: an .npz file, a Minari dataset directory (or its main_data.hdf5) or a
+    /// D4RL-style HDF5 file.
     #[arg(long)]
     pub demo_file: Option<PathBuf>,
     /// Behavioural-cloning epochs (passes over the demonstrations) before training; 0: none.
