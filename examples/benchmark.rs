@@ -227,10 +227,8 @@ fn run_job(
 /// Per seed, on the normalised score `(R - R_random) / (R_expert - R_random)` (R_random: the
 /// task's measured random-policy return): first evaluation at 0.9, best, mean of the last ten,
 /// final; and the final mean return. The score is `None` for a run without one (no expert).
-fn seed_summary(run: &RunData) -> (Option<ScoreSummary>, f64) {
-    let random = sam::envs::make(&run.info.env)
-        .ok()
-        .and_then(|e| e.spec().random_return);
+/// `random` is the task's random-policy return, for runs whose `run.json` predates it.
+fn seed_summary(run: &RunData, random: Option<f64>) -> (Option<ScoreSummary>, f64) {
     let score = run.scores(random).and_then(|s| ScoreSummary::of(&s));
     let last = run.rounds().last().map_or(f64::NAN, |r| r.1);
     (score, last)
@@ -351,7 +349,7 @@ fn main() -> Result<(), Failure> {
                 continue;
             }
             let per: Vec<(Option<ScoreSummary>, f64)> =
-                mine.iter().map(|r| seed_summary(r)).collect();
+                mine.iter().map(|r| seed_summary(r, random)).collect();
             let scores: Vec<Option<&ScoreSummary>> = per.iter().map(|p| p.0.as_ref()).collect();
             let mut reached: Vec<usize> = scores
                 .iter()
@@ -378,12 +376,12 @@ fn main() -> Result<(), Failure> {
                 .expert
                 .as_ref()
                 .map_or(f64::NAN, |e| e.return_mean);
-            let random = random.unwrap_or(f64::NAN);
+            let random_shown = random.unwrap_or(f64::NAN);
             let walls: Vec<f64> = mine.iter().filter_map(|r| wall_seconds(&r.dir)).collect();
             let (wm, _) = mean_std(&walls);
             let median = median.map_or(String::new(), |m| m.to_string());
             csv.push_str(&format!(
-                "{env},{algo},{},{},{median},{},{},{},{},{l10m:.3},{fm:.1},{fs:.1},{expert:.1},{random:.3},{wm:.0}\n",
+                "{env},{algo},{},{},{median},{},{},{},{},{l10m:.3},{fm:.1},{fs:.1},{expert:.1},{random_shown:.3},{wm:.0}\n",
                 mine.len(),
                 reached.len(),
                 join(&to_09, " "),
@@ -392,7 +390,7 @@ fn main() -> Result<(), Failure> {
                 join(&last, " "),
             ));
             md.push_str(&format!(
-                "| {env} | {algo} | {} | {}/{} | {} ({}) | {l10m:.3} ({}) | {} | {fm:.1} +- {fs:.1} | {expert:.1} / {random:.1} | {wm:.0} s |\n",
+                "| {env} | {algo} | {} | {}/{} | {} ({}) | {l10m:.3} ({}) | {} | {fm:.1} +- {fs:.1} | {expert:.1} / {random_shown:.1} | {wm:.0} s |\n",
                 mine.len(),
                 reached.len(),
                 mine.len(),

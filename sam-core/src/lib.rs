@@ -60,4 +60,4 @@ pub use policy::{
     ValueFunction, act_flat,
 };
 pub use quiet::catch_panic_quietly;
-pub use space::{BoxSpace, EnvSpec};
+pub use space::{BoxSpace, EnvSpec, normalized_score};

@@ -151,9 +151,15 @@ impl EnvSpec {
     /// assert!((score - 0.9001).abs() < 1e-3);
     /// ```
     pub fn normalized_score(&self, ret: f64, expert: f64) -> Option<f64> {
-        let random = self.random_return?;
-        (expert > random && ret.is_finite()).then(|| (ret - random) / (expert - random))
+        normalized_score(ret, self.random_return?, expert)
     }
+}
+
+/// The normalised score `(ret - random) / (expert - random)`: 0 at the random policy's mean
+/// return `random`, 1 at the expert's `expert`. `None` when `expert` does not exceed `random`
+/// or `ret` is not finite.
+pub fn normalized_score(ret: f64, random: f64, expert: f64) -> Option<f64> {
+    (expert > random && ret.is_finite()).then(|| (ret - random) / (expert - random))
 }
 
 #[cfg(test)]

@@ -95,9 +95,7 @@ impl RunInfo {
     /// random policy, 1 for the demonstrations' mean return. `None` without demonstrations, a
     /// random-policy return, or an expert above it.
     pub fn normalized_score(&self, ret: f64) -> Option<f64> {
-        let random = self.random_return?;
-        let expert = self.expert.as_ref()?.return_mean;
-        (expert > random && ret.is_finite()).then(|| (ret - random) / (expert - random))
+        sam_core::normalized_score(ret, self.random_return?, self.expert.as_ref()?.return_mean)
     }
 
     /// Writes `run_dir/run.json` atomically.
