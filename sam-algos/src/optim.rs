@@ -5,6 +5,38 @@ use burn::module::{AutodiffModule, Module, ModuleMapper, ModuleVisitor, Param, P
 use burn::optim::{Adam, AdamConfig, GradientsParams, Optimizer, adaptor::OptimizerAdaptor};
 use burn::tensor::backend::{AutodiffBackend, Backend};
 use burn::tensor::{Tensor, TensorData};
+use serde::{Deserialize, Serialize};
+
+/// How a learning rate moves over a run, as a function of the run's progress (the fraction of
+/// the interaction budget already spent, in `[0, 1]`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LrSchedule {
+    /// The configured rate throughout.
+    #[default]
+    Constant,
+    /// Linearly annealed from the configured rate to 0 at the end of the budget (OpenAI
+    /// baselines' `ppo2` on MuJoCo: `lr = 3e-4 * f` with `f` the fraction of updates left).
+    Linear,
+}
+
+impl LrSchedule {
+    /// The factor the configured rate is multiplied by at `progress` (clamped to `[0, 1]`).
+    ///
+    /// ```
+    /// use sam_algos::optim::LrSchedule;
+    /// assert_eq!(LrSchedule::Constant.factor(0.75), 1.0);
+    /// assert_eq!(LrSchedule::Linear.factor(0.75), 0.25);
+    /// assert_eq!(LrSchedule::Linear.factor(1.5), 0.0);
+    /// ```
+    #[must_use]
+    pub fn factor(self, progress: f64) -> f64 {
+        match self {
+            Self::Constant => 1.0,
+            Self::Linear => 1.0 - progress.clamp(0.0, 1.0),
+        }
+    }
+}
 
 /// Adam with `epsilon = 1e-8` (PyTorch's and TensorFlow's; burn defaults to 1e-5), betas
 /// (0.9, 0.999), no weight decay (weight decay is added to the loss where the paper asks).

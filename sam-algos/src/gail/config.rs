@@ -3,6 +3,7 @@
 use crate::AlgoError;
 use crate::adversarial::{DiscTraining, GpNorm, RewardKind, RewardSource};
 use crate::nn::Activation;
+pub use crate::optim::LrSchedule;
 use serde::{Deserialize, Serialize};
 
 /// Which policy optimiser GAIL's generator uses.
@@ -93,6 +94,10 @@ pub struct GailConfig {
     pub kl_tolerance: f64,
     /// PPO: learning rate (3e-4).
     pub ppo_lr: f64,
+    /// PPO: how `ppo_lr` moves over the run (`linear`: annealed to 0 at the end of the budget,
+    /// as OpenAI baselines' `ppo2` does on MuJoCo; `constant`: the earlier behaviour, under
+    /// which GAIL-PPO can lose a solved task late in a run, docs/DECISIONS.md).
+    pub ppo_lr_schedule: LrSchedule,
     /// PPO: epochs over each rollout (10).
     pub ppo_epochs: usize,
     /// PPO: ratio clip range (0.2).
@@ -173,6 +178,7 @@ impl Default for GailConfig {
             backtrack_ratio: 0.5,
             kl_tolerance: 1.5,
             ppo_lr: 3e-4,
+            ppo_lr_schedule: LrSchedule::Linear,
             ppo_epochs: 10,
             ppo_clip: 0.2,
             ppo_max_grad_norm: 0.5,

@@ -18,6 +18,6 @@ pub mod run;
 pub mod trpo;
 pub mod worker;
 
-pub use config::{GailConfig, PolicyOptimizer};
+pub use config::{GailConfig, LrSchedule, PolicyOptimizer};
 pub use run::{GailReport, resume_gail, train_gail};
 pub use worker::{GailParts, GailRollout, GailStats, GailValue, GailWorker, SampledAction};

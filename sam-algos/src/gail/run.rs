@@ -193,7 +193,9 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
     for it in log.first_iteration()..=iterations {
         let mut last = None;
         for g in 0..cfg.g_steps {
-            // Rollout, rewards from the reward model, GAE, policy step and value fit.
+            // Rollout, rewards from the reward model, GAE, policy step and value fit (at the
+            // learning rate its schedule gives at this point of the budget).
+            worker.set_progress(interactions as f64 / cfg.interactions.max(1) as f64);
             let r = worker.generator_step(env, &mut obs)?;
             interactions += cfg.workers * cfg.rollout_steps;
             if g + 1 == cfg.g_steps {

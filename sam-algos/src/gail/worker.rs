@@ -181,6 +181,9 @@ pub struct GailWorker<
     expert: crate::adversarial::ExpertRows,
     rng: rand_chacha::ChaCha12Rng,
     updates: usize,
+    /// The fraction of the interaction budget spent before the current rollout (learning-rate
+    /// schedules).
+    progress: f64,
     last: GailStats,
 }
 
@@ -268,8 +271,16 @@ where
             device: device.clone(),
             cfg,
             updates: 0,
+            progress: 0.0,
             last: GailStats::default(),
         })
+    }
+
+    /// Sets the fraction of the interaction budget spent so far (`[0, 1]`), which learning-rate
+    /// schedules read (`ppo_lr_schedule`). The run loop sets it before every generator step
+    /// from its interaction count, so it needs no checkpoint.
+    pub fn set_progress(&mut self, progress: f64) {
+        self.progress = progress;
     }
 
     /// This worker's rank.
@@ -622,7 +633,7 @@ where
                 let grads = GradientsParams::from_grads(loss.backward(), &self.policy);
                 self.policy = apply_averaged(
                     &mut self.pi_opt,
-                    self.cfg.ppo_lr,
+                    self.cfg.ppo_lr * self.cfg.ppo_lr_schedule.factor(self.progress),
                     self.policy.clone(),
                     &grads,
                     self.cfg.ppo_max_grad_norm,

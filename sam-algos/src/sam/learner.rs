@@ -587,36 +587,28 @@ where
         // Each collector samples its batch (prioritised, with importance weights) and the
         // n-step windows that start at its rows.
         let subs = self.sample_windows(collectors)?;
-        // The current discriminator re-scores every member of every window, in one forward
-        // over all sub-batches (`rescore_rewards`; otherwise the rewards stored at collection
-        // are read, and only rows stored outside rollouts are scored, once). Concurrently, the
-        // target networks' values at the bootstrap observations.
-        let scorer = self.reward.scorer();
-        let version = if self.cfg.rescore_rewards {
-            self.reward_version
-        } else {
-            STORED_REWARD
-        };
-        let (scale, device) = (self.cfg.reward_scale, &self.device);
-        let targets_nets = TargetNets {
-            actor: &self.actor_target,
-            critic: &self.critic_target,
-            obs_norm: self.cfg.normalize_obs.then_some(&self.obs_norm),
-            popart: self.cfg.normalize_returns.then_some(&self.popart),
-            obs_dim: self.obs_dim,
-        };
-        let (rewards, q) = rayon::join(
-            || Self::rescore(&scorer, version, scale, collectors, &subs, device),
-            || targets_nets.bootstrap_values::<B::InnerBackend>(&subs, device),
-        );
-        // 1-step and n-step TD targets.
-        let targets = self.td_targets(&subs, &rewards?, &q);
-        // Pop-Art: update the return statistics, rescale the critic's output layer, normalise.
-        let (t1, tn) = self.popart_targets(&subs, &targets);
-        // Actor and critic gradients, both through the current (Pop-Art-rescaled) critic as
-        // in the original code (which computes both before applying either), concurrently.
         let rows = self.stack_rows(&subs);
-        let (actor_grads, critic) = self.gradients(&rows, &t1, &tn);
+        // The actor's gradient `-grad mean Q(s, mu(s))` needs only the observations and the
+        // critic as it stands before this update (in return units, so Pop-Art's rescaling of
+        // the critic's output layer does not change it), as in the original code, which
+        // computes both gradients before applying either: it runs on the update pool's second
+        // thread (`update_threads`) while the rest of the update computes the critic's.
+        let actor_job = ActorGradient {
+            actor: self.actor.clone(),
+            critic: C::from_inner(self.critic.valid()),
+            q_scale: if self.cfg.normalize_returns {
+                self.popart.mean_std().1 as f32
+            } else {
+                1.0
+            },
+            device: self.device.clone(),
+        };
+        let (obs, obs_dim) = (&rows.obs, self.obs_dim);
+        let (actor_grads, critic) = rayon::join(
+            move || actor_job.run(obs, obs_dim),
+            || self.critic_gradient(collectors, &subs, &rows),
+        );
+        let (critic, r1) = critic?;
         // Critic: weighted Huber loss on both targets plus weight decay; new priorities.
         if !critic.loss.is_finite() {
             return Err(AlgoError::NonFinite {
@@ -627,7 +619,7 @@ where
         }
         self.last.q_mean = mean(&self.popart_values(critic.pred));
         self.last.critic_loss = critic.loss;
-        self.last.reward_mean = mean(&targets.r1);
+        self.last.reward_mean = mean(&r1);
         self.critic = apply_flat_averaged(
             &mut self.critic_opt,
             self.cfg.critic_lr,
@@ -652,6 +644,59 @@ where
         // Polyak averaging of the targets; the acting copy follows the actor.
         self.update_targets();
         Ok(())
+    }
+
+    /// The critic's side of an actor-critic update: rewards, bootstrap values, targets, Pop-Art
+    /// and the critic's gradient. Returns the gradient and the 1-step rewards.
+    fn critic_gradient(
+        &mut self,
+        collectors: &mut [Collector<B::InnerBackend, A::InnerModule>],
+        subs: &[SubBatch],
+        rows: &StackedRows,
+    ) -> Result<(CriticGrads, Vec<f32>), AlgoError> {
+        // The current discriminator re-scores every member of every window, in one forward
+        // over all sub-batches (`rescore_rewards`; otherwise the rewards stored at collection
+        // are read, and only rows stored outside rollouts are scored, once). Concurrently, the
+        // target networks' values at the bootstrap observations.
+        let version = if self.cfg.rescore_rewards {
+            self.reward_version
+        } else {
+            STORED_REWARD
+        };
+        let scorer = self.reward.scorer();
+        let (scale, device) = (self.cfg.reward_scale, &self.device);
+        let targets_nets = TargetNets {
+            actor: &self.actor_target,
+            critic: &self.critic_target,
+            obs_norm: self.cfg.normalize_obs.then_some(&self.obs_norm),
+            popart: self.cfg.normalize_returns.then_some(&self.popart),
+            obs_dim: self.obs_dim,
+        };
+        let (rewards, q) = rayon::join(
+            || Self::rescore(&scorer, version, scale, collectors, subs, device),
+            || targets_nets.bootstrap_values::<B::InnerBackend>(subs, device),
+        );
+        let rewards = rewards?;
+        // 1-step and n-step TD targets.
+        let targets = self.td_targets(subs, &rewards, &q);
+        // Pop-Art: update the return statistics, rescale the critic's output layer, normalise.
+        let (t1, tn) = self.popart_targets(subs, &targets);
+        // The critic's gradient through the (rescaled) critic.
+        let loss = CriticLoss {
+            td1_weight: self.cfg.td1_weight,
+            tdn_weight: self.cfg.tdn_weight,
+            weight_decay: self.cfg.critic_weight_decay,
+        };
+        let grads = critic_gradients(
+            self.critic.clone(),
+            rows,
+            (self.obs_dim, self.act_dim),
+            &t1,
+            &tn,
+            loss,
+            &self.device,
+        );
+        Ok((grads, targets.r1))
     }
 
     fn sample_windows(
@@ -684,7 +729,9 @@ where
     /// reward version: members scored since the last reward update (by an earlier actor-critic
     /// update of this training step, or by an overlapping window) are read from their
     /// collector's cache; the rest of all sub-batches are scored in one forward (original
-    /// code: rewards are recomputed at sample time).
+    /// code: rewards are recomputed at sample time). With rewards stored at collection
+    /// (`version == STORED_REWARD`) nothing is left to score but rows stored outside
+    /// rollouts, and usually nothing is.
     fn rescore(
         scorer: &R::Scorer,
         version: u64,
@@ -706,8 +753,10 @@ where
             }
             needed.push(need);
         }
-        Self::score_slots(scorer, collectors, &needed, (version, scale), device)?;
-        let mut out = Vec::new();
+        if needed.iter().any(|n| !n.is_empty()) {
+            Self::score_slots(scorer, collectors, &needed, (version, scale), device)?;
+        }
+        let mut out = Vec::with_capacity(subs.iter().map(|s| s.windows.members.len()).sum());
         for (c, s) in collectors.iter().zip(subs) {
             out.extend(s.windows.members.iter().map(|&i| c.reward_cache[i]));
         }
@@ -794,31 +843,6 @@ where
                 .flat_map(|s| s.batch.weights.iter().copied())
                 .collect(),
         }
-    }
-
-    /// The actor's gradient `-grad mean Q(s, mu(s))` (through a constant copy of the critic)
-    /// and the critic's gradient, on two threads of the update pool (`update_threads`).
-    fn gradients(
-        &self,
-        rows: &StackedRows,
-        t1: &[f32],
-        tn: &[f32],
-    ) -> ((FlatGrads, f64), CriticGrads) {
-        let (od, ad) = (self.obs_dim, self.act_dim);
-        let device = self.device.clone();
-        let actor = self.actor.clone();
-        let constant_critic = C::from_inner(self.critic.valid());
-        let critic = self.critic.clone();
-        let loss = CriticLoss {
-            td1_weight: self.cfg.td1_weight,
-            tdn_weight: self.cfg.tdn_weight,
-            weight_decay: self.cfg.critic_weight_decay,
-        };
-        let dev = device.clone();
-        rayon::join(
-            move || actor_gradients(actor, constant_critic, &rows.obs, od, &device),
-            move || critic_gradients(critic, rows, (od, ad), t1, tn, loss, &dev),
-        )
     }
 
     /// Prioritised replay: each collector's rows get `|td_err_1 + td_err_n| + eps`.
@@ -954,20 +978,26 @@ struct CriticGrads {
     td_err_n: Vec<f32>,
 }
 
-/// DDPG's actor gradient: `-mean Q(s, mu(s))` through `critic` (a constant: only the actor's
-/// parameters get gradients). Returns the flat gradient and the loss.
-fn actor_gradients<B: AutodiffBackend, A: AutodiffModule<B> + Policy<B>, C: Critic<B>>(
+/// DDPG's actor gradient, to be taken on another thread: the actor, a constant copy of the
+/// critic (only the actor's parameters get gradients) and the factor that turns the critic's
+/// (Pop-Art-normalised) output into return units.
+struct ActorGradient<B: AutodiffBackend, A, C> {
     actor: A,
     critic: C,
-    obs: &[f32],
-    obs_dim: usize,
-    device: &B::Device,
-) -> (FlatGrads, f64) {
-    let o = tensor2::<B>(obs, obs_dim, device);
-    let actor_loss = -critic.q_value(o.clone(), actor.act(o)).mean();
-    let loss = f64::from(values(actor_loss.clone().inner())[0]);
-    let grads = GradientsParams::from_grads(actor_loss.backward(), &actor);
-    (FlatGrads::from_grads::<B, _>(&actor, &grads), loss)
+    q_scale: f32,
+    device: B::Device,
+}
+
+impl<B: AutodiffBackend, A: AutodiffModule<B> + Policy<B>, C: Critic<B>> ActorGradient<B, A, C> {
+    /// The gradient of `-mean Q(s, mu(s))` (in return units) at the normalised observations
+    /// `obs`, flattened, and the loss.
+    fn run(self, obs: &[f32], obs_dim: usize) -> (FlatGrads, f64) {
+        let o = tensor2::<B>(obs, obs_dim, &self.device);
+        let actor_loss = -self.critic.q_value(o.clone(), self.actor.act(o)).mean() * self.q_scale;
+        let loss = f64::from(values(actor_loss.clone().inner())[0]);
+        let grads = GradientsParams::from_grads(actor_loss.backward(), &self.actor);
+        (FlatGrads::from_grads::<B, _>(&self.actor, &grads), loss)
+    }
 }
 
 /// The critic's gradient: importance-weighted Huber losses towards the 1-step and n-step
@@ -1085,6 +1115,36 @@ mod tests {
             flat_params(&learner.critic),
             flat_params(&learner.reward.discriminator().unwrap().net),
         )
+    }
+
+    /// The actor's gradient in return units is the same through the critic before and after
+    /// Pop-Art rescales its output layer, which is what lets it be taken before the rescaling.
+    #[test]
+    fn the_actor_gradient_in_return_units_ignores_the_popart_rescale() {
+        let dev = Default::default();
+        let c = cfg();
+        let space = sam_core::Env::action_space(&PointEnv::new()).clone();
+        let nets = SamNetworks::<B>::new(2, &space, &c, &dev);
+        let obs = [0.3f32, -0.2, 1.1, 0.4, -0.7, 0.05, 0.0, 2.0];
+        let (old, new) = ((1.5, 4.0), (-2.0, 9.0));
+        let grad = |critic: QNetwork<B>, sigma: f64| {
+            ActorGradient::<B, _, _> {
+                actor: nets.actor.clone(),
+                critic: QNetwork::from_inner(critic.valid()),
+                q_scale: sigma as f32,
+                device: dev,
+            }
+            .run(&obs, 2)
+        };
+        let (before, loss_before) = grad(nets.critic.clone(), old.1);
+        let (after, loss_after) = grad(nets.critic.clone().rescale_output(old, new), new.1);
+        assert!(max_diff(&before.values, &after.values) < 1e-5);
+        assert!(before.values.iter().any(|g| g.abs() > 1e-3));
+        // The losses are `-mean(Q - mu)` in return units: they differ by the means' shift.
+        assert!((loss_after - loss_before - (new.0 - old.0)).abs() < 1e-4);
+        // Without the scale (the earlier build's normalised output) the gradients differ.
+        let (unscaled, _) = grad(nets.critic.clone().rescale_output(old, new), 1.0);
+        assert!(max_diff(&before.values, &unscaled.values) > 1e-3);
     }
 
     fn max_diff(a: &[f32], b: &[f32]) -> f32 {
