@@ -13,7 +13,8 @@
 //! interrupted grid continues where it stopped; unfinished BC runs start over); the summary goes to
 //! `<out>/summary.{csv,md}` and the figures to `<out>/figures/`.
 //!
-//! Ablations: give the variant as a config file and its own folder, e.g.
+//! Ablations: give the variant as a preset (`--sam-preset rescore`) or a config file, and its
+//! own folder, e.g.
 //! `--algos sam --sam-config nstep1.toml --out runs/ablation-nstep1` with `nstep = 1` in the
 //! file; `--example plot` then draws the folders side by side.
 
@@ -74,8 +75,12 @@ struct Args {
     /// SAM config file (TOML or JSON, any subset of the fields) every SAM run starts from, e.g.
     /// for an ablation grid into its own `--out`; seed, workers, interactions and demos still
     /// come from the flags.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "sam_preset")]
     sam_config: Option<PathBuf>,
+    /// SAM preset every SAM run starts from (`paper`, the default, or `rescore`); seed,
+    /// workers, interactions and demos still come from the flags.
+    #[arg(long)]
+    sam_preset: Option<sam::algos::sam::SamPreset>,
     /// GAIL config file every GAIL run starts from (the optimiser comes from the algorithm name;
     /// seed, workers, interactions and demos from the flags).
     #[arg(long)]
@@ -93,7 +98,7 @@ impl Bases {
         Ok(Self {
             sam: match &args.sam_config {
                 Some(p) => load_config(p)?,
-                None => SamConfig::default(),
+                None => SamConfig::preset(args.sam_preset.unwrap_or_default()),
             },
             gail: match &args.gail_config {
                 Some(p) => load_config(p)?,

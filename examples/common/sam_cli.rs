@@ -4,6 +4,7 @@ use crate::cli::{
     CommonArgs, env_factory, parse_with_defaults, print_outputs, progress_printer, resume_run,
 };
 use clap::Parser;
+use sam::algos::sam::SamPreset;
 use sam::algos::{CpuAutodiff, SamConfig, resume_sam, train_sam};
 
 /// Train SAM (paper settings by default) from expert demonstrations.
@@ -11,6 +12,12 @@ use sam::algos::{CpuAutodiff, SamConfig, resume_sam, train_sam};
 pub struct Args {
     #[command(flatten)]
     common: CommonArgs,
+    /// Named settings to start from: `paper` (the paper's and the authors' code's, rewards
+    /// scored once at collection) or `rescore` (every update re-scores its windows' rewards
+    /// with the current discriminator). Flags and `--set` change fields on top; a `--config`
+    /// file starts from `paper` instead (docs/RESULTS.md compares them).
+    #[arg(long, conflicts_with_all = ["config", "resume"])]
+    preset: Option<SamPreset>,
     /// Continue the run in this directory from its newest checkpoint (its config, task and
     /// demonstrations; `--interactions` may extend the budget).
     #[arg(long)]
@@ -23,7 +30,9 @@ fn defaults(env: &str, interactions: usize) -> Vec<(&'static str, String)> {
         interactions,
         ..SamConfig::default()
     };
-    CommonArgs::defaults(cfg, "sam", env)
+    let mut out = CommonArgs::defaults(cfg, "sam", env);
+    out.push(("preset", SamPreset::default().to_string()));
+    out
 }
 
 /// Parses the flags and trains.
@@ -33,6 +42,7 @@ pub fn run(
 ) -> Result<(), Box<dyn std::error::Error>> {
     let Args {
         common: args,
+        preset,
         resume,
     } = parse_with_defaults::<Args>(&defaults(default_env, default_interactions));
     // Under `mpirun` (feature `mpi`) every process runs its share of the collectors; rank 0
@@ -55,7 +65,7 @@ pub fn run(
     let env_id = args.env_id(default_env);
     let cfg = args.config(SamConfig {
         interactions: default_interactions,
-        ..SamConfig::default()
+        ..SamConfig::preset(preset.unwrap_or_default())
     })?;
     cfg.validate()?;
     let demos = args.demos_for(&env_id)?;

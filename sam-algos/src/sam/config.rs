@@ -5,7 +5,63 @@ use crate::adversarial::GpNorm;
 use crate::adversarial::{DiscTraining, RewardKind, RewardSource};
 use serde::{Deserialize, Serialize};
 
-/// SAM hyperparameters. `Default` is the paper's setting.
+/// Named starting points for a [`SamConfig`]: the paper's settings and the variants the
+/// project measured against them (`docs/RESULTS.md`). Every field can still be changed after.
+///
+/// ```
+/// use sam_algos::sam::{SamConfig, SamPreset};
+/// let p: SamPreset = "rescore".parse().unwrap();
+/// assert!(SamConfig::preset(p).rescore_rewards);
+/// assert_eq!(SamConfig::preset(SamPreset::Paper), SamConfig::default());
+/// assert!("fast".parse::<SamPreset>().unwrap_err().to_string().contains("paper"));
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SamPreset {
+    /// The paper's settings where it states them, the authors' code's where it does not
+    /// (`SamConfig::default()`): among them rewards scored once at collection.
+    #[default]
+    Paper,
+    /// The paper's settings with every window's rewards re-scored by the current
+    /// discriminator at every update (`rescore_rewards = true`; this project's default before
+    /// 2026-12-18).
+    Rescore,
+}
+
+impl SamPreset {
+    /// Every preset, in the order `--help` lists them.
+    pub const ALL: [SamPreset; 2] = [SamPreset::Paper, SamPreset::Rescore];
+
+    /// The name `--preset` takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Paper => "paper",
+            Self::Rescore => "rescore",
+        }
+    }
+}
+
+impl std::fmt::Display for SamPreset {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for SamPreset {
+    type Err = AlgoError;
+    fn from_str(s: &str) -> Result<Self, AlgoError> {
+        Self::ALL
+            .into_iter()
+            .find(|p| p.name().eq_ignore_ascii_case(s))
+            .ok_or_else(|| AlgoError::Config {
+                field: "preset",
+                value: s.to_string(),
+                expected: "one of: paper, rescore",
+            })
+    }
+}
+
+/// SAM hyperparameters. `Default` is the paper's setting (the [`SamPreset::Paper`] preset).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SamConfig {
@@ -107,14 +163,15 @@ pub struct SamConfig {
     pub reward_source: RewardSource,
     /// Treat time-limit truncations as terminal, like the original code (false: bootstrap).
     pub truncation_as_terminal: bool,
-    /// When the discriminator scores the transitions of the critic's targets. `true` (default):
-    /// every update re-scores every member of its sampled n-step windows with the current
-    /// discriminator, so all targets use the latest reward (as DAC relabels its batches).
-    /// `false`: each transition is scored once, right after it is collected, and that reward
-    /// is stored with it, as the authors' code does (`sam.py`: `stored_rew =
-    /// d.get_reward(ob, ac)` goes into the replay memory); no re-scoring (most of an update's
-    /// arithmetic on long episodes), but old transitions keep their old discriminators'
-    /// rewards. Only matters with the adversarial reward.
+    /// When the discriminator scores the transitions of the critic's targets. `false`
+    /// (default, the `paper` preset): each transition is scored once, right after it is
+    /// collected, and that reward is stored with it, as the authors' code does (`sam.py`:
+    /// `stored_rew = d.get_reward(ob, ac)` goes into the replay memory); old transitions keep
+    /// their old discriminators' rewards. `true` (the `rescore` preset): every update
+    /// re-scores every member of its sampled n-step windows with the current discriminator, so
+    /// all targets use the latest reward (as DAC relabels its batches); on long episodes that
+    /// is most of an update's arithmetic (about twice the wall time on Hopper). Only matters
+    /// with the adversarial reward.
     pub rescore_rewards: bool,
     /// Behavioural-cloning epochs of the actor over the demonstrations before training (0; the
     /// seed found no consistent benefit for SAM).
@@ -192,7 +249,7 @@ impl Default for SamConfig {
             reward: RewardKind::Saturating,
             reward_source: RewardSource::Discriminator,
             truncation_as_terminal: false,
-            rescore_rewards: true,
+            rescore_rewards: false,
             bc_epochs: 0,
             bc_lr: 1e-3,
             eval_every: 100,
@@ -207,6 +264,17 @@ impl Default for SamConfig {
 }
 
 impl SamConfig {
+    /// The config of a named preset.
+    pub fn preset(preset: SamPreset) -> Self {
+        match preset {
+            SamPreset::Paper => Self::default(),
+            SamPreset::Rescore => Self {
+                rescore_rewards: true,
+                ..Self::default()
+            },
+        }
+    }
+
     /// The discriminator's training settings from this config.
     pub fn disc_training(&self) -> DiscTraining {
         DiscTraining {

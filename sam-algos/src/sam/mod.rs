@@ -4,7 +4,7 @@
 //! `(s, a)` pairs (gradient penalty, one-sided label smoothing).
 //!
 //! - [`config`]: [`SamConfig`], every default the paper's (seed supplementary, figure 3) or
-//!   the original code's (`sam-reference-defaults.md`).
+//!   the original code's (`sam-reference-defaults.md`), and named [`SamPreset`]s.
 //! - [`collector`]: a worker's env, replay memory, noise and generator ([`Collector`]).
 //! - [`learner`]: the one set of networks, updated on all collectors' stacked sub-batches
 //!   ([`SamLearner`]), generic over its actor ([`SamActor`]), critic ([`SamCritic`]) and
@@ -18,6 +18,6 @@ pub mod run;
 pub(crate) mod state;
 
 pub use collector::Collector;
-pub use config::SamConfig;
+pub use config::{SamConfig, SamPreset};
 pub use learner::{SamActor, SamCritic, SamLearner, SamNetworks, SamParts, SamStats};
 pub use run::{SamReport, resume_sam, train_sam};
