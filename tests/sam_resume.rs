@@ -4,6 +4,7 @@
 mod common;
 
 use common::sam_metrics as metrics;
+use sam::algos::sam::SamPreset;
 use sam::algos::{AlgoError, CpuAutodiff, SamConfig, resume_sam, train_sam};
 use sam::data::Demonstrations;
 use std::path::{Path, PathBuf};
@@ -46,32 +47,39 @@ fn read(dir: &Path, f: &str) -> Vec<u8> {
 
 #[test]
 fn resuming_from_a_checkpoint_equals_an_uninterrupted_run() {
-    resume_equals_uninterrupted(1, true);
+    resume_equals_uninterrupted(1, SamPreset::Rescore);
 }
 
 /// With the rewards stored at collection (`rescore_rewards = false`) the stored rewards are
 /// part of the state: a resumed run that re-scored its replay would diverge.
 #[test]
 fn resuming_with_stored_rewards_equals_an_uninterrupted_run() {
-    resume_equals_uninterrupted(1, false);
+    resume_equals_uninterrupted(1, SamPreset::Paper);
+}
+
+/// The `td3` preset: a twin critic (its two heads and their Adam state in the checkpoint),
+/// target-policy noise drawn from the collectors' generators, and the actor's update delay
+/// counted from the restored training step.
+#[test]
+fn resuming_a_td3_preset_run_equals_an_uninterrupted_run() {
+    resume_equals_uninterrupted(1, SamPreset::Td3);
 }
 
 /// The same with the two collectors split over two learner threads (each thread writes its
 /// collector's files; thread 0 the learner's).
 #[test]
 fn resuming_a_two_thread_run_equals_an_uninterrupted_one() {
-    resume_equals_uninterrupted(2, true);
+    resume_equals_uninterrupted(2, SamPreset::Rescore);
 }
 
-fn resume_equals_uninterrupted(threads: usize, rescore_rewards: bool) {
-    let name = |x: &str| tmp(&format!("{x}{threads}{rescore_rewards}"));
+fn resume_equals_uninterrupted(threads: usize, preset: SamPreset) {
+    let name = |x: &str| tmp(&format!("{x}{threads}{preset}"));
     let (a, b) = (name("a"), name("b"));
     let d = demos();
     let dev = Default::default();
     let cfg = || SamConfig {
         threads,
-        rescore_rewards,
-        ..cfg()
+        ..preset.config_with(cfg())
     };
     train_sam::<CpuAutodiff, _>(
         env_maker("InvertedPendulum-v5"),

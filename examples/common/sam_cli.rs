@@ -13,9 +13,10 @@ pub struct Args {
     #[command(flatten)]
     common: CommonArgs,
     /// Named settings to start from: `paper` (the paper's and the authors' code's, rewards
-    /// scored once at collection) or `rescore` (every update re-scores its windows' rewards
-    /// with the current discriminator). Flags and `--set` change fields on top; a `--config`
-    /// file starts from `paper` instead (docs/RESULTS.md compares them).
+    /// scored once at collection), `rescore` (every update re-scores its windows' rewards
+    /// with the current discriminator) or `td3` (twin critic, target policy smoothing, delayed
+    /// actor). Flags and `--set` change fields on top; a `--config` file starts from `paper`
+    /// instead (docs/RESULTS.md compares them).
     #[arg(long, conflicts_with_all = ["config", "resume"])]
     preset: Option<SamPreset>,
     /// Continue the run in this directory from its newest checkpoint (its config, task and

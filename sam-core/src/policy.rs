@@ -44,6 +44,27 @@ pub trait Critic<B: Backend> {
     /// - output: `[batch, 1]`
     fn q_value(&self, obs: Tensor<B, 2>, action: Tensor<B, 2>) -> Tensor<B, 2>;
 
+    /// Every head's `Q(s, a)`, each trained towards the same targets by the critic's loss:
+    /// `[q_value]` for a single critic (the default), both heads for a twin critic, whose
+    /// [`Critic::q_value`] (what bootstrap targets use) is their minimum.
+    ///
+    /// # Shapes
+    /// - `obs`: `[batch, obs_dim]`, `action`: `[batch, act_dim]`
+    /// - output: one `[batch, 1]` tensor per head, the first the one priorities are taken from
+    fn q_heads(&self, obs: Tensor<B, 2>, action: Tensor<B, 2>) -> Vec<Tensor<B, 2>> {
+        vec![self.q_value(obs, action)]
+    }
+
+    /// The value the actor ascends: [`Critic::q_value`] by default, a twin critic's first head
+    /// (TD3).
+    ///
+    /// # Shapes
+    /// - `obs`: `[batch, obs_dim]`, `action`: `[batch, act_dim]`
+    /// - output: `[batch, 1]`
+    fn actor_value(&self, obs: Tensor<B, 2>, action: Tensor<B, 2>) -> Tensor<B, 2> {
+        self.q_value(obs, action)
+    }
+
     /// The same critic with its output layer rescaled from return statistics `old` to `new`
     /// (`(mean, std)` pairs) so that de-normalised outputs are preserved: the new critic's
     /// `new.1 * Q' + new.0` equals the old one's `old.1 * Q + old.0` (Pop-Art's "preserving

@@ -219,6 +219,39 @@ pub struct TwinQ<B: Backend> {
     pub q2: QNetwork<B>,
 }
 
+/// TD3's clipped double Q as a [`Critic`]: bootstrap values are the smaller head, both heads
+/// are trained towards the same targets, the actor ascends the first.
+impl<B: Backend> Critic<B> for TwinQ<B> {
+    fn q_value(&self, obs: Tensor<B, 2>, action: Tensor<B, 2>) -> Tensor<B, 2> {
+        let q1 = self.q1.forward(obs.clone(), action.clone());
+        q1.min_pair(self.q2.forward(obs, action))
+    }
+
+    fn q_heads(&self, obs: Tensor<B, 2>, action: Tensor<B, 2>) -> Vec<Tensor<B, 2>> {
+        vec![
+            self.q1.forward(obs.clone(), action.clone()),
+            self.q2.forward(obs, action),
+        ]
+    }
+
+    fn actor_value(&self, obs: Tensor<B, 2>, action: Tensor<B, 2>) -> Tensor<B, 2> {
+        self.q1.forward(obs, action)
+    }
+
+    /// Rescales both heads' last layers.
+    fn rescale_output(self, old: (f64, f64), new: (f64, f64)) -> Self {
+        Self {
+            q1: self.q1.rescale_output(old, new),
+            q2: self.q2.rescale_output(old, new),
+        }
+    }
+
+    /// The sum of both heads' penalties.
+    fn weight_penalty(&self) -> Option<Tensor<B, 1>> {
+        Some(self.q1.net.hidden_weight_l2() + self.q2.net.hidden_weight_l2())
+    }
+}
+
 /// Everything needed to rebuild a saved [`DeterministicActor`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ActorSpec {

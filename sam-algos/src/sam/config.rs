@@ -26,17 +26,51 @@ pub enum SamPreset {
     /// discriminator at every update (`rescore_rewards = true`; this project's default before
     /// 2026-12-18).
     Rescore,
+    /// The paper's settings with TD3's three changes to the actor-critic (Fujimoto et al.
+    /// 2018): a twin critic, target policy smoothing (0.2, clipped at 0.5) and the actor and
+    /// targets updated every second critic update.
+    Td3,
 }
 
 impl SamPreset {
     /// Every preset, in the order `--help` lists them.
-    pub const ALL: [SamPreset; 2] = [SamPreset::Paper, SamPreset::Rescore];
+    pub const ALL: [SamPreset; 3] = [SamPreset::Paper, SamPreset::Rescore, SamPreset::Td3];
+
+    /// `base` with the fields that distinguish the presets (`rescore_rewards`, `twin_critic`,
+    /// `target_noise`, `target_noise_clip`, `actor_delay`) set to this preset's values; every
+    /// other field is kept.
+    pub fn config_with(self, base: SamConfig) -> SamConfig {
+        let paper = SamConfig::default();
+        let base = SamConfig {
+            rescore_rewards: paper.rescore_rewards,
+            twin_critic: paper.twin_critic,
+            target_noise: paper.target_noise,
+            target_noise_clip: paper.target_noise_clip,
+            actor_delay: paper.actor_delay,
+            ..base
+        };
+        match self {
+            Self::Paper => base,
+            Self::Rescore => SamConfig {
+                rescore_rewards: true,
+                ..base
+            },
+            Self::Td3 => SamConfig {
+                twin_critic: true,
+                target_noise: 0.2,
+                target_noise_clip: 0.5,
+                actor_delay: 2,
+                ..base
+            },
+        }
+    }
 
     /// The name `--preset` takes.
     pub fn name(self) -> &'static str {
         match self {
             Self::Paper => "paper",
             Self::Rescore => "rescore",
+            Self::Td3 => "td3",
         }
     }
 }
@@ -56,7 +90,7 @@ impl std::str::FromStr for SamPreset {
             .ok_or_else(|| AlgoError::Config {
                 field: "preset",
                 value: s.to_string(),
-                expected: "one of: paper, rescore",
+                expected: "one of: paper, rescore, td3",
             })
     }
 }
@@ -123,6 +157,19 @@ pub struct SamConfig {
     pub tdn_weight: f64,
     /// L2 weight decay on the critic's hidden weights (1e-3).
     pub critic_weight_decay: f64,
+    /// TD3's clipped double Q (Fujimoto et al. 2018): two critic heads trained towards the same
+    /// targets, bootstrap values from the smaller target head, the actor ascending the first
+    /// head (false: the paper's single critic).
+    pub twin_critic: bool,
+    /// TD3's target policy smoothing: the std of the Gaussian noise added to the target
+    /// actor's actions in the bootstrap values, as a fraction of each action dimension's
+    /// half-range (0: none, the paper; TD3: 0.2).
+    pub target_noise: f64,
+    /// The clip of that noise, in the same units (TD3: 0.5).
+    pub target_noise_clip: f64,
+    /// The actor and the target networks update at every `actor_delay`-th actor-critic update,
+    /// the critic at every one (1: the paper; TD3: 2).
+    pub actor_delay: usize,
     /// Global gradient-norm clip after averaging over workers (5).
     pub clip_norm: f64,
     /// Normalise returns: critic targets are standardised with running statistics (true).
@@ -229,6 +276,10 @@ impl Default for SamConfig {
             td1_weight: 1.0,
             tdn_weight: 1.0,
             critic_weight_decay: 1e-3,
+            twin_critic: false,
+            target_noise: 0.0,
+            target_noise_clip: 0.5,
+            actor_delay: 1,
             clip_norm: 5.0,
             normalize_returns: true,
             popart: true,
@@ -266,13 +317,7 @@ impl Default for SamConfig {
 impl SamConfig {
     /// The config of a named preset.
     pub fn preset(preset: SamPreset) -> Self {
-        match preset {
-            SamPreset::Paper => Self::default(),
-            SamPreset::Rescore => Self {
-                rescore_rewards: true,
-                ..Self::default()
-            },
-        }
+        preset.config_with(Self::default())
     }
 
     /// The discriminator's training settings from this config.
@@ -320,6 +365,7 @@ impl SamConfig {
             ("buffer_size", self.buffer_size),
             ("nstep", self.nstep),
             ("param_noise_adapt_every", self.param_noise_adapt_every),
+            ("actor_delay", self.actor_delay),
             ("eval_every", self.eval_every),
             ("keep_checkpoints", self.keep_checkpoints),
             ("eval_episodes", self.eval_episodes),
@@ -342,6 +388,7 @@ impl SamConfig {
             ("critic_lr", self.critic_lr),
             ("disc_lr", self.disc_lr),
             ("clip_norm", self.clip_norm),
+            ("target_noise_clip", self.target_noise_clip),
         ] {
             if !(v > 0.0 && v.is_finite()) {
                 return bad(field, v.to_string(), "a positive, finite value");
@@ -356,6 +403,7 @@ impl SamConfig {
             ("ou_theta", self.ou_theta),
             ("gp_coef", self.gp_coef),
             ("per_eps", self.per_eps),
+            ("target_noise", self.target_noise),
         ] {
             if !(v >= 0.0 && v.is_finite()) {
                 return bad(field, v.to_string(), "a non-negative, finite value");

@@ -17,15 +17,15 @@ use crate::adversarial::{
     DiscPart, Discriminator, ExpertRows, RewardLearner, RewardSource, StandardReward, score_rows,
 };
 use crate::nn::{Activation, Init, Mlp, MlpConfig};
-use crate::nn::{DeterministicActor, QNetwork, tensor2, values};
+use crate::nn::{DeterministicActor, QNetwork, TwinQ, tensor2, values};
 use crate::noise::AdaptiveParamNoise;
 use crate::normalize::{ObsNormalizer, PopArt};
 use crate::optim::{FlatGrads, adam, apply_flat_averaged, polyak_update};
 use crate::parallel::{AllReduce, gather_parts};
 use burn::module::AutodiffModule;
 use burn::optim::{Adam, GradientsParams, adaptor::OptimizerAdaptor};
-use burn::tensor::{Tensor, backend::AutodiffBackend};
-use rand::{SeedableRng, rngs::StdRng};
+use burn::tensor::{Tensor, TensorData, backend::AutodiffBackend};
+use rand::{Rng, SeedableRng, rngs::StdRng};
 use sam_core::{BoxSpace, Critic, PerturbablePolicy, Policy};
 use sam_data::{Batch, Demonstrations, NStep, NStepWindows};
 use serde::{Deserialize, Serialize};
@@ -165,6 +165,38 @@ impl<B: AutodiffBackend> SamNetworks<B> {
             reward,
         }
     }
+
+    /// The paper's pieces with a twin critic (`twin_critic`, TD3): this critic as the first
+    /// head and a second one initialised from its own generator of `cfg.seed` (so that the
+    /// other networks are the same as without it).
+    pub fn into_twin_parts(
+        self,
+        obs_dim: usize,
+        space: &BoxSpace,
+        cfg: &SamConfig,
+        device: &B::Device,
+    ) -> SamParts<DeterministicActor<B>, TwinQ<B>, StandardReward<B>> {
+        let mut rng = StdRng::seed_from_u64(cfg.seed ^ 0x7a1e_7a1e);
+        let q2 = QNetwork::with_rng(
+            obs_dim,
+            space.dim(),
+            &cfg.critic_hidden,
+            Activation::LeakyRelu(cfg.leaky_slope),
+            cfg.layer_norm,
+            Init::HeNormal,
+            device,
+            &mut rng,
+        );
+        let parts = self.into_parts(obs_dim, space.dim(), cfg);
+        SamParts {
+            actor: parts.actor,
+            critic: TwinQ {
+                q1: parts.critic,
+                q2,
+            },
+            reward: parts.reward,
+        }
+    }
 }
 
 /// The sampled sub-batch of one collector with its n-step windows.
@@ -172,6 +204,9 @@ struct SubBatch {
     batch: Batch,
     windows: NStepWindows,
     lasts: Batch,
+    /// Target policy smoothing (`target_noise > 0`): standard normal draws for the target
+    /// actions at the 1-step then the n-step bootstrap observations (`2 * size * act_dim`).
+    target_noise: Vec<f32>,
 }
 
 /// Critic targets of the stacked sub-batches (see [`SamLearner::td_targets`]).
@@ -199,6 +234,8 @@ pub struct SamLearner<
     device: B::Device,
     obs_dim: usize,
     act_dim: usize,
+    /// The action box `(low, high)` (target policy smoothing clips to it).
+    bounds: (Vec<f32>, Vec<f32>),
     pub(crate) actor: A,
     pub(crate) actor_target: A::InnerModule,
     pub(crate) acting: A::InnerModule,
@@ -291,6 +328,7 @@ where
             nstep: NStep::new(cfg.nstep, cfg.gamma)?,
             obs_dim,
             act_dim,
+            bounds: (space.low().to_vec(), space.high().to_vec()),
             actor_target: parts.actor.valid(),
             acting: parts.actor.valid(),
             critic_target: parts.critic.valid(),
@@ -529,8 +567,9 @@ where
                 self.reward_update(collectors)?;
             }
         }
-        for _ in 0..self.cfg.g_steps {
-            self.ac_update(collectors)?;
+        for g in 0..self.cfg.g_steps {
+            let update = self.train_steps * self.cfg.g_steps + g;
+            self.ac_update(collectors, update.is_multiple_of(self.cfg.actor_delay))?;
         }
         self.train_steps += 1;
         if self.cfg.param_noise_std > 0.0
@@ -579,10 +618,13 @@ where
         Ok(())
     }
 
-    /// One actor-critic update, the steps of the paper's figure 3 on the stacked sub-batches.
+    /// One actor-critic update, the steps of the paper's figure 3 on the stacked sub-batches;
+    /// `actor_due`: whether the actor and the target networks update too (every
+    /// `actor_delay`-th update; always in the paper).
     fn ac_update(
         &mut self,
         collectors: &mut [Collector<B::InnerBackend, A::InnerModule>],
+        actor_due: bool,
     ) -> Result<(), AlgoError> {
         // Each collector samples its batch (prioritised, with importance weights) and the
         // n-step windows that start at its rows.
@@ -605,7 +647,7 @@ where
         };
         let (obs, obs_dim) = (&rows.obs, self.obs_dim);
         let (actor_grads, critic) = rayon::join(
-            move || actor_job.run(obs, obs_dim),
+            move || actor_due.then(|| actor_job.run(obs, obs_dim)),
             || self.critic_gradient(collectors, &subs, &rows),
         );
         let (critic, r1) = critic?;
@@ -630,6 +672,10 @@ where
             &self.device,
         );
         self.update_priorities(collectors, &subs, &(critic.td_err_1, critic.td_err_n))?;
+        let Some(actor_grads) = actor_grads else {
+            // A delayed update (`actor_delay`, TD3): the critic only.
+            return Ok(());
+        };
         // Actor: ascend Q(s, mu(s)).
         self.last.actor_loss = actor_grads.1;
         self.actor = apply_flat_averaged(
@@ -671,6 +717,11 @@ where
             obs_norm: self.cfg.normalize_obs.then_some(&self.obs_norm),
             popart: self.cfg.normalize_returns.then_some(&self.popart),
             obs_dim: self.obs_dim,
+            smoothing: (self.cfg.target_noise > 0.0).then_some(TargetSmoothing {
+                std: self.cfg.target_noise as f32,
+                clip: self.cfg.target_noise_clip as f32,
+                bounds: &self.bounds,
+            }),
         };
         let (rewards, q) = rayon::join(
             || Self::rescore(&scorer, version, scale, collectors, subs, device),
@@ -714,10 +765,18 @@ where
             let buf = c.replay.buffer();
             let windows = buf.nstep_windows(&batch.indices, self.nstep)?;
             let lasts = buf.gather(&windows.last, None)?;
+            let target_noise = if self.cfg.target_noise > 0.0 {
+                (0..2 * batch.size * self.act_dim)
+                    .map(|_| c.rng.sample::<f32, _>(rand_distr::StandardNormal))
+                    .collect()
+            } else {
+                Vec::new()
+            };
             subs.push(SubBatch {
                 batch,
                 windows,
                 lasts,
+                target_noise,
             });
         }
         Ok(subs)
@@ -919,6 +978,30 @@ struct TargetNets<'a, P, Q> {
     obs_norm: Option<&'a ObsNormalizer>,
     popart: Option<&'a PopArt>,
     obs_dim: usize,
+    smoothing: Option<TargetSmoothing<'a>>,
+}
+
+/// TD3's target policy smoothing: the target action is `mu'(s) + clip(std * h * z, -clip * h,
+/// clip * h)` clipped to the box, `z` standard normal, `h` each dimension's half-range (so that
+/// `std` and `clip` are fractions of the action range, 0.2 and 0.5 in TD3 with unit boxes).
+struct TargetSmoothing<'a> {
+    std: f32,
+    clip: f32,
+    bounds: &'a (Vec<f32>, Vec<f32>),
+}
+
+impl TargetSmoothing<'_> {
+    /// Adds the clipped noise `z` (row-major, like `actions`) and clips to the box.
+    fn apply(&self, actions: &mut [f32], z: &[f32]) {
+        let (low, high) = self.bounds;
+        let d = low.len().max(1);
+        for (i, (a, z)) in actions.iter_mut().zip(z).enumerate() {
+            let (lo, hi) = (low[i % d], high[i % d]);
+            let h = 0.5 * (hi - lo);
+            let eps = (self.std * h * z).clamp(-self.clip * h, self.clip * h);
+            *a = (*a + eps).clamp(lo, hi);
+        }
+    }
 }
 
 impl<P, Q> TargetNets<'_, P, Q> {
@@ -945,7 +1028,27 @@ impl<P, Q> TargetNets<'_, P, Q> {
             n.normalize(&mut boot);
         }
         let o = tensor2::<B>(&boot, self.obs_dim, device);
-        let q = values(self.critic.q_value(o.clone(), self.actor.act(o)));
+        let a = self.actor.act(o.clone());
+        let a = match &self.smoothing {
+            None => a,
+            Some(smoothing) => {
+                let dims = a.dims();
+                let mut acts = values(a);
+                let mut z = Vec::with_capacity(acts.len());
+                let half = |s: &SubBatch| s.target_noise.len() / 2;
+                z.extend(
+                    subs.iter()
+                        .flat_map(|s| s.target_noise[..half(s)].iter().copied()),
+                );
+                z.extend(
+                    subs.iter()
+                        .flat_map(|s| s.target_noise[half(s)..].iter().copied()),
+                );
+                smoothing.apply(&mut acts, &z);
+                Tensor::from_data(TensorData::new(acts, dims), device)
+            }
+        };
+        let q = values(self.critic.q_value(o, a));
         match self.popart {
             Some(p) => p.denormalize(&q),
             None => q,
@@ -993,7 +1096,8 @@ impl<B: AutodiffBackend, A: AutodiffModule<B> + Policy<B>, C: Critic<B>> ActorGr
     /// `obs`, flattened, and the loss.
     fn run(self, obs: &[f32], obs_dim: usize) -> (FlatGrads, f64) {
         let o = tensor2::<B>(obs, obs_dim, &self.device);
-        let actor_loss = -self.critic.q_value(o.clone(), self.actor.act(o)).mean() * self.q_scale;
+        let actor_loss =
+            -self.critic.actor_value(o.clone(), self.actor.act(o)).mean() * self.q_scale;
         let loss = f64::from(values(actor_loss.clone().inner())[0]);
         let grads = GradientsParams::from_grads(actor_loss.backward(), &self.actor);
         (FlatGrads::from_grads::<B, _>(&self.actor, &grads), loss)
@@ -1011,16 +1115,24 @@ fn critic_gradients<B: AutodiffBackend, C: AutodiffModule<B> + Critic<B>>(
     w: CriticLoss,
     device: &B::Device,
 ) -> CriticGrads {
-    let pred = critic.q_value(
+    let (o, a) = (
         tensor2::<B>(&rows.obs, obs_dim, device),
         tensor2::<B>(&rows.act, act_dim, device),
     );
-    let td_err_1 = pred.clone() - tensor2::<B>(t1, 1, device);
-    let td_err_n = pred.clone() - tensor2::<B>(tn, 1, device);
+    let mut heads = critic.q_heads(o.clone(), a.clone()).into_iter();
+    let pred = heads.next().unwrap_or_else(|| critic.q_value(o, a));
+    let (y1, yn) = (tensor2::<B>(t1, 1, device), tensor2::<B>(tn, 1, device));
     let weights = tensor2::<B>(&rows.weights, 1, device);
-    let td_loss = (weights
-        * (huber(td_err_1.clone()) * w.td1_weight + huber(td_err_n.clone()) * w.tdn_weight))
-        .mean();
+    let head_loss = |e1: Tensor<B, 2>, en: Tensor<B, 2>| {
+        (weights.clone() * (huber(e1) * w.td1_weight + huber(en) * w.tdn_weight)).mean()
+    };
+    // Every head towards the same targets; the first head's errors set the priorities.
+    let td_err_1 = pred.clone() - y1.clone();
+    let td_err_n = pred.clone() - yn.clone();
+    let mut td_loss = head_loss(td_err_1.clone(), td_err_n.clone());
+    for q in heads {
+        td_loss = td_loss + head_loss(q.clone() - y1.clone(), q - yn.clone());
+    }
     let loss = match critic.weight_penalty() {
         Some(p) => td_loss + p.unsqueeze_dim::<2>(0).mean() * w.weight_decay,
         None => td_loss,
@@ -1047,6 +1159,7 @@ mod tests {
     use crate::CpuAutodiff;
     use crate::optim::flat_params;
     use crate::parallel::{Single, ThreadGroup};
+    use crate::sam::SamPreset;
     use sam_core::testing::PointEnv;
     use sam_data::Trajectory;
 
@@ -1115,6 +1228,76 @@ mod tests {
             flat_params(&learner.critic),
             flat_params(&learner.reward.discriminator().unwrap().net),
         )
+    }
+
+    /// Actor and critic parameters after `steps` training steps of a one-collector learner
+    /// with config `c` and critic `twin` (a twin critic) or the paper's.
+    fn params_after(c: &SamConfig, steps: usize) -> (Vec<f32>, Vec<f32>) {
+        let dev = Default::default();
+        let space = sam_core::Env::action_space(&PointEnv::new()).clone();
+        let nets = SamNetworks::<B>::new(2, &space, c, &dev);
+        let demos = expert();
+        let parts = nets.into_twin_parts(2, &space, c, &dev);
+        let mut learner =
+            SamLearner::with_parts(parts, 2, &space, Some(&demos), c.clone(), Single, &dev)
+                .unwrap();
+        let mut collectors =
+            vec![Collector::new(0, Box::new(PointEnv::new()), &learner.acting, c, &dev).unwrap()];
+        learner.start(&mut collectors).unwrap();
+        learner.collect(&mut collectors).unwrap();
+        for _ in 0..steps {
+            learner.train_step(&mut collectors).unwrap();
+        }
+        (flat_params(&learner.actor), flat_params(&learner.critic))
+    }
+
+    #[test]
+    fn a_delayed_actor_updates_only_every_actor_delay_th_update() {
+        let c = SamConfig {
+            workers: 1,
+            actor_delay: 6,
+            ..SamPreset::Td3.config_with(cfg())
+        };
+        // Updates 0 and 6 move the actor (training steps 1 and 3 of 3 updates each); 1-5 not.
+        let (a1, c1) = params_after(&c, 1);
+        let (a2, c2) = params_after(&c, 2);
+        let (a3, _) = params_after(&c, 3);
+        assert_eq!(a1, a2);
+        assert!(max_diff(&a2, &a3) > 0.0);
+        assert!(max_diff(&c1, &c2) > 0.0);
+        // Without the delay the second training step moves the actor.
+        let (b1, _) = params_after(
+            &SamConfig {
+                actor_delay: 1,
+                ..c.clone()
+            },
+            1,
+        );
+        let (b2, _) = params_after(
+            &SamConfig {
+                actor_delay: 1,
+                ..c
+            },
+            2,
+        );
+        assert!(max_diff(&b1, &b2) > 0.0);
+    }
+
+    #[test]
+    fn target_smoothing_adds_clipped_scaled_noise_and_clips_to_the_box() {
+        let bounds = (vec![-1.0, 0.0], vec![1.0, 4.0]);
+        let s = TargetSmoothing {
+            std: 0.2,
+            clip: 0.5,
+            bounds: &bounds,
+        };
+        // Half-ranges 1 and 2: noise std 0.2 and 0.4, clipped at 0.5 and 1.0.
+        let mut a = vec![0.0, 1.0, 0.9, 3.5, -0.2, 2.0];
+        s.apply(&mut a, &[1.0, 1.0, 10.0, 10.0, -10.0, -1.0]);
+        let want = [0.2, 1.4, 1.0, 4.0, -0.7, 1.6];
+        for (x, w) in a.iter().zip(want) {
+            assert!((x - w).abs() < 1e-6, "{a:?}");
+        }
     }
 
     /// The actor's gradient in return units is the same through the critic before and after

@@ -2,9 +2,10 @@
 
 use super::SamConfig;
 use super::collector::Collector;
-use super::learner::{SamLearner, SamNetworks};
+use super::learner::{SamCritic, SamLearner, SamNetworks};
 use super::state::SamAgent;
 use crate::AlgoError;
+use crate::nn::DeterministicActor;
 use crate::parallel::AllReduce;
 use crate::run::checkpoint::RunConfig;
 use crate::run::{Progress, RunLog, RunReport};
@@ -148,16 +149,33 @@ fn start_agent<B: AutodiffBackend, G: AllReduce>(
 ) -> Result<Option<SamReport>, AlgoError> {
     let (cfg, space, obs_dim) = (&run.cfg, &run.space, run.meta.obs_dim);
     let nets = SamNetworks::<B>::new(obs_dim, space, cfg, device);
-    let first = group.rank() * per;
-    let learner = SamLearner::<B, G>::new(
-        nets,
-        obs_dim,
-        space,
-        run.expert.as_ref(),
-        cfg.clone(),
-        group,
-        device,
-    )?;
+    let expert = run.expert.as_ref();
+    if cfg.twin_critic {
+        let parts = nets.into_twin_parts(obs_dim, space, cfg, device);
+        let learner =
+            SamLearner::with_parts(parts, obs_dim, space, expert, cfg.clone(), group, device)?;
+        run_learner(learner, per, envs, eval_env, run, run_dir, device, progress)
+    } else {
+        let learner =
+            SamLearner::<B, G>::new(nets, obs_dim, space, expert, cfg.clone(), group, device)?;
+        run_learner(learner, per, envs, eval_env, run, run_dir, device, progress)
+    }
+}
+
+/// Builds the collectors of `learner` (global ranks `rank * per ..`) and runs them.
+#[allow(clippy::too_many_arguments)]
+fn run_learner<B: AutodiffBackend, G: AllReduce, C: SamCritic<B>>(
+    learner: SamLearner<B, G, DeterministicActor<B>, C>,
+    per: usize,
+    envs: Vec<Box<dyn Env>>,
+    eval_env: Option<Box<dyn Env>>,
+    run: &Run,
+    run_dir: &Path,
+    device: &B::Device,
+    progress: &(dyn Fn(&Progress) + Sync),
+) -> Result<Option<SamReport>, AlgoError> {
+    let cfg = &run.cfg;
+    let first = learner.group().rank() * per;
     let collectors = envs
         .into_iter()
         .enumerate()
@@ -178,8 +196,8 @@ pub const METRICS_HEADER: &str = "iteration,interactions,wall_seconds,critic_los
     param_noise_std,popart_mean,popart_std,episode_return,episode_length,updates_per_second,\
     env_steps_per_second";
 
-fn run_agent<B: AutodiffBackend, G: AllReduce>(
-    agent: &mut SamAgent<B, G>,
+fn run_agent<B: AutodiffBackend, G: AllReduce, C: SamCritic<B>>(
+    agent: &mut SamAgent<B, G, C>,
     mut eval_env: Option<Box<dyn Env>>,
     run: &Run,
     run_dir: &Path,

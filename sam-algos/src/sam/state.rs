@@ -11,6 +11,7 @@
 
 use super::SamStats;
 use super::collector::Collector;
+use super::learner::SamCritic;
 use super::learner::SamLearner;
 use crate::AlgoError;
 use crate::nn::{DeterministicActor, QNetwork};
@@ -27,9 +28,10 @@ use sam_data::PrioritizedReplay;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// The learner and this thread's collectors.
-pub(crate) struct SamAgent<B: AutodiffBackend, G: AllReduce> {
-    pub learner: SamLearner<B, G>,
+/// The learner (with the paper's critic, or `twin_critic`'s `TwinQ`) and this thread's
+/// collectors.
+pub(crate) struct SamAgent<B: AutodiffBackend, G: AllReduce, C: SamCritic<B> = QNetwork<B>> {
+    pub learner: SamLearner<B, G, DeterministicActor<B>, C>,
     pub collectors: Vec<Collector<B::InnerBackend>>,
     pub device: B::Device,
 }
@@ -63,7 +65,9 @@ pub(crate) struct CollectorState {
     episode: (f64, usize),
 }
 
-impl<B: AutodiffBackend, G: AllReduce> crate::run::RunWorker for SamAgent<B, G> {
+impl<B: AutodiffBackend, G: AllReduce, C: SamCritic<B>> crate::run::RunWorker
+    for SamAgent<B, G, C>
+{
     type Group = G;
 
     fn group(&self) -> &G {
@@ -136,7 +140,7 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run::RunWorker for SamAgent<B, G> 
             write_file(
                 dir,
                 "learner-critic_opt.mpk",
-                &optim_bytes::<B, QNetwork<B>, _>(&l.critic_opt)?,
+                &optim_bytes::<B, C, _>(&l.critic_opt)?,
             )?;
             // The discriminator's files only with the adversarial reward.
             if let Some(disc) = l.reward.discriminator() {
@@ -204,7 +208,7 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run::RunWorker for SamAgent<B, G> 
         l.actor_opt =
             optim_from_bytes::<B, DeterministicActor<B>, _>(l.actor_opt.clone(), b, &p, &d)?;
         let (b, p) = file("learner-critic_opt.mpk".into())?;
-        l.critic_opt = optim_from_bytes::<B, QNetwork<B>, _>(l.critic_opt.clone(), b, &p, &d)?;
+        l.critic_opt = optim_from_bytes::<B, C, _>(l.critic_opt.clone(), b, &p, &d)?;
         if let Some(disc) = l.reward.discriminator_mut() {
             disc.load_files(dir, "learner-", files, &d)?;
             disc.obs_norm = state.disc_obs_norm;
