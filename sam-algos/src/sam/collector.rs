@@ -31,6 +31,10 @@ pub struct Collector<B: Backend, P = DeterministicActor<B>> {
     // ChaCha12 is StdRng's algorithm (same stream from the same seed) with an exposed position,
     // so that checkpoints can save it.
     pub(crate) rng: ChaCha12Rng,
+    /// The discriminator's draws (its batches, label smoothing, penalty interpolates): stream
+    /// 1 of the same seed, apart from `rng`'s stream 0 so that the discriminator can train
+    /// while the actor-critic samples (`SamLearner::train_step`).
+    pub(crate) disc_rng: ChaCha12Rng,
     new_obs: Vec<f32>,
     device: B::Device,
     /// Discriminator rewards of stored transitions, valid where `reward_stamp` equals the
@@ -78,6 +82,11 @@ impl<B: Backend, P: PerturbablePolicy<B> + Clone> Collector<B, P> {
             ou: OuNoise::new(act_dim, cfg.ou_sigma, cfg.ou_theta, cfg.ou_dt),
             perturbed: acting.clone(),
             rng: ChaCha12Rng::seed_from_u64(seed),
+            disc_rng: {
+                let mut r = ChaCha12Rng::seed_from_u64(seed);
+                r.set_stream(1);
+                r
+            },
             new_obs: Vec::new(),
             device: device.clone(),
             reward_cache: Vec::new(),

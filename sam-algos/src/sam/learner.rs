@@ -14,19 +14,21 @@ use super::SamConfig;
 use super::collector::{Collector, STORED_REWARD};
 use crate::AlgoError;
 use crate::adversarial::{
-    DiscPart, Discriminator, ExpertRows, RewardLearner, RewardSource, StandardReward, score_rows,
+    DiscPart, DiscTraining, Discriminator, ExpertRows, RewardLearner, RewardSource, StandardReward,
+    score_rows,
 };
 use crate::nn::{Activation, Init, Mlp, MlpConfig};
 use crate::nn::{DeterministicActor, QNetwork, TwinQ, tensor2, values};
 use crate::noise::AdaptiveParamNoise;
 use crate::normalize::{ObsNormalizer, PopArt};
 use crate::optim::{FlatGrads, adam, apply_flat_averaged, polyak_update};
-use crate::parallel::{AllReduce, gather_parts};
+use crate::parallel::{AllReduce, Single, gather_parts};
 use burn::module::AutodiffModule;
 use burn::optim::{Adam, GradientsParams, adaptor::OptimizerAdaptor};
 use burn::tensor::{Tensor, TensorData, backend::AutodiffBackend};
 use rand::{Rng, SeedableRng, rngs::StdRng};
-use sam_core::{BoxSpace, Critic, PerturbablePolicy, Policy};
+use rand_chacha::ChaCha12Rng;
+use sam_core::{BoxSpace, Critic, PerturbablePolicy, Policy, RewardModel};
 use sam_data::{Batch, Demonstrations, NStep, NStepWindows};
 use serde::{Deserialize, Serialize};
 
@@ -219,6 +221,19 @@ struct Targets {
     r1: Vec<f32>,
 }
 
+/// The actor-critic half of a [`SamLearner`]: the networks, their target and acting copies,
+/// their Adam states and Pop-Art's statistics.
+pub(crate) struct ActorCritic<B: AutodiffBackend, A: SamActor<B>, C: SamCritic<B>> {
+    pub(crate) actor: A,
+    pub(crate) actor_target: A::InnerModule,
+    pub(crate) acting: A::InnerModule,
+    pub(crate) critic: C,
+    pub(crate) critic_target: C::InnerModule,
+    pub(crate) actor_opt: OptimizerAdaptor<Adam, A, B>,
+    pub(crate) critic_opt: OptimizerAdaptor<Adam, C, B>,
+    pub(crate) popart: PopArt,
+}
+
 /// SAM's learner (see the module docs), generic over its actor `A`, critic `C` and reward `R`
 /// (the paper's by default).
 pub struct SamLearner<
@@ -236,22 +251,18 @@ pub struct SamLearner<
     act_dim: usize,
     /// The action box `(low, high)` (target policy smoothing clips to it).
     bounds: (Vec<f32>, Vec<f32>),
-    pub(crate) actor: A,
-    pub(crate) actor_target: A::InnerModule,
-    pub(crate) acting: A::InnerModule,
-    pub(crate) critic: C,
-    pub(crate) critic_target: C::InnerModule,
-    pub(crate) actor_opt: OptimizerAdaptor<Adam, A, B>,
-    pub(crate) critic_opt: OptimizerAdaptor<Adam, C, B>,
+    pub(crate) ac: ActorCritic<B, A, C>,
     pub(crate) reward: R,
     pub(crate) obs_norm: ObsNormalizer,
-    pub(crate) popart: PopArt,
     pub(crate) param_noise: AdaptiveParamNoise,
     expert: ExpertRows,
     pub(crate) train_steps: usize,
     pub(crate) last: SamStats,
     /// Incremented by every reward update (the reward cache's validity stamp).
     reward_version: u64,
+    /// Whether the reward updates run alongside the actor-critic updates (stored rewards on
+    /// one learner; see [`SamLearner::train_step`]).
+    overlap: bool,
 }
 
 fn huber<B: burn::tensor::backend::Backend>(x: Tensor<B, 2>) -> Tensor<B, 2> {
@@ -329,21 +340,24 @@ where
             obs_dim,
             act_dim,
             bounds: (space.low().to_vec(), space.high().to_vec()),
-            actor_target: parts.actor.valid(),
-            acting: parts.actor.valid(),
-            critic_target: parts.critic.valid(),
-            actor: parts.actor,
-            critic: parts.critic,
-            actor_opt: adam(),
-            critic_opt: adam(),
+            ac: ActorCritic {
+                actor_target: parts.actor.valid(),
+                acting: parts.actor.valid(),
+                critic_target: parts.critic.valid(),
+                actor: parts.actor,
+                critic: parts.critic,
+                actor_opt: adam(),
+                critic_opt: adam(),
+                popart: PopArt::default(),
+            },
             reward: parts.reward,
             obs_norm: ObsNormalizer::new(obs_dim),
-            popart: PopArt::default(),
             param_noise: AdaptiveParamNoise::new(cfg.param_noise_std, cfg.param_noise_std),
             expert: ExpertRows::new(expert_obs, expert_act, obs_dim, act_dim),
             train_steps: 0,
             last: SamStats::default(),
             reward_version: 1,
+            overlap: !cfg.rescore_rewards && group.size() == 1,
             group,
             device: device.clone(),
             cfg,
@@ -363,7 +377,7 @@ where
     /// Latest statistics.
     pub fn stats(&self) -> SamStats {
         let (popart_mean, popart_std) = if self.cfg.normalize_returns {
-            self.popart.mean_std()
+            self.ac.popart.mean_std()
         } else {
             (0.0, 1.0)
         };
@@ -377,17 +391,17 @@ where
 
     /// The noise-free actor (acting copy) and the observation normaliser it expects.
     pub fn policy(&self) -> (&A::InnerModule, &ObsNormalizer) {
-        (&self.acting, &self.obs_norm)
+        (&self.ac.acting, &self.obs_norm)
     }
 
     /// The online actor.
     pub fn actor(&self) -> &A {
-        &self.actor
+        &self.ac.actor
     }
 
     /// The online critic.
     pub fn critic(&self) -> &C {
-        &self.critic
+        &self.ac.critic
     }
 
     /// The reward piece.
@@ -416,7 +430,7 @@ where
     /// The noise-free action (evaluation).
     pub fn act_eval(&self, obs: &[f32]) -> Vec<f32> {
         let o = self.norm_obs(obs);
-        values(self.acting.act(tensor2(&o, self.obs_dim, &self.device)))
+        values(self.ac.acting.act(tensor2(&o, self.obs_dim, &self.device)))
     }
 
     /// One iteration's interaction: every collector makes its `rollout_steps` env steps, then
@@ -430,7 +444,7 @@ where
     ) -> Result<(), AlgoError> {
         let norm = self.cfg.normalize_obs.then_some(&self.obs_norm);
         for c in collectors.iter_mut() {
-            c.rollout(&self.acting, norm, &self.param_noise, &self.cfg)?;
+            c.rollout(&self.ac.acting, norm, &self.param_noise, &self.cfg)?;
         }
         if !self.cfg.rescore_rewards && self.reward.is_learned() {
             // The authors' timing: each new transition is scored now, by the discriminator of
@@ -460,45 +474,13 @@ where
             })
             .collect();
         let scorer = self.reward.scorer();
-        Self::score_slots(
+        score_slots(
             &scorer,
             collectors,
             &fresh,
             (STORED_REWARD, self.cfg.reward_scale),
             &self.device,
         )
-    }
-
-    /// Scores replay slots `slots[k]` of each collector `k` in one forward and caches the
-    /// rewards (times `scale`) with `stamp`.
-    fn score_slots(
-        scorer: &R::Scorer,
-        collectors: &mut [Collector<B::InnerBackend, A::InnerModule>],
-        slots: &[Vec<usize>],
-        (stamp, scale): (u64, f32),
-        device: &B::Device,
-    ) -> Result<(), AlgoError> {
-        let (mut obs, mut act, mut next_obs, mut env_reward) =
-            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        for (c, slots) in collectors.iter().zip(slots) {
-            if !slots.is_empty() {
-                let rows = c.replay.buffer().gather(slots, None)?;
-                obs.extend_from_slice(&rows.obs);
-                act.extend_from_slice(&rows.actions);
-                next_obs.extend_from_slice(&rows.next_obs);
-                env_reward.extend_from_slice(&rows.rewards);
-            }
-        }
-        let scored = score_rows(scorer, (&obs, &act, &next_obs), &env_reward, device)?;
-        let mut at = 0;
-        for (c, slots) in collectors.iter_mut().zip(slots) {
-            for &i in slots {
-                c.reward_cache[i] = scored[at] * scale;
-                c.reward_stamp[i] = stamp;
-                at += 1;
-            }
-        }
-        Ok(())
     }
 
     /// Starts every collector's first episode.
@@ -510,7 +492,7 @@ where
         collectors: &mut [Collector<B::InnerBackend, A::InnerModule>],
     ) -> Result<(), AlgoError> {
         for c in collectors {
-            c.start(&self.acting, &self.param_noise, &self.cfg)?;
+            c.start(&self.ac.acting, &self.param_noise, &self.cfg)?;
         }
         Ok(())
     }
@@ -535,7 +517,7 @@ where
         }
         let obs = self.norm_obs(&self.expert.obs.clone());
         let (actor, losses) = crate::bc::behavioural_cloning(
-            self.actor.clone(),
+            self.ac.actor.clone(),
             &obs,
             &self.expert.act,
             (self.obs_dim, self.act_dim),
@@ -546,9 +528,9 @@ where
             &self.group,
             &self.device,
         )?;
-        self.actor = actor;
-        self.acting = self.actor.valid();
-        self.actor_target = self.actor.valid();
+        self.ac.actor = actor;
+        self.ac.acting = self.ac.actor.valid();
+        self.ac.actor_target = self.ac.actor.valid();
         Ok(losses)
     }
 
@@ -562,14 +544,109 @@ where
         &mut self,
         collectors: &mut [Collector<B::InnerBackend, A::InnerModule>],
     ) -> Result<(), AlgoError> {
-        if self.reward.is_learned() {
+        let learned = self.reward.is_learned();
+        // With rewards stored at collection the actor-critic updates read no discriminator
+        // but one for rows stored outside rollouts (rarely any): the one before this step's
+        // reward updates. Re-scoring reads the one after them.
+        let before = (!self.cfg.rescore_rewards).then(|| self.reward.scorer());
+        // The reward updates' batches, from each collector's discriminator generator.
+        let mut drawn = Vec::new();
+        if learned {
             for _ in 0..self.cfg.d_steps {
-                self.reward_update(collectors)?;
+                drawn.push(self.draw_disc_batches(collectors)?);
             }
         }
-        for g in 0..self.cfg.g_steps {
-            let update = self.train_steps * self.cfg.g_steps + g;
-            self.ac_update(collectors, update.is_multiple_of(self.cfg.actor_delay))?;
+        let mut rngs: Vec<ChaCha12Rng> = collectors
+            .iter_mut()
+            .map(|c| std::mem::replace(&mut c.disc_rng, ChaCha12Rng::seed_from_u64(0)))
+            .collect();
+        let training = self.cfg.disc_training();
+        let (steps, g_steps, delay) = (self.train_steps, self.cfg.g_steps, self.cfg.actor_delay);
+        self.reward_version += drawn.len() as u64;
+        let disc = if let Some(scorer) = before.as_ref().filter(|_| self.overlap) {
+            // Nothing of the actor-critic updates depends on the reward updates: on one
+            // learner (no collective calls to keep in order) they run at the same time, the
+            // discriminator's as a task the update pool's idle thread takes.
+            let (reward, device) = (&mut self.reward, self.device.clone());
+            let mut step = AcStep {
+                ac: &mut self.ac,
+                cfg: &self.cfg,
+                nstep: self.nstep,
+                group: &self.group,
+                device: &self.device,
+                obs_norm: &self.obs_norm,
+                obs_dim: self.obs_dim,
+                act_dim: self.act_dim,
+                bounds: &self.bounds,
+                train_steps: steps,
+                reward_version: self.reward_version,
+                last: &mut self.last,
+            };
+            let mut disc = None;
+            let ac = rayon::in_place_scope(|s| {
+                s.spawn(|_| {
+                    disc = Some(train_reward(
+                        reward, &drawn, &mut rngs, &training, &Single, steps, &device,
+                    ));
+                });
+                (0..g_steps).try_for_each(|g| {
+                    step.ac_update(
+                        scorer,
+                        collectors,
+                        (steps * g_steps + g).is_multiple_of(delay),
+                    )
+                })
+            });
+            ac?;
+            disc
+        } else {
+            let disc = learned.then(|| {
+                train_reward(
+                    &mut self.reward,
+                    &drawn,
+                    &mut rngs,
+                    &training,
+                    &self.group,
+                    steps,
+                    &self.device,
+                )
+            });
+            let after;
+            let scorer = match &before {
+                Some(s) => s,
+                None => {
+                    after = self.reward.scorer();
+                    &after
+                }
+            };
+            let mut step = AcStep {
+                ac: &mut self.ac,
+                cfg: &self.cfg,
+                nstep: self.nstep,
+                group: &self.group,
+                device: &self.device,
+                obs_norm: &self.obs_norm,
+                obs_dim: self.obs_dim,
+                act_dim: self.act_dim,
+                bounds: &self.bounds,
+                train_steps: steps,
+                reward_version: self.reward_version,
+                last: &mut self.last,
+            };
+            for g in 0..g_steps {
+                step.ac_update(
+                    scorer,
+                    collectors,
+                    (steps * g_steps + g).is_multiple_of(delay),
+                )?;
+            }
+            disc
+        };
+        for (c, r) in collectors.iter_mut().zip(rngs) {
+            c.disc_rng = r;
+        }
+        if let Some(d) = disc {
+            self.last.disc = d?;
         }
         self.train_steps += 1;
         if self.cfg.param_noise_std > 0.0
@@ -582,47 +659,130 @@ where
         Ok(())
     }
 
-    /// The reward update (the discriminator's): each collector contributes a uniform policy
-    /// batch from its replay and as many uniformly drawn expert rows; one shared step on all.
-    fn reward_update(
+    /// One reward update's batches: each collector's uniform policy batch from its replay and
+    /// as many uniformly drawn expert rows, from its discriminator generator.
+    fn draw_disc_batches(
+        &self,
+        collectors: &mut [Collector<B::InnerBackend, A::InnerModule>],
+    ) -> Result<Vec<DiscBatch>, AlgoError> {
+        let n = self.cfg.batch_size;
+        collectors
+            .iter_mut()
+            .map(|c| {
+                let batch = c.replay.buffer().sample(n, None, &mut c.disc_rng)?;
+                let (expert_obs, expert_act) = self.expert.sample(n, &mut c.disc_rng);
+                Ok(DiscBatch {
+                    batch,
+                    expert_obs,
+                    expert_act,
+                })
+            })
+            .collect()
+    }
+
+    /// Adaptive parameter noise (Plappert et al. 2018): each collector measures the action
+    /// distance of a fresh perturbation on a batch of its replay; the std adapts to the mean.
+    fn adapt_param_noise(
         &mut self,
         collectors: &mut [Collector<B::InnerBackend, A::InnerModule>],
     ) -> Result<(), AlgoError> {
-        let n = self.cfg.batch_size;
-        let mut drawn = Vec::with_capacity(collectors.len());
+        let mut distances = Vec::with_capacity(collectors.len());
         for c in collectors.iter_mut() {
-            let batch = c.replay.buffer().sample(n, None, &mut c.rng)?;
-            let (eo, ea) = self.expert.sample(n, &mut c.rng);
-            drawn.push((batch, eo, ea));
+            let batch = c
+                .replay
+                .buffer()
+                .sample(self.cfg.batch_size, None, &mut c.rng)?;
+            let o =
+                tensor2::<B::InnerBackend>(&self.norm_obs(&batch.obs), self.obs_dim, &self.device);
+            let probe = self.ac.acting.perturbed(self.param_noise.std, &mut c.rng);
+            let a = values(self.ac.acting.act(o.clone()));
+            let b = values(probe.act(o));
+            distances.push(vec![AdaptiveParamNoise::distance(&a, &b) as f32]);
         }
-        let mut parts: Vec<DiscPart<'_, _>> = drawn
+        let all = gather_parts(&self.group, &distances);
+        let sum = all.iter().fold(0.0f32, |s, d| s + d[0]);
+        self.param_noise
+            .adapt(f64::from(sum / all.len().max(1) as f32));
+        Ok(())
+    }
+}
+
+/// One collector's rows of a reward update.
+struct DiscBatch {
+    batch: Batch,
+    expert_obs: Vec<f32>,
+    expert_act: Vec<f32>,
+}
+
+/// The reward updates of one training step (seed figure 3: the discriminator's), one per
+/// element of `drawn`, each one shared step on all collectors' parts; `rngs[k]` is collector
+/// `k`'s discriminator generator. Returns the last update's statistics.
+fn train_reward<B: AutodiffBackend, R: RewardLearner<B>, G: AllReduce + ?Sized>(
+    reward: &mut R,
+    drawn: &[Vec<DiscBatch>],
+    rngs: &mut [ChaCha12Rng],
+    training: &DiscTraining,
+    group: &G,
+    update_index: usize,
+    device: &B::Device,
+) -> Result<crate::adversarial::DiscStats, AlgoError> {
+    let mut stats = crate::adversarial::DiscStats::default();
+    for batches in drawn {
+        let mut parts: Vec<DiscPart<'_, _>> = batches
             .iter()
-            .zip(collectors.iter_mut())
-            .map(|((b, eo, ea), c)| DiscPart {
-                policy_obs: &b.obs,
-                policy_act: &b.actions,
-                expert_obs: eo,
-                expert_act: ea,
-                rng: &mut c.rng,
+            .zip(rngs.iter_mut())
+            .map(|(b, rng)| DiscPart {
+                policy_obs: &b.batch.obs,
+                policy_act: &b.batch.actions,
+                expert_obs: &b.expert_obs,
+                expert_act: &b.expert_act,
+                rng,
             })
             .collect();
-        let training = self.cfg.disc_training();
-        self.reward_version += 1;
-        self.last.disc = self.reward.train(
-            &mut parts,
-            &training,
-            &self.group,
-            self.train_steps,
-            &self.device,
-        )?;
-        Ok(())
+        stats = reward.train(&mut parts, training, group, update_index, device)?;
+    }
+    Ok(stats)
+}
+
+/// What one actor-critic update borrows: the actor-critic half mutably and the rest of the
+/// learner's state shared, so that the discriminator (which it does not borrow) can train at
+/// the same time ([`SamLearner::train_step`]).
+struct AcStep<'a, B: AutodiffBackend, G, A: SamActor<B>, C: SamCritic<B>> {
+    ac: &'a mut ActorCritic<B, A, C>,
+    cfg: &'a SamConfig,
+    nstep: NStep,
+    group: &'a G,
+    device: &'a B::Device,
+    obs_norm: &'a ObsNormalizer,
+    obs_dim: usize,
+    act_dim: usize,
+    bounds: &'a (Vec<f32>, Vec<f32>),
+    train_steps: usize,
+    reward_version: u64,
+    last: &'a mut SamStats,
+}
+
+impl<B, G, A, C> AcStep<'_, B, G, A, C>
+where
+    B: AutodiffBackend,
+    G: AllReduce,
+    A: SamActor<B>,
+    C: SamCritic<B>,
+{
+    fn norm_obs(&self, obs: &[f32]) -> Vec<f32> {
+        if self.cfg.normalize_obs {
+            self.obs_norm.normalized(obs)
+        } else {
+            obs.to_vec()
+        }
     }
 
     /// One actor-critic update, the steps of the paper's figure 3 on the stacked sub-batches;
     /// `actor_due`: whether the actor and the target networks update too (every
     /// `actor_delay`-th update; always in the paper).
-    fn ac_update(
+    fn ac_update<S: RewardModel<B::InnerBackend> + Sync>(
         &mut self,
+        scorer: &S,
         collectors: &mut [Collector<B::InnerBackend, A::InnerModule>],
         actor_due: bool,
     ) -> Result<(), AlgoError> {
@@ -636,20 +796,23 @@ where
         // computes both gradients before applying either: it runs on the update pool's second
         // thread (`update_threads`) while the rest of the update computes the critic's.
         let actor_job = ActorGradient {
-            actor: self.actor.clone(),
-            critic: C::from_inner(self.critic.valid()),
+            actor: self.ac.actor.clone(),
+            critic: C::from_inner(self.ac.critic.valid()),
             q_scale: if self.cfg.normalize_returns {
-                self.popart.mean_std().1 as f32
+                self.ac.popart.mean_std().1 as f32
             } else {
                 1.0
             },
             device: self.device.clone(),
         };
         let (obs, obs_dim) = (&rows.obs, self.obs_dim);
-        let (actor_grads, critic) = rayon::join(
-            move || actor_due.then(|| actor_job.run(obs, obs_dim)),
-            || self.critic_gradient(collectors, &subs, &rows),
-        );
+        let mut actor_grads = None;
+        let critic = rayon::in_place_scope(|s| {
+            if actor_due {
+                s.spawn(|_| actor_grads = Some(actor_job.run(obs, obs_dim)));
+            }
+            self.critic_gradient(scorer, collectors, &subs, &rows)
+        });
         let (critic, r1) = critic?;
         // Critic: weighted Huber loss on both targets plus weight decay; new priorities.
         if !critic.loss.is_finite() {
@@ -662,14 +825,14 @@ where
         self.last.q_mean = mean(&self.popart_values(critic.pred));
         self.last.critic_loss = critic.loss;
         self.last.reward_mean = mean(&r1);
-        self.critic = apply_flat_averaged(
-            &mut self.critic_opt,
+        self.ac.critic = apply_flat_averaged(
+            &mut self.ac.critic_opt,
             self.cfg.critic_lr,
-            self.critic.clone(),
+            self.ac.critic.clone(),
             critic.grads,
             self.cfg.clip_norm,
-            &self.group,
-            &self.device,
+            self.group,
+            self.device,
         );
         self.update_priorities(collectors, &subs, &(critic.td_err_1, critic.td_err_n))?;
         let Some(actor_grads) = actor_grads else {
@@ -678,14 +841,14 @@ where
         };
         // Actor: ascend Q(s, mu(s)).
         self.last.actor_loss = actor_grads.1;
-        self.actor = apply_flat_averaged(
-            &mut self.actor_opt,
+        self.ac.actor = apply_flat_averaged(
+            &mut self.ac.actor_opt,
             self.cfg.actor_lr,
-            self.actor.clone(),
+            self.ac.actor.clone(),
             actor_grads.0,
             self.cfg.clip_norm,
-            &self.group,
-            &self.device,
+            self.group,
+            self.device,
         );
         // Polyak averaging of the targets; the acting copy follows the actor.
         self.update_targets();
@@ -694,8 +857,9 @@ where
 
     /// The critic's side of an actor-critic update: rewards, bootstrap values, targets, Pop-Art
     /// and the critic's gradient. Returns the gradient and the 1-step rewards.
-    fn critic_gradient(
+    fn critic_gradient<S: RewardModel<B::InnerBackend> + Sync>(
         &mut self,
+        scorer: &S,
         collectors: &mut [Collector<B::InnerBackend, A::InnerModule>],
         subs: &[SubBatch],
         rows: &StackedRows,
@@ -709,22 +873,21 @@ where
         } else {
             STORED_REWARD
         };
-        let scorer = self.reward.scorer();
-        let (scale, device) = (self.cfg.reward_scale, &self.device);
+        let (scale, device) = (self.cfg.reward_scale, self.device);
         let targets_nets = TargetNets {
-            actor: &self.actor_target,
-            critic: &self.critic_target,
-            obs_norm: self.cfg.normalize_obs.then_some(&self.obs_norm),
-            popart: self.cfg.normalize_returns.then_some(&self.popart),
+            actor: &self.ac.actor_target,
+            critic: &self.ac.critic_target,
+            obs_norm: self.cfg.normalize_obs.then_some(self.obs_norm),
+            popart: self.cfg.normalize_returns.then_some(&self.ac.popart),
             obs_dim: self.obs_dim,
             smoothing: (self.cfg.target_noise > 0.0).then_some(TargetSmoothing {
                 std: self.cfg.target_noise as f32,
                 clip: self.cfg.target_noise_clip as f32,
-                bounds: &self.bounds,
+                bounds: self.bounds,
             }),
         };
         let (rewards, q) = rayon::join(
-            || Self::rescore(&scorer, version, scale, collectors, subs, device),
+            || Self::rescore(scorer, version, scale, collectors, subs, device),
             || targets_nets.bootstrap_values::<B::InnerBackend>(subs, device),
         );
         let rewards = rewards?;
@@ -739,13 +902,13 @@ where
             weight_decay: self.cfg.critic_weight_decay,
         };
         let grads = critic_gradients(
-            self.critic.clone(),
+            self.ac.critic.clone(),
             rows,
             (self.obs_dim, self.act_dim),
             &t1,
             &tn,
             loss,
-            &self.device,
+            self.device,
         );
         Ok((grads, targets.r1))
     }
@@ -791,8 +954,8 @@ where
     /// code: rewards are recomputed at sample time). With rewards stored at collection
     /// (`version == STORED_REWARD`) nothing is left to score but rows stored outside
     /// rollouts, and usually nothing is.
-    fn rescore(
-        scorer: &R::Scorer,
+    fn rescore<S: RewardModel<B::InnerBackend> + Sync>(
+        scorer: &S,
         version: u64,
         scale: f32,
         collectors: &mut [Collector<B::InnerBackend, A::InnerModule>],
@@ -813,7 +976,7 @@ where
             needed.push(need);
         }
         if needed.iter().any(|n| !n.is_empty()) {
-            Self::score_slots(scorer, collectors, &needed, (version, scale), device)?;
+            score_slots(scorer, collectors, &needed, (version, scale), device)?;
         }
         let mut out = Vec::with_capacity(subs.iter().map(|s| s.windows.members.len()).sum());
         for (c, s) in collectors.iter().zip(subs) {
@@ -873,16 +1036,19 @@ where
             parts.push([&t.y1[at..at + k], &t.yn[at..at + k]].concat());
             at += k;
         }
-        let old = self.popart.mean_std();
-        for rows in gather_parts(&self.group, &parts) {
-            self.popart.stats.update(&rows);
+        let old = self.ac.popart.mean_std();
+        for rows in gather_parts(self.group, &parts) {
+            self.ac.popart.stats.update(&rows);
         }
-        let new = self.popart.mean_std();
+        let new = self.ac.popart.mean_std();
         if self.cfg.popart && old != new {
-            self.critic = self.critic.clone().rescale_output(old, new);
-            self.critic_target = self.critic_target.clone().rescale_output(old, new);
+            self.ac.critic = self.ac.critic.clone().rescale_output(old, new);
+            self.ac.critic_target = self.ac.critic_target.clone().rescale_output(old, new);
         }
-        (self.popart.normalize(&t.y1), self.popart.normalize(&t.yn))
+        (
+            self.ac.popart.normalize(&t.y1),
+            self.ac.popart.normalize(&t.yn),
+        )
     }
 
     /// The stacked (normalised) observations, actions and importance weights of all sub-batches.
@@ -930,45 +1096,53 @@ where
 
     fn update_targets(&mut self) {
         let tau = self.cfg.tau;
-        self.actor_target = polyak_update::<B, A>(self.actor_target.clone(), &self.actor, tau);
-        self.critic_target = polyak_update::<B, C>(self.critic_target.clone(), &self.critic, tau);
-        self.acting = self.actor.valid();
+        self.ac.actor_target =
+            polyak_update::<B, A>(self.ac.actor_target.clone(), &self.ac.actor, tau);
+        self.ac.critic_target =
+            polyak_update::<B, C>(self.ac.critic_target.clone(), &self.ac.critic, tau);
+        self.ac.acting = self.ac.actor.valid();
     }
 
     /// Critic outputs in return units.
     fn popart_values(&self, v: Vec<f32>) -> Vec<f32> {
         if self.cfg.normalize_returns {
-            self.popart.denormalize(&v)
+            self.ac.popart.denormalize(&v)
         } else {
             v
         }
     }
+}
 
-    /// Adaptive parameter noise (Plappert et al. 2018): each collector measures the action
-    /// distance of a fresh perturbation on a batch of its replay; the std adapts to the mean.
-    fn adapt_param_noise(
-        &mut self,
-        collectors: &mut [Collector<B::InnerBackend, A::InnerModule>],
-    ) -> Result<(), AlgoError> {
-        let mut distances = Vec::with_capacity(collectors.len());
-        for c in collectors.iter_mut() {
-            let batch = c
-                .replay
-                .buffer()
-                .sample(self.cfg.batch_size, None, &mut c.rng)?;
-            let o =
-                tensor2::<B::InnerBackend>(&self.norm_obs(&batch.obs), self.obs_dim, &self.device);
-            let probe = self.acting.perturbed(self.param_noise.std, &mut c.rng);
-            let a = values(self.acting.act(o.clone()));
-            let b = values(probe.act(o));
-            distances.push(vec![AdaptiveParamNoise::distance(&a, &b) as f32]);
+/// Scores replay slots `slots[k]` of each collector `k` in one forward and caches the rewards
+/// (times `scale`) with `stamp`.
+fn score_slots<Bi: burn::tensor::backend::Backend, P, S: RewardModel<Bi> + Sync>(
+    scorer: &S,
+    collectors: &mut [Collector<Bi, P>],
+    slots: &[Vec<usize>],
+    (stamp, scale): (u64, f32),
+    device: &Bi::Device,
+) -> Result<(), AlgoError> {
+    let (mut obs, mut act, mut next_obs, mut env_reward) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for (c, slots) in collectors.iter().zip(slots) {
+        if !slots.is_empty() {
+            let rows = c.replay.buffer().gather(slots, None)?;
+            obs.extend_from_slice(&rows.obs);
+            act.extend_from_slice(&rows.actions);
+            next_obs.extend_from_slice(&rows.next_obs);
+            env_reward.extend_from_slice(&rows.rewards);
         }
-        let all = gather_parts(&self.group, &distances);
-        let sum = all.iter().fold(0.0f32, |s, d| s + d[0]);
-        self.param_noise
-            .adapt(f64::from(sum / all.len().max(1) as f32));
-        Ok(())
     }
+    let scored = score_rows(scorer, (&obs, &act, &next_obs), &env_reward, device)?;
+    let mut at = 0;
+    for (c, slots) in collectors.iter_mut().zip(slots) {
+        for &i in slots {
+            c.reward_cache[i] = scored[at] * scale;
+            c.reward_stamp[i] = stamp;
+            at += 1;
+        }
+    }
+    Ok(())
 }
 
 /// What the bootstrap values need: the target networks and the statistics they see.
@@ -1215,7 +1389,7 @@ mod tests {
             SamLearner::<B, G>::new(nets, 2, &space, Some(&demos), c.clone(), group, &dev).unwrap();
         let mut collectors: Vec<_> = ranks
             .map(|k| {
-                Collector::new(k, Box::new(PointEnv::new()), &learner.acting, &c, &dev).unwrap()
+                Collector::new(k, Box::new(PointEnv::new()), &learner.ac.acting, &c, &dev).unwrap()
             })
             .collect();
         learner.start(&mut collectors).unwrap();
@@ -1224,10 +1398,65 @@ mod tests {
             learner.train_step(&mut collectors).unwrap();
         }
         (
-            flat_params(&learner.actor),
-            flat_params(&learner.critic),
+            flat_params(&learner.ac.actor),
+            flat_params(&learner.ac.critic),
             flat_params(&learner.reward.discriminator().unwrap().net),
         )
+    }
+
+    /// On one learner with stored rewards the reward updates run alongside the actor-critic
+    /// updates; the result is the same as running them one after the other.
+    #[test]
+    fn reward_updates_alongside_the_actor_critic_equal_them_in_turn() {
+        let run = |overlap: bool| {
+            let dev = Default::default();
+            let c = SamConfig {
+                rescore_rewards: false,
+                ..cfg()
+            };
+            let space = sam_core::Env::action_space(&PointEnv::new()).clone();
+            let nets = SamNetworks::<B>::new(2, &space, &c, &dev);
+            let demos = expert();
+            let mut learner = SamLearner::<B, Single>::new(
+                nets,
+                2,
+                &space,
+                Some(&demos),
+                c.clone(),
+                Single,
+                &dev,
+            )
+            .unwrap();
+            assert!(learner.overlap);
+            learner.overlap = overlap;
+            let mut collectors: Vec<_> = (0..2)
+                .map(|k| {
+                    Collector::new(k, Box::new(PointEnv::new()), &learner.ac.acting, &c, &dev)
+                        .unwrap()
+                })
+                .collect();
+            learner.start(&mut collectors).unwrap();
+            for _ in 0..3 {
+                learner.collect(&mut collectors).unwrap();
+                for _ in 0..4 {
+                    learner.train_step(&mut collectors).unwrap();
+                }
+            }
+            (
+                flat_params(&learner.ac.actor),
+                flat_params(&learner.ac.critic),
+                flat_params(&learner.reward.discriminator().unwrap().net),
+                learner.last.disc,
+            )
+        };
+        crate::parallel::in_pool(2, || {
+            let (a, b) = (run(true), run(false));
+            assert_eq!(a.0, b.0);
+            assert_eq!(a.1, b.1);
+            assert_eq!(a.2, b.2);
+            assert_eq!(a.3, b.3);
+        })
+        .unwrap();
     }
 
     /// Actor and critic parameters after `steps` training steps of a one-collector learner
@@ -1241,14 +1470,18 @@ mod tests {
         let mut learner =
             SamLearner::with_parts(parts, 2, &space, Some(&demos), c.clone(), Single, &dev)
                 .unwrap();
-        let mut collectors =
-            vec![Collector::new(0, Box::new(PointEnv::new()), &learner.acting, c, &dev).unwrap()];
+        let mut collectors = vec![
+            Collector::new(0, Box::new(PointEnv::new()), &learner.ac.acting, c, &dev).unwrap(),
+        ];
         learner.start(&mut collectors).unwrap();
         learner.collect(&mut collectors).unwrap();
         for _ in 0..steps {
             learner.train_step(&mut collectors).unwrap();
         }
-        (flat_params(&learner.actor), flat_params(&learner.critic))
+        (
+            flat_params(&learner.ac.actor),
+            flat_params(&learner.ac.critic),
+        )
     }
 
     #[test]
@@ -1390,7 +1623,7 @@ mod tests {
                 .unwrap();
         let mut collectors: Vec<_> = (0..2)
             .map(|k| {
-                Collector::new(k, Box::new(PointEnv::new()), &learner.acting, &c, &dev).unwrap()
+                Collector::new(k, Box::new(PointEnv::new()), &learner.ac.acting, &c, &dev).unwrap()
             })
             .collect();
         learner.start(&mut collectors).unwrap();

@@ -275,10 +275,10 @@ use crate::run::checkpoint::run_config_fields;
 
 impl RunConfig for super::SamConfig {
     run_config_fields!();
-    const FORMAT: u32 = 3;
-    const FORMAT_CHANGE: &'static str = "format 3 stores each replay memory's priorities for \
-        its filled rows only (formats 1-2 stored the whole priority tree and are no longer \
-        read); start the run again, or finish it with the version that wrote it";
+    const FORMAT: u32 = 4;
+    const FORMAT_CHANGE: &'static str = "format 4 keeps each collector's discriminator \
+        generator apart from its actor-critic one (formats 1-3 had one generator and are no \
+        longer read); start the run again, or finish it with the version that wrote it";
     fn algorithm(&self) -> &'static str {
         match self.reward_source {
             crate::adversarial::RewardSource::Discriminator => "sam",

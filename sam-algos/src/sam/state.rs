@@ -1,12 +1,12 @@
 //! A SAM run's trainable state as the run loop sees it: the learner and the collectors it
 //! owns, with their checkpoint files.
 //!
-//! Checkpoint layout (format 2): the learner's files once, written by learner thread 0
+//! Checkpoint layout (format 4): the learner's files once, written by learner thread 0
 //! (`learner-*.mpk` for the online and target networks and the three Adam states,
 //! `learner-state.msgpack` for normalisers, Pop-Art statistics, parameter noise and counters;
 //! `learner-disc*.mpk` only with the adversarial reward),
 //! and per collector `k` (global rank) `c{k}-state.msgpack` (replay memory with priorities, OU
-//! state, the generator's exact position, the env snapshot and the observation to act on) and
+//! state, the exact positions of its two generators, the env snapshot and the observation to act on) and
 //! `c{k}-perturbed.mpk`.
 
 use super::SamStats;
@@ -54,6 +54,7 @@ pub(crate) struct CollectorState {
     pub(crate) replay: Option<PrioritizedReplay>,
     ou: OuNoise,
     rng: RngState,
+    disc_rng: RngState,
     env: EnvSnapshot,
     obs: Vec<f32>,
     /// The rewards stored with the replay's transitions (`rescore_rewards = false`, with the
@@ -80,7 +81,7 @@ impl<B: AutodiffBackend, G: AllReduce, C: SamCritic<B>> crate::run::RunWorker
 
     fn save_policy(&self, run_dir: &Path, suffix: &str) -> Result<(), AlgoError> {
         let l = &self.learner;
-        let actor = &l.acting;
+        let actor = &l.ac.acting;
         let bounds = |sign: f32| -> Vec<f32> {
             actor
                 .mid
@@ -114,33 +115,33 @@ impl<B: AutodiffBackend, G: AllReduce, C: SamCritic<B>> crate::run::RunWorker
                     || ObsNormalizer::new(l.obs_norm.stats.dim()),
                     |d| d.obs_norm.clone(),
                 ),
-                popart: l.popart.clone(),
+                popart: l.ac.popart.clone(),
                 param_noise: l.param_noise.clone(),
                 train_steps: l.train_steps,
                 last: l.last,
             };
             write_file(dir, "learner-state.msgpack", &to_msgpack(&state)?)?;
-            write_file(dir, "learner-actor.mpk", &module_bytes(&l.actor)?)?;
-            write_file(dir, "learner-critic.mpk", &module_bytes(&l.critic)?)?;
+            write_file(dir, "learner-actor.mpk", &module_bytes(&l.ac.actor)?)?;
+            write_file(dir, "learner-critic.mpk", &module_bytes(&l.ac.critic)?)?;
             write_file(
                 dir,
                 "learner-actor_target.mpk",
-                &module_bytes(&l.actor_target)?,
+                &module_bytes(&l.ac.actor_target)?,
             )?;
             write_file(
                 dir,
                 "learner-critic_target.mpk",
-                &module_bytes(&l.critic_target)?,
+                &module_bytes(&l.ac.critic_target)?,
             )?;
             write_file(
                 dir,
                 "learner-actor_opt.mpk",
-                &optim_bytes::<B, DeterministicActor<B>, _>(&l.actor_opt)?,
+                &optim_bytes::<B, DeterministicActor<B>, _>(&l.ac.actor_opt)?,
             )?;
             write_file(
                 dir,
                 "learner-critic_opt.mpk",
-                &optim_bytes::<B, C, _>(&l.critic_opt)?,
+                &optim_bytes::<B, C, _>(&l.ac.critic_opt)?,
             )?;
             // The discriminator's files only with the adversarial reward.
             if let Some(disc) = l.reward.discriminator() {
@@ -154,6 +155,7 @@ impl<B: AutodiffBackend, G: AllReduce, C: SamCritic<B>> crate::run::RunWorker
                 replay: l.cfg.checkpoint_replay.then(|| c.replay.clone()),
                 ou: c.ou.clone(),
                 rng: RngState::of(&c.rng),
+                disc_rng: RngState::of(&c.disc_rng),
                 env: c.env().snapshot()?,
                 obs: c.obs().to_vec(),
                 stored_rewards: (l.cfg.checkpoint_replay && !l.cfg.rescore_rewards)
@@ -197,25 +199,25 @@ impl<B: AutodiffBackend, G: AllReduce, C: SamCritic<B>> crate::run::RunWorker
             ));
         }
         let (b, p) = file("learner-actor.mpk".into())?;
-        l.actor = module_from_bytes(l.actor.clone(), b, &p, &d)?;
+        l.ac.actor = module_from_bytes(l.ac.actor.clone(), b, &p, &d)?;
         let (b, p) = file("learner-critic.mpk".into())?;
-        l.critic = module_from_bytes(l.critic.clone(), b, &p, &d)?;
+        l.ac.critic = module_from_bytes(l.ac.critic.clone(), b, &p, &d)?;
         let (b, p) = file("learner-actor_target.mpk".into())?;
-        l.actor_target = module_from_bytes(l.actor_target.clone(), b, &p, &d)?;
+        l.ac.actor_target = module_from_bytes(l.ac.actor_target.clone(), b, &p, &d)?;
         let (b, p) = file("learner-critic_target.mpk".into())?;
-        l.critic_target = module_from_bytes(l.critic_target.clone(), b, &p, &d)?;
+        l.ac.critic_target = module_from_bytes(l.ac.critic_target.clone(), b, &p, &d)?;
         let (b, p) = file("learner-actor_opt.mpk".into())?;
-        l.actor_opt =
-            optim_from_bytes::<B, DeterministicActor<B>, _>(l.actor_opt.clone(), b, &p, &d)?;
+        l.ac.actor_opt =
+            optim_from_bytes::<B, DeterministicActor<B>, _>(l.ac.actor_opt.clone(), b, &p, &d)?;
         let (b, p) = file("learner-critic_opt.mpk".into())?;
-        l.critic_opt = optim_from_bytes::<B, C, _>(l.critic_opt.clone(), b, &p, &d)?;
+        l.ac.critic_opt = optim_from_bytes::<B, C, _>(l.ac.critic_opt.clone(), b, &p, &d)?;
         if let Some(disc) = l.reward.discriminator_mut() {
             disc.load_files(dir, "learner-", files, &d)?;
             disc.obs_norm = state.disc_obs_norm;
         }
-        l.acting = burn::module::AutodiffModule::valid(&l.actor);
+        l.ac.acting = burn::module::AutodiffModule::valid(&l.ac.actor);
         l.obs_norm = state.obs_norm;
-        l.popart = state.popart;
+        l.ac.popart = state.popart;
         l.param_noise = state.param_noise;
         l.train_steps = state.train_steps;
         l.last = state.last;
@@ -250,6 +252,7 @@ impl<B: AutodiffBackend, G: AllReduce, C: SamCritic<B>> crate::run::RunWorker
             c.ou = s.ou;
             c.episode = s.episode;
             c.rng = s.rng.restore();
+            c.disc_rng = s.disc_rng.restore();
             c.restore_env(&s.env, s.obs)?;
             let (b, p) = file(format!("c{k}-perturbed.mpk"))?;
             c.perturbed = module_from_bytes(c.perturbed.clone(), b, &p, &d)?;
