@@ -270,11 +270,12 @@ fn damaged_or_mismatched_checkpoints_are_refused_clearly() {
     // Repair both (the damage was a flipped byte and a cut) for the format check below.
     damage(&newest, "learner-actor.mpk");
     std::fs::remove_dir_all(ckpts.join("iter-000000004")).unwrap();
-    // A checkpoint of an earlier layout (format 2: the whole priority tree) is refused clearly.
+    // A checkpoint of an earlier layout (format 3: one generator per collector) is refused
+    // clearly.
     let meta = newest.join("meta.json");
     let text = std::fs::read_to_string(&meta).unwrap();
-    assert!(text.contains("\"format\": 3"), "{text}");
-    std::fs::write(&meta, text.replace("\"format\": 3", "\"format\": 2")).unwrap();
+    assert!(text.contains("\"format\": 4"), "{text}");
+    std::fs::write(&meta, text.replace("\"format\": 4", "\"format\": 3")).unwrap();
     match resume_sam::<CpuAutodiff, _>(
         env_maker("InvertedPendulum-v5"),
         Some(&d),
@@ -286,7 +287,7 @@ fn damaged_or_mismatched_checkpoints_are_refused_clearly() {
         Err(e @ AlgoError::Checkpoint { .. }) => {
             let m = e.to_string();
             assert!(
-                m.contains("format 2") && m.contains("start the run again"),
+                m.contains("format 3") && m.contains("start the run again"),
                 "{m}"
             )
         }
