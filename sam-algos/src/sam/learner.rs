@@ -420,11 +420,7 @@ where
     }
 
     fn norm_obs(&self, obs: &[f32]) -> Vec<f32> {
-        if self.cfg.normalize_obs {
-            self.obs_norm.normalized(obs)
-        } else {
-            obs.to_vec()
-        }
+        norm_obs(&self.cfg, &self.obs_norm, obs)
     }
 
     /// The noise-free action (evaluation).
@@ -561,27 +557,29 @@ where
             .map(|c| std::mem::replace(&mut c.disc_rng, ChaCha12Rng::seed_from_u64(0)))
             .collect();
         let training = self.cfg.disc_training();
-        let (steps, g_steps, delay) = (self.train_steps, self.cfg.g_steps, self.cfg.actor_delay);
+        let steps = self.train_steps;
         self.reward_version += drawn.len() as u64;
-        let disc = if let Some(scorer) = before.as_ref().filter(|_| self.overlap) {
+        let overlap = self.overlap;
+        let (reward, group, device) = (&mut self.reward, &self.group, &self.device);
+        let mut step = AcStep {
+            ac: &mut self.ac,
+            cfg: &self.cfg,
+            nstep: self.nstep,
+            group,
+            device,
+            obs_norm: &self.obs_norm,
+            obs_dim: self.obs_dim,
+            act_dim: self.act_dim,
+            bounds: &self.bounds,
+            train_steps: steps,
+            reward_version: self.reward_version,
+            last: &mut self.last,
+        };
+        let disc = if let Some(scorer) = before.as_ref().filter(|_| overlap) {
             // Nothing of the actor-critic updates depends on the reward updates: on one
             // learner (no collective calls to keep in order) they run at the same time, the
             // discriminator's as a task the update pool's idle thread takes.
-            let (reward, device) = (&mut self.reward, self.device.clone());
-            let mut step = AcStep {
-                ac: &mut self.ac,
-                cfg: &self.cfg,
-                nstep: self.nstep,
-                group: &self.group,
-                device: &self.device,
-                obs_norm: &self.obs_norm,
-                obs_dim: self.obs_dim,
-                act_dim: self.act_dim,
-                bounds: &self.bounds,
-                train_steps: steps,
-                reward_version: self.reward_version,
-                last: &mut self.last,
-            };
+            let device = device.clone();
             let mut disc = None;
             let ac = rayon::in_place_scope(|s| {
                 s.spawn(|_| {
@@ -589,57 +587,22 @@ where
                         reward, &drawn, &mut rngs, &training, &Single, steps, &device,
                     ));
                 });
-                (0..g_steps).try_for_each(|g| {
-                    step.ac_update(
-                        scorer,
-                        collectors,
-                        (steps * g_steps + g).is_multiple_of(delay),
-                    )
-                })
+                step.updates(scorer, collectors)
             });
             ac?;
             disc
         } else {
-            let disc = learned.then(|| {
-                train_reward(
-                    &mut self.reward,
-                    &drawn,
-                    &mut rngs,
-                    &training,
-                    &self.group,
-                    steps,
-                    &self.device,
-                )
-            });
+            let disc = learned
+                .then(|| train_reward(reward, &drawn, &mut rngs, &training, group, steps, device));
             let after;
             let scorer = match &before {
                 Some(s) => s,
                 None => {
-                    after = self.reward.scorer();
+                    after = reward.scorer();
                     &after
                 }
             };
-            let mut step = AcStep {
-                ac: &mut self.ac,
-                cfg: &self.cfg,
-                nstep: self.nstep,
-                group: &self.group,
-                device: &self.device,
-                obs_norm: &self.obs_norm,
-                obs_dim: self.obs_dim,
-                act_dim: self.act_dim,
-                bounds: &self.bounds,
-                train_steps: steps,
-                reward_version: self.reward_version,
-                last: &mut self.last,
-            };
-            for g in 0..g_steps {
-                step.ac_update(
-                    scorer,
-                    collectors,
-                    (steps * g_steps + g).is_multiple_of(delay),
-                )?;
-            }
+            step.updates(scorer, collectors)?;
             disc
         };
         for (c, r) in collectors.iter_mut().zip(rngs) {
@@ -707,6 +670,15 @@ where
     }
 }
 
+/// `obs` normalised with `norm` when `cfg.normalize_obs`, else as they are.
+fn norm_obs(cfg: &SamConfig, norm: &ObsNormalizer, obs: &[f32]) -> Vec<f32> {
+    if cfg.normalize_obs {
+        norm.normalized(obs)
+    } else {
+        obs.to_vec()
+    }
+}
+
 /// One collector's rows of a reward update.
 struct DiscBatch {
     batch: Batch,
@@ -770,11 +742,22 @@ where
     C: SamCritic<B>,
 {
     fn norm_obs(&self, obs: &[f32]) -> Vec<f32> {
-        if self.cfg.normalize_obs {
-            self.obs_norm.normalized(obs)
-        } else {
-            obs.to_vec()
+        norm_obs(self.cfg, self.obs_norm, obs)
+    }
+
+    /// The `g_steps` actor-critic updates of a training step, the actor's every
+    /// `actor_delay`-th.
+    fn updates<S: RewardModel<B::InnerBackend> + Sync>(
+        &mut self,
+        scorer: &S,
+        collectors: &mut [Collector<B::InnerBackend, A::InnerModule>],
+    ) -> Result<(), AlgoError> {
+        let (g_steps, delay) = (self.cfg.g_steps, self.cfg.actor_delay);
+        for g in 0..g_steps {
+            let due = (self.train_steps * g_steps + g).is_multiple_of(delay);
+            self.ac_update(scorer, collectors, due)?;
         }
+        Ok(())
     }
 
     /// One actor-critic update, the steps of the paper's figure 3 on the stacked sub-batches;

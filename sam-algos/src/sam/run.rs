@@ -2,9 +2,10 @@
 
 use super::SamConfig;
 use super::collector::Collector;
-use super::learner::{SamCritic, SamLearner, SamNetworks};
+use super::learner::{SamCritic, SamLearner, SamNetworks, SamParts};
 use super::state::SamAgent;
 use crate::AlgoError;
+use crate::adversarial::StandardReward;
 use crate::nn::DeterministicActor;
 use crate::parallel::AllReduce;
 use crate::run::checkpoint::RunConfig;
@@ -133,9 +134,9 @@ where
     )
 }
 
-/// Builds learner `group.rank()` (networks from the seed: identical values in every thread or
-/// process, but separate autodiff leaves) and its collectors (global ranks `rank * per ..`) and
-/// runs it.
+/// Builds the networks of learner `group.rank()` (from the seed: identical values in every
+/// thread or process, but separate autodiff leaves) with the critic the config names, and runs
+/// that learner ([`run_learner`]).
 #[allow(clippy::too_many_arguments)]
 fn start_agent<B: AutodiffBackend, G: AllReduce>(
     group: G,
@@ -149,23 +150,26 @@ fn start_agent<B: AutodiffBackend, G: AllReduce>(
 ) -> Result<Option<SamReport>, AlgoError> {
     let (cfg, space, obs_dim) = (&run.cfg, &run.space, run.meta.obs_dim);
     let nets = SamNetworks::<B>::new(obs_dim, space, cfg, device);
-    let expert = run.expert.as_ref();
+    // The critic type follows the config; everything else is the paper's.
     if cfg.twin_critic {
         let parts = nets.into_twin_parts(obs_dim, space, cfg, device);
-        let learner =
-            SamLearner::with_parts(parts, obs_dim, space, expert, cfg.clone(), group, device)?;
-        run_learner(learner, per, envs, eval_env, run, run_dir, device, progress)
+        run_learner(
+            parts, group, per, envs, eval_env, run, run_dir, device, progress,
+        )
     } else {
-        let learner =
-            SamLearner::<B, G>::new(nets, obs_dim, space, expert, cfg.clone(), group, device)?;
-        run_learner(learner, per, envs, eval_env, run, run_dir, device, progress)
+        let parts = nets.into_parts(obs_dim, space.dim(), cfg);
+        run_learner(
+            parts, group, per, envs, eval_env, run, run_dir, device, progress,
+        )
     }
 }
 
-/// Builds the collectors of `learner` (global ranks `rank * per ..`) and runs them.
+/// Builds the learner of `parts` and its collectors (global ranks `rank * per ..`) and runs
+/// them.
 #[allow(clippy::too_many_arguments)]
 fn run_learner<B: AutodiffBackend, G: AllReduce, C: SamCritic<B>>(
-    learner: SamLearner<B, G, DeterministicActor<B>, C>,
+    parts: SamParts<DeterministicActor<B>, C, StandardReward<B>>,
+    group: G,
     per: usize,
     envs: Vec<Box<dyn Env>>,
     eval_env: Option<Box<dyn Env>>,
@@ -174,7 +178,10 @@ fn run_learner<B: AutodiffBackend, G: AllReduce, C: SamCritic<B>>(
     device: &B::Device,
     progress: &(dyn Fn(&Progress) + Sync),
 ) -> Result<Option<SamReport>, AlgoError> {
-    let cfg = &run.cfg;
+    let (cfg, space, obs_dim) = (&run.cfg, &run.space, run.meta.obs_dim);
+    let expert = run.expert.as_ref();
+    let learner =
+        SamLearner::with_parts(parts, obs_dim, space, expert, cfg.clone(), group, device)?;
     let first = learner.group().rank() * per;
     let collectors = envs
         .into_iter()
