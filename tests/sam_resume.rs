@@ -4,6 +4,7 @@
 mod common;
 
 use common::sam_metrics as metrics;
+use sam::algos::adversarial::RewardKind;
 use sam::algos::sam::SamPreset;
 use sam::algos::{AlgoError, CpuAutodiff, SamConfig, resume_sam, train_sam};
 use sam::data::Demonstrations;
@@ -47,14 +48,14 @@ fn read(dir: &Path, f: &str) -> Vec<u8> {
 
 #[test]
 fn resuming_from_a_checkpoint_equals_an_uninterrupted_run() {
-    resume_equals_uninterrupted(1, SamPreset::Rescore);
+    resume_equals_uninterrupted(1, SamPreset::Rescore, false);
 }
 
 /// With the rewards stored at collection (`rescore_rewards = false`) the stored rewards are
 /// part of the state: a resumed run that re-scored its replay would diverge.
 #[test]
 fn resuming_with_stored_rewards_equals_an_uninterrupted_run() {
-    resume_equals_uninterrupted(1, SamPreset::Paper);
+    resume_equals_uninterrupted(1, SamPreset::Paper, false);
 }
 
 /// The `td3` preset: a twin critic (its two heads and their Adam state in the checkpoint),
@@ -62,23 +63,36 @@ fn resuming_with_stored_rewards_equals_an_uninterrupted_run() {
 /// counted from the restored training step.
 #[test]
 fn resuming_a_td3_preset_run_equals_an_uninterrupted_run() {
-    resume_equals_uninterrupted(1, SamPreset::Td3);
+    resume_equals_uninterrupted(1, SamPreset::Td3, false);
 }
 
 /// The same with the two collectors split over two learner threads (each thread writes its
 /// collector's files; thread 0 the learner's).
 #[test]
 fn resuming_a_two_thread_run_equals_an_uninterrupted_one() {
-    resume_equals_uninterrupted(2, SamPreset::Rescore);
+    resume_equals_uninterrupted(2, SamPreset::Rescore, false);
 }
 
-fn resume_equals_uninterrupted(threads: usize, preset: SamPreset) {
-    let name = |x: &str| tmp(&format!("{x}{threads}{preset}"));
+/// DAC's absorbing states with the logit reward: the absorbing transitions are in the saved
+/// replay memories, the normalisers' layout in the state file.
+#[test]
+fn resuming_an_absorbing_states_run_equals_an_uninterrupted_run() {
+    resume_equals_uninterrupted(1, SamPreset::Paper, true);
+}
+
+fn resume_equals_uninterrupted(threads: usize, preset: SamPreset, absorbing: bool) {
+    let name = |x: &str| tmp(&format!("{x}{threads}{preset}{absorbing}"));
     let (a, b) = (name("a"), name("b"));
     let d = demos();
     let dev = Default::default();
     let cfg = || SamConfig {
         threads,
+        absorbing_states: absorbing,
+        reward: if absorbing {
+            RewardKind::Logit
+        } else {
+            SamConfig::default().reward
+        },
         ..preset.config_with(cfg())
     };
     train_sam::<CpuAutodiff, _>(

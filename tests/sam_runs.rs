@@ -280,3 +280,52 @@ fn the_saved_final_and_best_policies_replay_their_evaluations_exactly() {
     );
     std::fs::remove_dir_all(&empty).ok();
 }
+
+/// DAC's absorbing states with the logit reward (the `dac` preset) learn InvertedPendulum;
+/// the logit reward without them learns to fall at once (every evaluation of seeds 0-3 below
+/// 60 within 2 400 interactions, docs/RESULTS.md), so a broken absorbing state fails this.
+/// Measured (build of 2026-12-18): 1000 at 1 920 interactions with this seed; seeds 1, 2, 3, 5
+/// and 6 first reach 900 at 2 400, 1 200, 2 400, 1 440 and 1 440, seed 4 not within 2 400
+/// (best 736); the paper preset's test above: 5 of 7.
+#[test]
+fn the_dac_preset_learns_inverted_pendulum_with_the_logit_reward() {
+    use sam::algos::sam::SamPreset;
+    let dir = tmp("ip-dac");
+    let cfg = SamConfig {
+        workers: 2,
+        interactions: 2400,
+        eval_every: 30,
+        eval_episodes: 2,
+        seed: 0,
+        ..SamConfig::preset(SamPreset::Dac)
+    };
+    let report = run(cfg, &dir).unwrap();
+    // The saved actor takes the indicator after the observation: loaded, it replays the
+    // final evaluation exactly on plain observations.
+    let last = eval_rounds(&dir).len() - 1;
+    replay(
+        &dir,
+        sam::algos::Saved::Final,
+        0,
+        last,
+        "InvertedPendulum-v5",
+    );
+    let p = sam::algos::TrainedPolicy::<sam::algos::Cpu>::load(
+        &dir,
+        sam::algos::Saved::Final,
+        &Default::default(),
+    )
+    .unwrap();
+    assert_eq!(p.obs_dim(), 4);
+    std::fs::remove_dir_all(&dir).ok();
+    let best = report
+        .evaluations
+        .iter()
+        .map(|e| e.1)
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(
+        best >= 900.0,
+        "best evaluation return {best} ({:?})",
+        report.evaluations
+    );
+}

@@ -14,8 +14,8 @@ pub struct Args {
     common: CommonArgs,
     /// Named settings to start from: `paper` (the paper's and the authors' code's, rewards
     /// scored once at collection), `rescore` (every update re-scores its windows' rewards
-    /// with the current discriminator) or `td3` (twin critic, target policy smoothing, delayed
-    /// actor). Flags and `--set` change fields on top; a `--config` file starts from `paper`
+    /// with the current discriminator), `td3` (twin critic, target policy smoothing, delayed
+    /// actor) or `dac` (absorbing states and the logit reward). Flags and `--set` change fields on top; a `--config` file starts from `paper`
     /// instead (docs/RESULTS.md compares them).
     #[arg(long, conflicts_with_all = ["config", "resume"])]
     preset: Option<SamPreset>,

@@ -66,6 +66,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod absorbing;
 pub mod adversarial;
 pub mod bc;
 mod error;

@@ -95,27 +95,72 @@ impl RunningMeanStd {
 
 /// Observation normaliser: `clip((x - mean) / std, -clip, clip)` with
 /// `std = sqrt(max(var, var_floor))` (the original uses `var_floor = 1e-2`, clip 5).
+///
+/// With `absorbing` (DAC's absorbing states, [`crate::absorbing`]) the rows it normalises carry
+/// one more column after the observation, the absorbing-state indicator: it passes unchanged,
+/// and a row whose indicator is set is the absorbing state, which normalises to zeros (DAC
+/// defines it in normalised coordinates). The statistics stay over the observation columns.
+///
+/// ```
+/// use sam_algos::normalize::ObsNormalizer;
+/// let mut n = ObsNormalizer::with_absorbing(1, true);
+/// n.update(&[0.0, 0.0, 2.0, 0.0, 50.0, 1.0]); // the absorbing row (indicator 1) is not counted
+/// assert_eq!(n.stats.mean(), &[1.0]);
+/// assert_eq!(n.normalized(&[3.0, 0.0, 7.0, 1.0]), vec![2.0, 0.0, 0.0, 1.0]);
+/// ```
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ObsNormalizer {
-    /// The statistics.
+    /// The statistics (of the observation columns).
     pub stats: RunningMeanStd,
     /// Clipping range of normalised values.
     pub clip: f32,
     /// Smallest variance used.
     pub var_floor: f64,
+    /// Rows end with the absorbing-state indicator (see above; absent in files written before
+    /// it existed: `false`).
+    #[serde(default)]
+    pub absorbing: bool,
 }
 
 impl ObsNormalizer {
     /// A normaliser of `dim` dimensions with clip 5 and variance floor 1e-2.
     pub fn new(dim: usize) -> Self {
+        Self::with_absorbing(dim, false)
+    }
+
+    /// A normaliser of `dim` observation dimensions whose rows carry the absorbing-state
+    /// indicator after them when `absorbing`.
+    pub fn with_absorbing(dim: usize, absorbing: bool) -> Self {
         Self {
             stats: RunningMeanStd::new(dim),
             clip: 5.0,
             var_floor: 1e-2,
+            absorbing,
         }
     }
 
-    /// Normalises rows in place.
+    /// The width of the rows it normalises: the observation's, plus the indicator's column.
+    pub fn width(&self) -> usize {
+        self.stats.dim() + usize::from(self.absorbing)
+    }
+
+    /// Merges rows of [`ObsNormalizer::width`] columns into the statistics; absorbing rows and
+    /// the indicator column are left out.
+    pub fn update(&mut self, rows: &[f32]) {
+        if !self.absorbing {
+            self.stats.update(rows);
+            return;
+        }
+        let d = self.stats.dim();
+        let real: Vec<f32> = rows
+            .chunks_exact(d + 1)
+            .filter(|r| !crate::absorbing::is_absorbing(r))
+            .flat_map(|r| r[..d].iter().copied())
+            .collect();
+        self.stats.update(&real);
+    }
+
+    /// Normalises rows of [`ObsNormalizer::width`] columns in place.
     pub fn normalize(&self, rows: &mut [f32]) {
         let d = self.stats.dim();
         let scale: Vec<f64> = self
@@ -124,7 +169,11 @@ impl ObsNormalizer {
             .iter()
             .map(|v| 1.0 / v.max(self.var_floor).sqrt())
             .collect();
-        for row in rows.chunks_exact_mut(d) {
+        for row in rows.chunks_exact_mut(self.width()) {
+            if self.absorbing && crate::absorbing::is_absorbing(row) {
+                row[..d].fill(0.0);
+                continue;
+            }
             for i in 0..d {
                 let z = ((f64::from(row[i]) - self.stats.mean()[i]) * scale[i]) as f32;
                 row[i] = z.clamp(-self.clip, self.clip);

@@ -361,6 +361,7 @@ impl<B: AutodiffBackend> Td3<B> {
             stem,
             &ActorSpec {
                 obs_dim: self.obs_dim,
+                absorbing: false,
                 action_low: action_space.low().to_vec(),
                 action_high: action_space.high().to_vec(),
                 hidden: self.cfg.hidden.clone(),

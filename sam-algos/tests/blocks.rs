@@ -214,6 +214,19 @@ fn gradient_penalty_is_zero_for_unit_slope_and_hand_computed_otherwise() {
     let p = values(gradient_penalty(&net, x.clone(), GpNorm::Batch, 10.0).unsqueeze_dim::<2>(0))[0];
     let want = 10.0 * (2.0 * 2f32.sqrt() - 1.0).powi(2);
     assert!((p - want).abs() < 1e-3, "{p} vs {want}");
+    // Weighted (rows of weight 0 left out): the batch norm over the first row's gradient alone
+    // is ||(1.2, 1.6)|| = 2; with every row left out the per-sample penalty is 0.
+    use sam_algos::adversarial::gradient_penalty_weighted;
+    let pw = |norm, w: &[f32]| {
+        values(
+            gradient_penalty_weighted(&net, x.clone(), norm, 10.0, 1, Some(w))
+                .unsqueeze_dim::<2>(0),
+        )[0]
+    };
+    assert!((pw(GpNorm::Batch, &[1.0, 0.0]) - 10.0).abs() < 1e-4);
+    assert!((pw(GpNorm::Batch, &[1.0, 1.0]) - want).abs() < 1e-3);
+    assert!((pw(GpNorm::PerSample, &[0.0, 1.0]) - 10.0).abs() < 1e-4);
+    assert_eq!(pw(GpNorm::PerSample, &[0.0, 0.0]), 0.0);
     net.layers[0].weight = Param::from_tensor(t2::<B>(&[0.6, 0.8], 1));
     let p = values(gradient_penalty(&net, x, GpNorm::PerSample, 10.0).unsqueeze_dim::<2>(0))[0];
     assert!(p.abs() < 1e-6, "{p}");

@@ -7,6 +7,7 @@
 mod gp;
 
 use crate::AlgoError;
+use crate::absorbing::is_absorbing;
 use crate::nn::{Activation, Init, Mlp, MlpConfig};
 use crate::nn::{gather_rows, tensor2, values};
 use crate::normalize::ObsNormalizer;
@@ -16,7 +17,7 @@ use crate::run::checkpoint::FileEntry;
 use burn::module::AutodiffModule;
 use burn::optim::{Adam, GradientsParams, adaptor::OptimizerAdaptor};
 use burn::tensor::{Tensor, activation, backend::AutodiffBackend};
-pub use gp::{GpNorm, gradient_penalty, gradient_penalty_grouped};
+pub use gp::{GpNorm, gradient_penalty, gradient_penalty_grouped, gradient_penalty_weighted};
 use rand::Rng;
 use sam_core::{RewardModel, Transitions};
 use serde::{Deserialize, Serialize};
@@ -274,7 +275,7 @@ impl<B: AutodiffBackend> Discriminator<B> {
                 .map(|p| [p.policy_obs, p.expert_obs].concat())
                 .collect();
             for rows in crate::parallel::gather_parts(group, &chunks) {
-                self.obs_norm.stats.update(&rows);
+                self.obs_norm.update(&rows);
             }
         }
         let stats = self.update(parts, cfg, group, device);
@@ -304,6 +305,10 @@ impl<B: AutodiffBackend> Discriminator<B> {
         let w = self.obs_dim + self.act_dim;
         let (mut xe, mut xp, mut labels, mut interp) =
             (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        // With absorbing states, the penalty leaves out interpolates with the absorbing state
+        // (`gradient_penalty_weighted`).
+        let absorbing = self.obs_norm.absorbing;
+        let mut gp_weights = Vec::new();
         for p in parts.iter_mut() {
             let e = self.inputs(p.expert_obs, p.expert_act);
             let q = self.inputs(p.policy_obs, p.policy_act);
@@ -321,6 +326,11 @@ impl<B: AutodiffBackend> Discriminator<B> {
                 for c in r * w..(r + 1) * w {
                     interp.push(eps * e[c] + (1.0 - eps) * q[c]);
                 }
+                if absorbing {
+                    let obs = |x: &[f32]| x[r * w..r * w + self.obs_dim].to_vec();
+                    let either = is_absorbing(&obs(&e)) || is_absorbing(&obs(&q));
+                    gp_weights.push(if either { 0.0 } else { 1.0 });
+                }
             }
             xe.extend_from_slice(&e);
             xp.extend_from_slice(&q);
@@ -334,12 +344,13 @@ impl<B: AutodiffBackend> Discriminator<B> {
         .mean();
         let loss_p = activation::softplus(lp.clone(), 1.0).mean();
         let loss = loss_e + loss_p;
-        let penalty = gradient_penalty_grouped(
+        let penalty = gradient_penalty_weighted(
             &self.net,
             tensor2::<B>(&interp, w, device),
             cfg.gp_norm,
             cfg.gp_coef,
             parts.len().max(1),
+            absorbing.then_some(gp_weights.as_slice()),
         );
         let stats = DiscStats {
             loss: f64::from(values(loss.clone().inner())[0]),

@@ -255,8 +255,13 @@ impl<B: Backend> Critic<B> for TwinQ<B> {
 /// Everything needed to rebuild a saved [`DeterministicActor`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ActorSpec {
-    /// Observation width.
+    /// Observation width of the task.
     pub obs_dim: usize,
+    /// The actor takes the absorbing-state indicator after the observation
+    /// ([`crate::absorbing`]), so `obs_dim + 1` inputs (absent in files written before it
+    /// existed: `false`).
+    #[serde(default)]
+    pub absorbing: bool,
     /// Lower action bounds.
     pub action_low: Vec<f32>,
     /// Upper action bounds.
@@ -307,7 +312,7 @@ pub fn load_actor<B: burn::tensor::backend::Backend>(
         }
     })?;
     let actor = DeterministicActor::new(
-        spec.obs_dim,
+        spec.obs_dim + usize::from(spec.absorbing),
         &space,
         &spec.hidden,
         spec.activation,

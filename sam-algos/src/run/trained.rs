@@ -56,6 +56,8 @@ pub struct TrainedPolicy<B: Backend> {
     net: Net<B>,
     norm: Option<ObsNormalizer>,
     obs_dim: usize,
+    /// The network takes the absorbing-state indicator (0 when acting) after the observation.
+    absorbing: bool,
     device: B::Device,
 }
 
@@ -71,9 +73,9 @@ impl<B: Backend> TrainedPolicy<B> {
         let s = which.suffix();
         let actor = run_dir.join(format!("actor{s}.mpk"));
         let policy = run_dir.join(format!("policy{s}.mpk"));
-        let (net, obs_dim) = if actor.is_file() {
+        let (net, obs_dim, absorbing) = if actor.is_file() {
             let (a, spec) = crate::nn::load_actor::<B>(&actor, device)?;
-            (Net::Deterministic(a), spec.obs_dim)
+            (Net::Deterministic(a), spec.obs_dim, spec.absorbing)
         } else if policy.is_file() {
             let (p, spec) = crate::nn::load_policy::<B>(&policy, device)?;
             let space = if spec.action_low.is_empty() {
@@ -88,7 +90,7 @@ impl<B: Backend> TrainedPolicy<B> {
                 path: policy.with_extension("json").display().to_string(),
                 detail: e.to_string(),
             })?;
-            (Net::Gaussian(p, space), spec.obs_dim)
+            (Net::Gaussian(p, space), spec.obs_dim, false)
         } else {
             return Err(AlgoError::Io {
                 path: run_dir.display().to_string(),
@@ -106,12 +108,14 @@ impl<B: Backend> TrainedPolicy<B> {
                     path: norm_path.display().to_string(),
                     detail: e.to_string(),
                 })?;
-            if n.stats.dim() != obs_dim {
+            if n.stats.dim() != obs_dim || n.absorbing != absorbing {
                 return Err(AlgoError::Checkpoint {
                     path: norm_path.display().to_string(),
                     detail: format!(
-                        "{} observation dimensions, the policy takes {obs_dim}",
-                        n.stats.dim()
+                        "{} observation dimensions (absorbing-state indicator: {}), the policy \
+                         takes {obs_dim} (indicator: {absorbing})",
+                        n.stats.dim(),
+                        n.absorbing
                     ),
                 });
             }
@@ -123,6 +127,7 @@ impl<B: Backend> TrainedPolicy<B> {
             net,
             norm,
             obs_dim,
+            absorbing,
             device: device.clone(),
         })
     }
@@ -140,11 +145,16 @@ impl<B: Backend> TrainedPolicy<B> {
     /// The action for one observation, which must have [`obs_dim`](Self::obs_dim) values
     /// (checked by [`Actor::act`]; here a wrong length gives a wrong action or an empty one).
     pub fn act_unchecked(&self, obs: &[f32]) -> Vec<f32> {
-        let o = match &self.norm {
-            Some(n) => n.normalized(obs),
-            None => obs.to_vec(),
+        let o = if self.absorbing {
+            crate::absorbing::widen(obs, self.obs_dim)
+        } else {
+            obs.to_vec()
         };
-        let x = tensor2::<B>(&o, self.obs_dim, &self.device);
+        let o = match &self.norm {
+            Some(n) => n.normalized(&o),
+            None => o,
+        };
+        let x = tensor2::<B>(&o, self.obs_dim + usize::from(self.absorbing), &self.device);
         match &self.net {
             Net::Deterministic(a) => values(a.forward(x)),
             Net::Gaussian(p, space) => {

@@ -8,6 +8,7 @@
 
 use super::SamConfig;
 use crate::AlgoError;
+use crate::absorbing::{absorbing_state, widen};
 use crate::nn::{DeterministicActor, tensor2, values};
 use crate::noise::{AdaptiveParamNoise, OuNoise};
 use crate::normalize::ObsNormalizer;
@@ -78,7 +79,12 @@ impl<B: Backend, P: PerturbablePolicy<B> + Clone> Collector<B, P> {
             seed,
             env,
             obs: Vec::new(),
-            replay: PrioritizedReplay::new(cfg.buffer_size, obs_dim, act_dim, cfg.per_alpha)?,
+            replay: PrioritizedReplay::new(
+                cfg.buffer_size,
+                cfg.net_obs_dim(obs_dim),
+                act_dim,
+                cfg.per_alpha,
+            )?,
             ou: OuNoise::new(act_dim, cfg.ou_sigma, cfg.ou_theta, cfg.ou_dt),
             perturbed: acting.clone(),
             rng: ChaCha12Rng::seed_from_u64(seed),
@@ -123,7 +129,8 @@ impl<B: Backend, P: PerturbablePolicy<B> + Clone> Collector<B, P> {
     }
 
     /// Stores a transition collected elsewhere (e.g. to pre-fill the replay memory); rollouts
-    /// store their own.
+    /// store their own. Its observations are as wide as the networks' input
+    /// ([`SamConfig::net_obs_dim`]: with `absorbing_states`, indicator included).
     ///
     /// # Errors
     /// [`AlgoError::Data`] for wrong dimensions.
@@ -184,16 +191,22 @@ impl<B: Backend, P: PerturbablePolicy<B> + Clone> Collector<B, P> {
         space: &BoxSpace,
         cfg: &SamConfig,
     ) -> Vec<f32> {
+        let o = if cfg.absorbing_states {
+            widen(&self.obs, self.obs.len())
+        } else {
+            self.obs.clone()
+        };
+        let width = o.len();
         let o = match obs_norm {
-            Some(n) => n.normalized(&self.obs),
-            None => self.obs.clone(),
+            Some(n) => n.normalized(&o),
+            None => o,
         };
         let net = if cfg.param_noise_std > 0.0 {
             &self.perturbed
         } else {
             acting
         };
-        let mut a = values(net.act(tensor2(&o, self.obs.len(), &self.device)));
+        let mut a = values(net.act(tensor2(&o, width, &self.device)));
         if cfg.ou_sigma > 0.0 {
             self.ou.apply(&mut a, &mut self.rng);
         }
@@ -203,7 +216,10 @@ impl<B: Backend, P: PerturbablePolicy<B> + Clone> Collector<B, P> {
 
     /// `cfg.rollout_steps` env steps with the exploring actor, each stored in the replay memory;
     /// the observations acted on are kept for the shared statistics ([`Collector::take_new_obs`]).
-    /// A diverged simulation ends its episode and stores nothing of the failing step.
+    /// A diverged simulation ends its episode and stores nothing of the failing step. With
+    /// `absorbing_states` a terminating step stores the absorbing state as its next observation,
+    /// not terminal, and then the absorbing transition `(s_a, 0, s_a)` (reward 0, ending the
+    /// stored episode like a time limit; it is not an interaction).
     ///
     /// # Errors
     /// Env and buffer failures.
@@ -228,15 +244,19 @@ impl<B: Backend, P: PerturbablePolicy<B> + Clone> Collector<B, P> {
                 Err(e) => return Err(e.into()),
             };
             let obs = std::mem::take(&mut self.obs);
-            let slot = self.push(Transition {
-                obs: &obs,
-                action: &action,
-                reward: step.reward as f32,
-                next_obs: &step.obs,
-                terminated: step.terminated,
-                truncated: step.truncated,
-            })?;
-            self.fresh.push(slot);
+            if cfg.absorbing_states {
+                self.push_absorbing(&obs, &action, &step)?;
+            } else {
+                let slot = self.push(Transition {
+                    obs: &obs,
+                    action: &action,
+                    reward: step.reward as f32,
+                    next_obs: &step.obs,
+                    terminated: step.terminated,
+                    truncated: step.truncated,
+                })?;
+                self.fresh.push(slot);
+            }
             self.episode.0 += step.reward;
             self.episode.1 += 1;
             self.obs = obs;
@@ -248,6 +268,43 @@ impl<B: Backend, P: PerturbablePolicy<B> + Clone> Collector<B, P> {
             } else {
                 step.obs
             };
+        }
+        Ok(())
+    }
+
+    /// Stores one env step in the absorbing layout (see [`Collector::rollout`]).
+    fn push_absorbing(
+        &mut self,
+        obs: &[f32],
+        action: &[f32],
+        step: &sam_core::Step,
+    ) -> Result<(), AlgoError> {
+        let d = obs.len();
+        let o = widen(obs, d);
+        let (next, truncated) = if step.terminated {
+            (absorbing_state(d), false)
+        } else {
+            (widen(&step.obs, d), step.truncated)
+        };
+        let slot = self.push(Transition {
+            obs: &o,
+            action,
+            reward: step.reward as f32,
+            next_obs: &next,
+            terminated: false,
+            truncated,
+        })?;
+        self.fresh.push(slot);
+        if step.terminated {
+            let slot = self.push(Transition {
+                obs: &next,
+                action: &vec![0.0; action.len()],
+                reward: 0.0,
+                next_obs: &next,
+                terminated: false,
+                truncated: true,
+            })?;
+            self.fresh.push(slot);
         }
         Ok(())
     }
@@ -305,5 +362,162 @@ impl<B: Backend, P: PerturbablePolicy<B> + Clone> Collector<B, P> {
     /// The observations acted on since the last call.
     pub fn take_new_obs(&mut self) -> Vec<f32> {
         std::mem::take(&mut self.new_obs)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::{Activation, Init};
+    use sam_core::{EnvSpec, Step, TimeLimit};
+
+    type B = crate::Cpu;
+
+    /// Observation `[t, -t]` at step `t`; terminates after `end` steps; reward `t + 1`.
+    struct Countdown {
+        spec: EnvSpec,
+        space: BoxSpace,
+        act: BoxSpace,
+        t: usize,
+        end: usize,
+    }
+
+    impl Countdown {
+        fn new(end: usize) -> Self {
+            Self {
+                spec: EnvSpec {
+                    id: "Countdown-v0".into(),
+                    max_episode_steps: None,
+                    reward_threshold: None,
+                    random_return: None,
+                },
+                space: BoxSpace::unbounded(2),
+                act: BoxSpace::new(vec![-1.0], vec![1.0]).unwrap(),
+                t: 0,
+                end,
+            }
+        }
+        fn obs(&self) -> Vec<f32> {
+            vec![self.t as f32, -(self.t as f32)]
+        }
+    }
+
+    impl Env for Countdown {
+        fn spec(&self) -> &EnvSpec {
+            &self.spec
+        }
+        fn observation_space(&self) -> &BoxSpace {
+            &self.space
+        }
+        fn action_space(&self) -> &BoxSpace {
+            &self.act
+        }
+        fn reset(&mut self, _seed: Option<u64>) -> Result<Vec<f32>, EnvError> {
+            self.t = 0;
+            Ok(self.obs())
+        }
+        fn step(&mut self, _action: &[f32]) -> Result<Step, EnvError> {
+            self.t += 1;
+            Ok(Step {
+                obs: self.obs(),
+                reward: self.t as f64,
+                terminated: self.t == self.end,
+                truncated: false,
+            })
+        }
+    }
+
+    /// The replay slots a collector fills in `steps` env steps of `env`, as
+    /// `(obs, action == 0, reward, next_obs, terminated, truncated)`.
+    #[allow(clippy::type_complexity)]
+    fn stored(
+        env: Box<dyn Env>,
+        absorbing: bool,
+        steps: usize,
+    ) -> Vec<(Vec<f32>, bool, f32, Vec<f32>, bool, bool)> {
+        let dev = Default::default();
+        let cfg = SamConfig {
+            absorbing_states: absorbing,
+            rollout_steps: steps,
+            buffer_size: 64,
+            ..SamConfig::default()
+        };
+        let space = env.action_space().clone();
+        let actor = DeterministicActor::<B>::new(
+            cfg.net_obs_dim(2),
+            &space,
+            &[8],
+            Activation::Relu,
+            false,
+            Init::Default,
+            &dev,
+        );
+        let noise = AdaptiveParamNoise::new(0.2, 0.2);
+        let mut c = Collector::new(0, env, &actor, &cfg, &dev).unwrap();
+        c.start(&actor, &noise, &cfg).unwrap();
+        c.rollout(&actor, None, &noise, &cfg).unwrap();
+        assert_eq!(
+            c.take_new_obs().len(),
+            2 * steps,
+            "statistics see env rows only"
+        );
+        let buf = c.replay().buffer();
+        (0..buf.len())
+            .map(|i| {
+                let t = buf.get(i).unwrap();
+                let zero = t.action.iter().all(|&a| a == 0.0);
+                let (o, n) = (t.obs.to_vec(), t.next_obs.to_vec());
+                (o, zero, t.reward, n, t.terminated, t.truncated)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_terminating_step_enters_the_absorbing_state_and_loops_once() {
+        let s = stored(Box::new(Countdown::new(2)), true, 3);
+        assert_eq!(s.len(), 4, "3 env steps and 1 absorbing transition");
+        assert_eq!(s[0].0, vec![0.0, 0.0, 0.0]);
+        assert_eq!((s[0].2, s[0].3.clone()), (1.0, vec![1.0, -1.0, 0.0]));
+        assert!(!s[0].4 && !s[0].5);
+        // The terminating step: next observation absorbing, not terminal.
+        assert_eq!(s[1].0, vec![1.0, -1.0, 0.0]);
+        assert_eq!((s[1].2, s[1].3.clone()), (2.0, vec![0.0, 0.0, 1.0]));
+        assert!(!s[1].4 && !s[1].5);
+        // The absorbing transition: zero action, reward 0, ends the stored episode.
+        assert_eq!(
+            s[2],
+            (
+                vec![0.0, 0.0, 1.0],
+                true,
+                0.0,
+                vec![0.0, 0.0, 1.0],
+                false,
+                true
+            )
+        );
+        // The next episode starts over.
+        assert_eq!(s[3].0, vec![0.0, 0.0, 0.0]);
+
+        // Without absorbing states the terminating step is terminal.
+        let s = stored(Box::new(Countdown::new(2)), false, 3);
+        assert_eq!(s.len(), 3);
+        assert_eq!(s[1].3, vec![2.0, -2.0]);
+        assert!(s[1].4 && !s[1].5);
+    }
+
+    #[test]
+    fn a_time_limit_does_not_enter_the_absorbing_state() {
+        let s = stored(Box::new(TimeLimit::new(Countdown::new(9), 2)), true, 3);
+        assert_eq!(s.len(), 3);
+        assert_eq!(s[1].3, vec![2.0, -2.0, 0.0]);
+        assert!(!s[1].4 && s[1].5, "cut by the time limit, bootstrapped");
+        assert!(
+            s.iter()
+                .all(|t| !is_absorbing_row(&t.0) && !is_absorbing_row(&t.3))
+        );
+    }
+
+    fn is_absorbing_row(r: &[f32]) -> bool {
+        crate::absorbing::is_absorbing(r)
     }
 }

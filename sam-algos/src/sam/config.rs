@@ -14,6 +14,11 @@ use serde::{Deserialize, Serialize};
 /// assert!(SamConfig::preset(p).rescore_rewards);
 /// assert_eq!(SamConfig::preset(SamPreset::Paper), SamConfig::default());
 /// assert!("fast".parse::<SamPreset>().unwrap_err().to_string().contains("paper"));
+/// // A preset sets only its own fields, and resets those another preset set.
+/// let dac = SamPreset::Dac.config_with(SamConfig { seed: 7, ..SamConfig::preset(SamPreset::Td3) });
+/// assert!(dac.absorbing_states && !dac.twin_critic && dac.seed == 7);
+/// assert_eq!(dac.reward, sam_algos::adversarial::RewardKind::Logit);
+/// assert_eq!(SamPreset::Paper.config_with(dac), SamConfig { seed: 7, ..SamConfig::default() });
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -30,15 +35,24 @@ pub enum SamPreset {
     /// 2018): a twin critic, target policy smoothing (0.2, clipped at 0.5) and the actor and
     /// targets updated every second critic update.
     Td3,
+    /// The paper's settings with DAC's treatment of termination (Kostrikov et al. 2019):
+    /// absorbing states ([`crate::absorbing`], `absorbing_states = true`) and the
+    /// discriminator's logit as the reward (`reward = "Logit"`, a reward of either sign).
+    Dac,
 }
 
 impl SamPreset {
     /// Every preset, in the order `--help` lists them.
-    pub const ALL: [SamPreset; 3] = [SamPreset::Paper, SamPreset::Rescore, SamPreset::Td3];
+    pub const ALL: [SamPreset; 4] = [
+        SamPreset::Paper,
+        SamPreset::Rescore,
+        SamPreset::Td3,
+        SamPreset::Dac,
+    ];
 
     /// `base` with the fields that distinguish the presets (`rescore_rewards`, `twin_critic`,
-    /// `target_noise`, `target_noise_clip`, `actor_delay`) set to this preset's values; every
-    /// other field is kept.
+    /// `target_noise`, `target_noise_clip`, `actor_delay`, `absorbing_states`, `reward`) set to
+    /// this preset's values; every other field is kept.
     pub fn config_with(self, base: SamConfig) -> SamConfig {
         let paper = SamConfig::default();
         let base = SamConfig {
@@ -47,6 +61,8 @@ impl SamPreset {
             target_noise: paper.target_noise,
             target_noise_clip: paper.target_noise_clip,
             actor_delay: paper.actor_delay,
+            absorbing_states: paper.absorbing_states,
+            reward: paper.reward,
             ..base
         };
         match self {
@@ -62,6 +78,11 @@ impl SamPreset {
                 actor_delay: 2,
                 ..base
             },
+            Self::Dac => SamConfig {
+                absorbing_states: true,
+                reward: RewardKind::Logit,
+                ..base
+            },
         }
     }
 
@@ -71,6 +92,7 @@ impl SamPreset {
             Self::Paper => "paper",
             Self::Rescore => "rescore",
             Self::Td3 => "td3",
+            Self::Dac => "dac",
         }
     }
 }
@@ -90,7 +112,7 @@ impl std::str::FromStr for SamPreset {
             .ok_or_else(|| AlgoError::Config {
                 field: "preset",
                 value: s.to_string(),
-                expected: "one of: paper, rescore, td3",
+                expected: "one of: paper, rescore, td3, dac",
             })
     }
 }
@@ -210,6 +232,13 @@ pub struct SamConfig {
     pub reward_source: RewardSource,
     /// Treat time-limit truncations as terminal, like the original code (false: bootstrap).
     pub truncation_as_terminal: bool,
+    /// DAC's absorbing states ([`crate::absorbing`]): termination enters an absorbing state
+    /// whose reward the discriminator learns, instead of ending the targets with a value of 0
+    /// (false, as the paper). The networks then take `obs_dim + 1` inputs. Needs
+    /// `truncation_as_terminal = false`; meant with a reward of either sign
+    /// (`reward = "Logit"`, DAC's), since with `Saturating` the absorbing reward can only fall
+    /// to 0, the value termination has without it.
+    pub absorbing_states: bool,
     /// When the discriminator scores the transitions of the critic's targets. `false`
     /// (default, the `paper` preset): each transition is scored once, right after it is
     /// collected, and that reward is stored with it, as the authors' code does (`sam.py`:
@@ -300,6 +329,7 @@ impl Default for SamConfig {
             reward: RewardKind::Saturating,
             reward_source: RewardSource::Discriminator,
             truncation_as_terminal: false,
+            absorbing_states: false,
             rescore_rewards: false,
             bc_epochs: 0,
             bc_lr: 1e-3,
@@ -318,6 +348,12 @@ impl SamConfig {
     /// The config of a named preset.
     pub fn preset(preset: SamPreset) -> Self {
         preset.config_with(Self::default())
+    }
+
+    /// The width of the networks' observation input for a task of `obs_dim` observation
+    /// dimensions: `obs_dim`, plus the absorbing-state indicator with `absorbing_states`.
+    pub fn net_obs_dim(&self, obs_dim: usize) -> usize {
+        obs_dim + usize::from(self.absorbing_states)
     }
 
     /// The discriminator's training settings from this config.
@@ -343,6 +379,20 @@ impl SamConfig {
                 expected,
             })
         };
+        if self.absorbing_states && self.gamma >= 1.0 {
+            return bad(
+                "gamma",
+                format!("{} with absorbing_states", self.gamma),
+                "below 1: the absorbing state's value is its reward / (1 - gamma)",
+            );
+        }
+        if self.absorbing_states && self.truncation_as_terminal {
+            return bad(
+                "truncation_as_terminal",
+                "true with absorbing_states".into(),
+                "false: absorbing states bootstrap through time limits (DAC)",
+            );
+        }
         if !(self.bc_lr.is_finite() && self.bc_lr > 0.0) {
             return bad("bc_lr", self.bc_lr.to_string(), "a finite value > 0");
         }

@@ -13,6 +13,7 @@
 use super::SamConfig;
 use super::collector::{Collector, STORED_REWARD};
 use crate::AlgoError;
+use crate::absorbing::is_absorbing;
 use crate::adversarial::{
     DiscPart, DiscTraining, Discriminator, ExpertRows, RewardLearner, RewardSource, StandardReward,
     score_rows,
@@ -110,8 +111,10 @@ pub struct SamNetworks<B: AutodiffBackend> {
 }
 
 impl<B: AutodiffBackend> SamNetworks<B> {
-    /// Initialises the three networks from `cfg.seed`.
+    /// Initialises the three networks from `cfg.seed` for a task of `obs_dim` observation
+    /// dimensions (their input is [`SamConfig::net_obs_dim`] wide).
     pub fn new(obs_dim: usize, space: &BoxSpace, cfg: &SamConfig, device: &B::Device) -> Self {
+        let obs_dim = cfg.net_obs_dim(obs_dim);
         let mut rng = StdRng::seed_from_u64(cfg.seed ^ 0x5a5a_5a5a);
         let act = Activation::LeakyRelu(cfg.leaky_slope);
         let actor = DeterministicActor::with_rng(
@@ -148,7 +151,7 @@ impl<B: AutodiffBackend> SamNetworks<B> {
 
     /// The paper's pieces: these networks, and the reward `cfg.reward_source` names (the
     /// discriminator around `disc`, with `cfg`'s reward kind and observation normalisation, or
-    /// the environment's reward).
+    /// the environment's reward). `obs_dim` is the task's.
     pub fn into_parts(
         self,
         obs_dim: usize,
@@ -156,9 +159,17 @@ impl<B: AutodiffBackend> SamNetworks<B> {
         cfg: &SamConfig,
     ) -> SamParts<DeterministicActor<B>, QNetwork<B>, StandardReward<B>> {
         let reward = match cfg.reward_source {
-            RewardSource::Discriminator => StandardReward::Discriminator(Box::new(
-                Discriminator::from_net(self.disc, obs_dim, act_dim, cfg.reward, cfg.normalize_obs),
-            )),
+            RewardSource::Discriminator => {
+                let mut d = Discriminator::from_net(
+                    self.disc,
+                    cfg.net_obs_dim(obs_dim),
+                    act_dim,
+                    cfg.reward,
+                    cfg.normalize_obs,
+                );
+                d.obs_norm = ObsNormalizer::with_absorbing(obs_dim, cfg.absorbing_states);
+                StandardReward::Discriminator(Box::new(d))
+            }
             RewardSource::Environment => StandardReward::Environment,
         };
         SamParts {
@@ -180,7 +191,7 @@ impl<B: AutodiffBackend> SamNetworks<B> {
     ) -> SamParts<DeterministicActor<B>, TwinQ<B>, StandardReward<B>> {
         let mut rng = StdRng::seed_from_u64(cfg.seed ^ 0x7a1e_7a1e);
         let q2 = QNetwork::with_rng(
-            obs_dim,
+            cfg.net_obs_dim(obs_dim),
             space.dim(),
             &cfg.critic_hidden,
             Activation::LeakyRelu(cfg.leaky_slope),
@@ -303,8 +314,9 @@ where
     C: SamCritic<B>,
     R: RewardLearner<B>,
 {
-    /// A learner made of `parts`, averaging with `group`. Every learner thread or process must
-    /// start from the same parameters.
+    /// A learner made of `parts`, averaging with `group`, for a task of `obs_dim` observation
+    /// dimensions (the parts' networks take [`SamConfig::net_obs_dim`] inputs). Every learner
+    /// thread or process must start from the same parameters.
     ///
     /// # Errors
     /// [`AlgoError::Config`] for a bad config, or for a learned reward without demonstrations.
@@ -325,6 +337,7 @@ where
         parts.reward.broadcast(&group);
         let act_dim = space.dim();
         let (expert_obs, expert_act) = match (expert, parts.reward.is_learned()) {
+            (Some(d), _) if cfg.absorbing_states => crate::absorbing::expert_rows(d),
             (Some(d), _) => d.flat_obs_actions(),
             (None, false) => (Vec::new(), Vec::new()),
             (None, true) => {
@@ -335,9 +348,10 @@ where
                 });
             }
         };
+        let net_obs_dim = cfg.net_obs_dim(obs_dim);
         Ok(Self {
             nstep: NStep::new(cfg.nstep, cfg.gamma)?,
-            obs_dim,
+            obs_dim: net_obs_dim,
             act_dim,
             bounds: (space.low().to_vec(), space.high().to_vec()),
             ac: ActorCritic {
@@ -351,9 +365,9 @@ where
                 popart: PopArt::default(),
             },
             reward: parts.reward,
-            obs_norm: ObsNormalizer::new(obs_dim),
+            obs_norm: ObsNormalizer::with_absorbing(obs_dim, cfg.absorbing_states),
             param_noise: AdaptiveParamNoise::new(cfg.param_noise_std, cfg.param_noise_std),
-            expert: ExpertRows::new(expert_obs, expert_act, obs_dim, act_dim),
+            expert: ExpertRows::new(expert_obs, expert_act, net_obs_dim, act_dim),
             train_steps: 0,
             last: SamStats::default(),
             reward_version: 1,
@@ -423,9 +437,13 @@ where
         norm_obs(&self.cfg, &self.obs_norm, obs)
     }
 
-    /// The noise-free action (evaluation).
+    /// The noise-free action (evaluation) at a task observation.
     pub fn act_eval(&self, obs: &[f32]) -> Vec<f32> {
-        let o = self.norm_obs(obs);
+        let o = if self.cfg.absorbing_states {
+            self.norm_obs(&crate::absorbing::widen(obs, obs.len()))
+        } else {
+            self.norm_obs(obs)
+        };
         values(self.ac.acting.act(tensor2(&o, self.obs_dim, &self.device)))
     }
 
@@ -788,10 +806,24 @@ where
             },
             device: self.device.clone(),
         };
-        let (obs, obs_dim) = (&rows.obs, self.obs_dim);
+        let obs_dim = self.obs_dim;
+        // DAC: absorbing states do not enter the actor's loss (nothing to choose there).
+        let actor_obs: std::borrow::Cow<'_, [f32]> = if self.cfg.absorbing_states {
+            rows.obs
+                .chunks_exact(obs_dim)
+                .filter(|r| !is_absorbing(r))
+                .flatten()
+                .copied()
+                .collect::<Vec<f32>>()
+                .into()
+        } else {
+            rows.obs.as_slice().into()
+        };
+        let actor_step = actor_due && !actor_obs.is_empty();
         let mut actor_grads = None;
         let critic = rayon::in_place_scope(|s| {
-            if actor_due {
+            if actor_step {
+                let obs = &actor_obs;
                 s.spawn(|_| actor_grads = Some(actor_job.run(obs, obs_dim)));
             }
             self.critic_gradient(scorer, collectors, &subs, &rows)
@@ -819,7 +851,11 @@ where
         );
         self.update_priorities(collectors, &subs, &(critic.td_err_1, critic.td_err_n))?;
         let Some(actor_grads) = actor_grads else {
-            // A delayed update (`actor_delay`, TD3): the critic only.
+            // A delayed update (`actor_delay`, TD3): the critic only; a due update whose rows
+            // are all absorbing still moves the targets (as DAC).
+            if actor_due {
+                self.update_targets();
+            }
             return Ok(());
         };
         // Actor: ascend Q(s, mu(s)).
@@ -874,6 +910,18 @@ where
             || targets_nets.bootstrap_values::<B::InnerBackend>(subs, device),
         );
         let rewards = rewards?;
+        let q = if self.cfg.absorbing_states {
+            absorbing_bootstrap(
+                scorer,
+                subs,
+                q,
+                self.cfg,
+                (self.obs_dim, self.act_dim),
+                device,
+            )?
+        } else {
+            q
+        };
         // 1-step and n-step TD targets.
         let targets = self.td_targets(subs, &rewards, &q);
         // Pop-Art: update the return statistics, rescale the critic's output layer, normalise.
@@ -1126,6 +1174,45 @@ fn score_slots<Bi: burn::tensor::backend::Backend, P, S: RewardModel<Bi> + Sync>
         }
     }
     Ok(())
+}
+
+/// DAC's absorbing state `s_a` loops on itself with the reward `r_a = r(s_a, 0)` (times
+/// `reward_scale`), so its value is `r_a / (1 - gamma)` exactly: the bootstrap values `q` (1-step
+/// rows then n-step rows, as [`TargetNets::bootstrap_values`] returns them) at `s_a` are
+/// replaced with it, `r_a` from the current reward. (DAC learns that value by bootstrapping
+/// `Q(s_a)` from itself through the target network, which takes about `1 / (1 - gamma)` of the
+/// target's time constants, `1 / tau` updates each: 100 000 updates with SAM's `tau = 0.001`.)
+fn absorbing_bootstrap<Bi: burn::tensor::backend::Backend, S: RewardModel<Bi> + Sync>(
+    scorer: &S,
+    subs: &[SubBatch],
+    mut q: Vec<f32>,
+    cfg: &SamConfig,
+    (obs_dim, act_dim): (usize, usize),
+    device: &Bi::Device,
+) -> Result<Vec<f32>, AlgoError> {
+    let boots = subs
+        .iter()
+        .flat_map(|s| s.batch.next_obs.chunks_exact(obs_dim))
+        .chain(
+            subs.iter()
+                .flat_map(|s| s.lasts.next_obs.chunks_exact(obs_dim)),
+        );
+    let hits: Vec<usize> = boots
+        .enumerate()
+        .filter(|(_, row)| is_absorbing(row))
+        .map(|(i, _)| i)
+        .collect();
+    if hits.is_empty() {
+        return Ok(q);
+    }
+    let s_a = crate::absorbing::absorbing_state(obs_dim - 1);
+    let zero = vec![0.0; act_dim];
+    let r_a = score_rows(scorer, (&s_a, &zero, &s_a), &[0.0], device)?[0] * cfg.reward_scale;
+    let value = r_a / (1.0 - cfg.gamma);
+    for i in hits {
+        q[i] = value;
+    }
+    Ok(q)
 }
 
 /// What the bootstrap values need: the target networks and the statistics they see.
@@ -1385,6 +1472,61 @@ mod tests {
             flat_params(&learner.ac.critic),
             flat_params(&learner.reward.discriminator().unwrap().net),
         )
+    }
+
+    /// DAC: bootstrap values at the absorbing state are its exact value `r(s_a, 0) / (1 - gamma)`
+    /// under the current reward; the others are the target networks'.
+    #[test]
+    fn the_absorbing_state_is_worth_its_reward_forever() {
+        use crate::absorbing::absorbing_state;
+        use sam_data::{ReplayBuffer, Transition};
+        let dev = Default::default();
+        let c = SamConfig {
+            absorbing_states: true,
+            reward_scale: 2.0,
+            ..cfg()
+        };
+        let space = sam_core::Env::action_space(&PointEnv::new()).clone();
+        let nets = SamNetworks::<B>::new(2, &space, &c, &dev);
+        let parts = nets.into_parts(2, 1, &c);
+        let scorer = parts.reward.scorer();
+        let abs = absorbing_state(2);
+        let mut buf = ReplayBuffer::new(8, 3, 1).unwrap();
+        let rows: [(&[f32], f32, &[f32], bool); 3] = [
+            (&[0.3, 0.1, 0.0], 0.5, &[0.4, 0.2, 0.0], false),
+            (&[0.4, 0.2, 0.0], 0.5, &abs, false),
+            (&abs, 0.0, &abs, true),
+        ];
+        for (obs, action, next_obs, truncated) in rows {
+            buf.push(Transition {
+                obs,
+                action: &[action],
+                reward: 1.0,
+                next_obs,
+                terminated: false,
+                truncated,
+            })
+            .unwrap();
+        }
+        let idx = [0, 1, 2];
+        let batch = buf.gather(&idx, None).unwrap();
+        let windows = buf
+            .nstep_windows(&idx, NStep::new(1, c.gamma).unwrap())
+            .unwrap();
+        let lasts = buf.gather(&windows.last, None).unwrap();
+        let sub = SubBatch {
+            batch,
+            windows,
+            lasts,
+            target_noise: Vec::new(),
+        };
+        let q: Vec<f32> = (1..=6).map(|k| k as f32).collect();
+        let out = absorbing_bootstrap(&scorer, &[sub], q, &c, (3, 1), &dev).unwrap();
+        let r_a = score_rows(&scorer, (&abs, &[0.0], &abs), &[0.0], &dev).unwrap()[0];
+        assert!(r_a != 0.0);
+        let v = 2.0 * r_a / (1.0 - c.gamma);
+        // 1-step rows then 1-step "n-step" rows: only the first bootstraps from a real state.
+        assert_eq!(out, vec![1.0, v, v, 4.0, v, v]);
     }
 
     /// On one learner with stored rewards the reward updates run alongside the actor-critic

@@ -92,6 +92,7 @@ impl<B: AutodiffBackend, G: AllReduce, C: SamCritic<B>> crate::run::RunWorker
         };
         let spec = crate::nn::ActorSpec {
             obs_dim: l.obs_norm.stats.dim(),
+            absorbing: l.cfg.absorbing_states,
             action_low: bounds(-1.0),
             action_high: bounds(1.0),
             hidden: l.cfg.actor_hidden.clone(),
