@@ -241,7 +241,7 @@ fn gail_with_user_value(seed: u64, interactions_budget: usize) -> Vec<(usize, f6
             let r = worker.generator_step(&mut env, &mut obs).unwrap();
             interactions += cfg.rollout_steps;
             if g + 1 == cfg.g_steps {
-                worker.disc_step(r.buf.obs(), &r.env_actions).unwrap();
+                worker.disc_step(&r).unwrap();
             }
         }
         // Evaluate the policy mean after every iteration.

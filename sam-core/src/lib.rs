@@ -14,7 +14,8 @@
 //!   fixed function). These are the seams of `sam-algos`' learners.
 //! - [`Actor`]: anything that picks an action for a flat observation (closures included).
 //! - Error enums: [`EnvError`], [`CoreError`], [`CheckError`].
-//! - [`testing::PointEnv`], a tiny deterministic environment for tests.
+//! - [`testing::PointEnv`] and [`testing::Countdown`], tiny deterministic environments for
+//!   tests.
 //!
 //! # Example
 //! ```

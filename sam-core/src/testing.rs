@@ -1,4 +1,4 @@
-//! A tiny deterministic environment for tests and examples, with no physics engine.
+//! Tiny deterministic environments for tests and examples, with no physics engine.
 
 use crate::{BoxSpace, Env, EnvError, EnvSnapshot, EnvSpec, Step, validate_action};
 use rand::{Rng, SeedableRng};
@@ -125,6 +125,77 @@ impl Env for PointEnv {
         self.rng = rng;
         self.state = (w[7] != 0).then_some([r[0] as f32, r[1] as f32]);
         Ok(())
+    }
+}
+
+/// An episode of exactly `end` steps that terminates: observation `[t, -t]` after step `t`
+/// (`[0, 0]` at reset), reward `t` for step `t` (1, 2, ...), one action in `[-1, 1]` that
+/// changes nothing. For testing what learners do at terminations (absorbing states, bootstrap
+/// cut-offs); wrap it in a [`TimeLimit`](crate::TimeLimit) shorter than `end` for truncations.
+///
+/// ```
+/// use sam_core::{Env, testing::Countdown};
+/// let mut env = Countdown::new(2);
+/// assert_eq!(env.reset(None)?, vec![0.0, 0.0]);
+/// let s = env.step(&[0.0])?;
+/// assert_eq!((s.obs, s.reward, s.terminated), (vec![1.0, -1.0], 1.0, false));
+/// assert!(env.step(&[0.0])?.terminated);
+/// # Ok::<(), sam_core::EnvError>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct Countdown {
+    spec: EnvSpec,
+    obs_space: BoxSpace,
+    act_space: BoxSpace,
+    t: usize,
+    end: usize,
+}
+
+impl Countdown {
+    /// Episodes of `end` steps.
+    pub fn new(end: usize) -> Self {
+        Self {
+            spec: EnvSpec {
+                id: "Countdown-v0".into(),
+                max_episode_steps: None,
+                reward_threshold: None,
+                random_return: None,
+            },
+            obs_space: BoxSpace::unbounded(2),
+            act_space: BoxSpace::new(vec![-1.0], vec![1.0]).expect("valid bounds"),
+            t: 0,
+            end,
+        }
+    }
+
+    fn obs(&self) -> Vec<f32> {
+        vec![self.t as f32, -(self.t as f32)]
+    }
+}
+
+impl Env for Countdown {
+    fn spec(&self) -> &EnvSpec {
+        &self.spec
+    }
+    fn observation_space(&self) -> &BoxSpace {
+        &self.obs_space
+    }
+    fn action_space(&self) -> &BoxSpace {
+        &self.act_space
+    }
+    fn reset(&mut self, _seed: Option<u64>) -> Result<Vec<f32>, EnvError> {
+        self.t = 0;
+        Ok(self.obs())
+    }
+    fn step(&mut self, action: &[f32]) -> Result<Step, EnvError> {
+        validate_action(&self.spec.id, &self.act_space, action)?;
+        self.t += 1;
+        Ok(Step {
+            obs: self.obs(),
+            reward: self.t as f64,
+            terminated: self.t == self.end,
+            truncated: false,
+        })
     }
 }
 

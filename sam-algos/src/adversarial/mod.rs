@@ -722,3 +722,81 @@ mod reward_tests {
         assert!(sat.iter().all(|&r| r >= 0.0) && non.iter().all(|&r| r <= 0.0));
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::CpuAutodiff;
+    use crate::absorbing::{absorbing_state, widen};
+    use rand::SeedableRng;
+
+    /// The absorbing state only ever appears among the policy's rows, so the discriminator
+    /// learns that it is not the expert's: its logit falls below every real row's, for each of
+    /// five initialisations (-2.8 to -4.1 measured, against -1.7 to -0.6 for the policy-like
+    /// row), because the gradient penalty leaves out the interpolates with it; with them, seed
+    /// 0 gives -0.34, above the policy-like row's -1.48.
+    #[test]
+    fn the_discriminator_learns_that_the_absorbing_state_is_not_the_experts() {
+        for seed in 0..5 {
+            let r = absorbing_logits(seed);
+            assert!(r[0] < r[1] && r[0] < r[2], "seed {seed}: {r:?}");
+            assert!(r[0] < -2.5, "seed {seed}: {r:?}");
+        }
+    }
+
+    /// The logits at `s_a`, an expert-like row and a policy-like row after 1 500 steps.
+    fn absorbing_logits(seed: u64) -> Vec<f32> {
+        let dev = Default::default();
+        let net = MlpConfig::new(4, vec![32, 32], 1)
+            .with_activation(Activation::LeakyRelu(0.1))
+            .with_layer_norm(true)
+            .with_init(Init::HeNormal)
+            .init_with_rng(&dev, &mut rand::rngs::StdRng::seed_from_u64(seed));
+        let mut d = Discriminator::<CpuAutodiff>::from_net(net, 3, 1, RewardKind::Logit, true);
+        d.obs_norm = ObsNormalizer::with_absorbing(2, true);
+        let mut rng = rand::rngs::StdRng::seed_from_u64(0);
+        let training = DiscTraining {
+            lr: 1e-3,
+            label_smoothing: true,
+            gp_coef: 10.0,
+            gp_norm: GpNorm::PerSample,
+            clip_norm: 5.0,
+        };
+        let s_a = absorbing_state(2);
+        for step in 0..1500 {
+            // Expert near the origin with small actions; policy spread out, a quarter absorbing.
+            let (mut po, mut pa, mut eo, mut ea) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+            for i in 0..32 {
+                if i % 4 == 0 {
+                    po.extend_from_slice(&s_a);
+                    pa.push(0.0);
+                } else {
+                    po.extend(widen(
+                        &[rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)],
+                        2,
+                    ));
+                    pa.push(rng.random_range(-1.0..1.0));
+                }
+                eo.extend(widen(
+                    &[rng.random_range(-0.1..0.1), rng.random_range(-0.1..0.1)],
+                    2,
+                ));
+                ea.push(rng.random_range(-0.1..0.1));
+            }
+            let mut parts = [DiscPart {
+                policy_obs: &po,
+                policy_act: &pa,
+                expert_obs: &eo,
+                expert_act: &ea,
+                rng: &mut rng,
+            }];
+            d.step(&mut parts, &training, &crate::parallel::Single, step, &dev)
+                .unwrap();
+        }
+        d.rewards(
+            &[s_a.clone(), widen(&[0.05, -0.05], 2), widen(&[0.9, 0.9], 2)].concat(),
+            &[0.0, 0.0, 0.9],
+            &dev,
+        )
+    }
+}

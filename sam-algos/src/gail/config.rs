@@ -122,6 +122,13 @@ pub struct GailConfig {
     pub reward: RewardKind,
     /// Reward source: the discriminator (imitation) or the environment (plain TRPO/PPO).
     pub reward_source: RewardSource,
+    /// DAC's absorbing states for the discriminator's reward ([`crate::absorbing`]; false, as
+    /// the paper's GAIL): a terminating step bootstraps from the absorbing state's value
+    /// `r(s_a, 0) / (1 - gamma)` instead of 0, and the discriminator sees one `(s_a, 0)` row per
+    /// episode that terminated in its rollout (its input gets the indicator column; the policy
+    /// and value networks are unchanged, since neither acts nor is evaluated at `s_a`). Meant
+    /// with `reward = "Logit"`.
+    pub absorbing_states: bool,
     /// Discriminator gradient-norm clip after averaging (5, as SAM).
     pub disc_clip_norm: f64,
     /// Behavioural-cloning epochs over the demonstrations before training (0: none).
@@ -191,6 +198,7 @@ impl Default for GailConfig {
             label_smoothing: true,
             reward: RewardKind::Saturating,
             reward_source: RewardSource::Discriminator,
+            absorbing_states: false,
             disc_clip_norm: 5.0,
             bc_epochs: 0,
             bc_lr: 1e-3,
@@ -233,6 +241,13 @@ impl GailConfig {
                 expected,
             })
         };
+        if self.absorbing_states && self.gamma >= 1.0 {
+            return bad(
+                "gamma",
+                format!("{} with absorbing_states", self.gamma),
+                "below 1: the absorbing state's value is its reward / (1 - gamma)",
+            );
+        }
         let counts = [
             ("workers", self.workers),
             ("demos", self.demos),

@@ -146,6 +146,9 @@ fn start_worker<B: AutodiffBackend, G: AllReduce>(
         group,
         device,
     )?;
+    if let (true, Some(d)) = (run.cfg.absorbing_states, run.expert.as_ref()) {
+        worker.set_discriminator_expert(crate::absorbing::expert_rows(d))?;
+    }
     run_worker(
         &mut worker,
         env.as_mut(),
@@ -201,7 +204,7 @@ fn run_worker<B: AutodiffBackend, G: AllReduce>(
             if g + 1 == cfg.g_steps {
                 // The discriminator trains on the last rollout, after the generator steps
                 // (a no-op for the environment's reward).
-                worker.disc_step(r.buf.obs(), &r.env_actions)?;
+                worker.disc_step(&r)?;
             }
             let s = worker.stats();
             let wall = log.wall();

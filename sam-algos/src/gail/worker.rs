@@ -121,18 +121,21 @@ impl<B: AutodiffBackend> GailParts<B, ValueNet<B>, StandardReward<B>> {
         );
         let reward = match cfg.reward_source {
             RewardSource::Discriminator => {
-                let net = crate::nn::MlpConfig::new(obs_dim + act_dim, cfg.disc_hidden.clone(), 1)
+                let width = obs_dim + usize::from(cfg.absorbing_states) + act_dim;
+                let net = crate::nn::MlpConfig::new(width, cfg.disc_hidden.clone(), 1)
                     .with_activation(Activation::LeakyRelu(cfg.disc_leaky_slope))
                     .with_layer_norm(cfg.disc_layer_norm)
                     .with_init(crate::nn::Init::HeNormal)
                     .init_with_rng(device, &mut init_rng);
-                StandardReward::Discriminator(Box::new(Discriminator::from_net(
+                let mut d = Discriminator::from_net(
                     net,
-                    obs_dim,
+                    obs_dim + usize::from(cfg.absorbing_states),
                     act_dim,
                     cfg.reward,
                     cfg.normalize_obs,
-                )))
+                );
+                d.obs_norm = ObsNormalizer::with_absorbing(obs_dim, cfg.absorbing_states);
+                StandardReward::Discriminator(Box::new(d))
             }
             RewardSource::Environment => StandardReward::Environment,
         };
@@ -153,6 +156,9 @@ pub struct GailRollout {
     pub env_actions: Vec<f32>,
     /// The environment's rewards.
     pub env_rewards: Vec<f32>,
+    /// Episodes that terminated in the rollout (with `absorbing_states`, the discriminator sees
+    /// one absorbing row for each).
+    pub terminations: usize,
 }
 
 /// One GAIL worker: replicas of the policy, value function and reward (identical across
@@ -179,6 +185,9 @@ pub struct GailWorker<
     reward: R,
     obs_norm: ObsNormalizer,
     expert: crate::adversarial::ExpertRows,
+    /// The discriminator's expert rows in the absorbing layout (`absorbing_states`; `None`:
+    /// `expert`'s).
+    disc_expert: Option<crate::adversarial::ExpertRows>,
     rng: rand_chacha::ChaCha12Rng,
     updates: usize,
     /// The fraction of the interaction budget spent before the current rollout (learning-rate
@@ -264,6 +273,14 @@ where
             v_opt: adam(),
             reward: parts.reward,
             obs_norm: ObsNormalizer::new(obs_dim),
+            disc_expert: cfg.absorbing_states.then(|| {
+                crate::adversarial::ExpertRows::new(
+                    crate::absorbing::widen(&expert_obs, obs_dim),
+                    expert_act.clone(),
+                    obs_dim + 1,
+                    act_dim,
+                )
+            }),
             expert: crate::adversarial::ExpertRows::new(expert_obs, expert_act, obs_dim, act_dim),
             obs_dim,
             space: space.clone(),
@@ -274,6 +291,38 @@ where
             progress: 0.0,
             last: GailStats::default(),
         })
+    }
+
+    /// With `absorbing_states`: the discriminator's expert rows in the absorbing layout, e.g.
+    /// [`crate::absorbing::expert_rows`] of the demonstrations, which adds the absorbing row
+    /// after each terminating trajectory (`train_gail` does this). Until then they are the
+    /// expert rows given at construction with the indicator 0, no absorbing rows.
+    ///
+    /// # Errors
+    /// [`AlgoError::Config`] without `absorbing_states`, or for rows of the wrong width.
+    pub fn set_discriminator_expert(
+        &mut self,
+        (obs, act): (Vec<f32>, Vec<f32>),
+    ) -> Result<(), AlgoError> {
+        let (w, a) = (self.obs_dim + 1, self.space.dim());
+        if !self.cfg.absorbing_states {
+            return Err(AlgoError::Config {
+                field: "absorbing_states",
+                value: "false".into(),
+                expected: "true for expert rows in the absorbing layout",
+            });
+        }
+        if obs.len() % w != 0 || act.len() % a.max(1) != 0 || obs.len() / w != act.len() / a.max(1)
+        {
+            return Err(AlgoError::Config {
+                field: "demos",
+                value: format!("{} obs / {} actions", obs.len(), act.len()),
+                expected: "rows of obs_dim + 1 observation values (indicator last) and as many \
+                           actions",
+            });
+        }
+        self.disc_expert = Some(crate::adversarial::ExpertRows::new(obs, act, w, a));
+        Ok(())
     }
 
     /// Sets the fraction of the interaction budget spent so far (`[0, 1]`), which learning-rate
@@ -363,12 +412,35 @@ where
         next_obs: &[f32],
         env_rewards: &[f32],
     ) -> Result<Vec<f32>, AlgoError> {
+        let widen = |o: &[f32]| crate::absorbing::widen(o, self.obs_dim);
+        let (obs, next_obs) = if self.cfg.absorbing_states {
+            (widen(obs).into(), widen(next_obs).into())
+        } else {
+            (
+                std::borrow::Cow::Borrowed(obs),
+                std::borrow::Cow::Borrowed(next_obs),
+            )
+        };
         crate::adversarial::score_rows(
             &self.reward.scorer(),
-            (obs, env_actions, next_obs),
+            (&obs, env_actions, &next_obs),
             env_rewards,
             &self.device,
         )
+    }
+
+    /// The absorbing state's value `r(s_a, 0) / (1 - gamma)` under the current reward
+    /// (`absorbing_states`).
+    fn absorbing_value(&self) -> Result<f32, AlgoError> {
+        let s_a = crate::absorbing::absorbing_state(self.obs_dim);
+        let zero = vec![0.0; self.space.dim()];
+        let r = crate::adversarial::score_rows(
+            &self.reward.scorer(),
+            (&s_a, &zero, &s_a),
+            &[0.0],
+            &self.device,
+        )?[0];
+        Ok(r / (1.0 - self.cfg.gamma))
     }
 
     /// Collects exactly `rollout_steps` stored steps from `env`, starting at `obs` (updated to
@@ -422,10 +494,22 @@ where
             };
         }
         let rewards = self.rewards(&steps_obs, &env_actions, &next_obs, &env_rewards)?;
+        let terminations = meta.iter().filter(|m| m.2).count();
+        // With absorbing states a termination enters s_a: the step bootstraps from its value,
+        // and a new episode follows (as after a time limit).
+        let absorbing = if self.cfg.absorbing_states && terminations > 0 {
+            Some(self.absorbing_value()?)
+        } else {
+            None
+        };
         let mut buf = RolloutBuffer::new(obs_dim, act_dim)?;
         for (t, (value, log_prob, terminated, truncated, final_value)) in
             meta.into_iter().enumerate()
         {
+            let (terminated, truncated, final_value) = match absorbing {
+                Some(v) if terminated => (false, true, Some(v)),
+                _ => (terminated, truncated, final_value),
+            };
             buf.push(RolloutStep {
                 obs: &steps_obs[t * obs_dim..(t + 1) * obs_dim],
                 action: &acts[t * act_dim..(t + 1) * act_dim],
@@ -445,6 +529,7 @@ where
             buf,
             env_actions,
             env_rewards,
+            terminations,
         })
     }
 
@@ -694,16 +779,33 @@ where
         Ok(())
     }
 
-    /// `d_steps` passes of discriminator minibatch updates over a rollout's `(obs, env_actions)`,
-    /// each minibatch against as many expert rows drawn uniformly. No-op with the env reward.
+    /// `d_steps` passes of discriminator minibatch updates over a rollout's `(obs, env_actions)`
+    /// (with `absorbing_states`, plus one `(s_a, 0)` row per terminated episode), each
+    /// minibatch against as many expert rows drawn uniformly. No-op with the env reward.
     ///
     /// # Errors
     /// [`AlgoError::NonFinite`] if the discriminator loss diverges.
-    pub fn disc_step(&mut self, obs: &[f32], env_actions: &[f32]) -> Result<(), AlgoError> {
+    pub fn disc_step(&mut self, rollout: &GailRollout) -> Result<(), AlgoError> {
         if !self.reward.is_learned() {
             return Ok(());
         }
         let act_dim = self.space.dim();
+        let (obs, env_actions, obs_dim) = if self.cfg.absorbing_states {
+            let mut obs = crate::absorbing::widen(rollout.buf.obs(), self.obs_dim);
+            let mut act = rollout.env_actions.clone();
+            for _ in 0..rollout.terminations {
+                obs.extend(crate::absorbing::absorbing_state(self.obs_dim));
+                act.extend(std::iter::repeat_n(0.0, act_dim));
+            }
+            (obs.into(), act.into(), self.obs_dim + 1)
+        } else {
+            (
+                std::borrow::Cow::Borrowed(rollout.buf.obs()),
+                std::borrow::Cow::Borrowed(rollout.env_actions.as_slice()),
+                self.obs_dim,
+            )
+        };
+        let (obs, env_actions): (&[f32], &[f32]) = (&obs, &env_actions);
         let n = env_actions.len() / act_dim;
         let training = self.cfg.disc_training();
         let mut order: Vec<usize> = (0..n).collect();
@@ -711,9 +813,10 @@ where
         'passes: for _ in 0..self.cfg.d_steps {
             order.shuffle(&mut self.rng);
             for mb in order.chunks(self.cfg.minibatch) {
-                let po = crate::nn::gather_rows(obs, self.obs_dim, mb);
+                let po = crate::nn::gather_rows(obs, obs_dim, mb);
                 let pa = crate::nn::gather_rows(env_actions, act_dim, mb);
-                let (eo, ea) = self.expert.sample(mb.len(), &mut self.rng);
+                let expert = self.disc_expert.as_ref().unwrap_or(&self.expert);
+                let (eo, ea) = expert.sample(mb.len(), &mut self.rng);
                 let mut parts = [crate::adversarial::DiscPart {
                     policy_obs: &po,
                     policy_act: &pa,
@@ -921,5 +1024,74 @@ fn check_finite(what: &'static str, v: &[f32], update: usize) -> Result<(), Algo
             update,
         }),
         None => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::CpuAutodiff;
+    use crate::adversarial::RewardKind;
+    use crate::parallel::Single;
+    use sam_core::testing::Countdown;
+
+    /// `(terminations, returns, rewards, absorbing value)` of one rollout of 6 steps of
+    /// 2-step episodes.
+    fn rollout(absorbing: bool) -> (usize, Vec<f32>, Vec<f32>, f32, f32) {
+        let dev = Default::default();
+        let cfg = GailConfig {
+            absorbing_states: absorbing,
+            reward: RewardKind::Logit,
+            rollout_steps: 6,
+            minibatch: 6,
+            ..GailConfig::default()
+        };
+        let mut env = Countdown::new(2);
+        let space = env.action_space().clone();
+        let expert = (vec![0.5; 2 * 4], vec![0.1; 4]);
+        let mut w = GailWorker::<CpuAutodiff, Single>::new(
+            cfg.clone(),
+            2,
+            &space,
+            Some(expert),
+            Single,
+            &dev,
+        )
+        .unwrap();
+        let mut obs = env.reset(None).unwrap();
+        let v = if absorbing {
+            w.absorbing_value().unwrap()
+        } else {
+            0.0
+        };
+        let r = w.generator_step(&mut env, &mut obs).unwrap();
+        (
+            r.terminations,
+            r.buf.returns().to_vec(),
+            r.buf.rewards().to_vec(),
+            v,
+            cfg.gamma,
+        )
+    }
+
+    /// With absorbing states a terminating step bootstraps from the absorbing state's value
+    /// `r(s_a, 0) / (1 - gamma)`; without, from nothing.
+    #[test]
+    fn a_termination_bootstraps_from_the_absorbing_value() {
+        let (n, returns, rewards, v, gamma) = rollout(true);
+        assert_eq!(n, 3);
+        assert!(v != 0.0);
+        for t in [1, 3, 5] {
+            let want = rewards[t] + gamma * v;
+            assert!(
+                (returns[t] - want).abs() < 1e-3 * want.abs().max(1.0),
+                "{t}: {returns:?}"
+            );
+        }
+        let (n, returns, rewards, _, _) = rollout(false);
+        assert_eq!(n, 3);
+        for t in [1, 3, 5] {
+            assert!((returns[t] - rewards[t]).abs() < 1e-5, "{t}: {returns:?}");
+        }
     }
 }

@@ -369,63 +369,10 @@ impl<B: Backend, P: PerturbablePolicy<B> + Clone> Collector<B, P> {
 mod tests {
     use super::*;
     use crate::nn::{Activation, Init};
-    use sam_core::{EnvSpec, Step, TimeLimit};
+    use sam_core::TimeLimit;
+    use sam_core::testing::Countdown;
 
     type B = crate::Cpu;
-
-    /// Observation `[t, -t]` at step `t`; terminates after `end` steps; reward `t + 1`.
-    struct Countdown {
-        spec: EnvSpec,
-        space: BoxSpace,
-        act: BoxSpace,
-        t: usize,
-        end: usize,
-    }
-
-    impl Countdown {
-        fn new(end: usize) -> Self {
-            Self {
-                spec: EnvSpec {
-                    id: "Countdown-v0".into(),
-                    max_episode_steps: None,
-                    reward_threshold: None,
-                    random_return: None,
-                },
-                space: BoxSpace::unbounded(2),
-                act: BoxSpace::new(vec![-1.0], vec![1.0]).unwrap(),
-                t: 0,
-                end,
-            }
-        }
-        fn obs(&self) -> Vec<f32> {
-            vec![self.t as f32, -(self.t as f32)]
-        }
-    }
-
-    impl Env for Countdown {
-        fn spec(&self) -> &EnvSpec {
-            &self.spec
-        }
-        fn observation_space(&self) -> &BoxSpace {
-            &self.space
-        }
-        fn action_space(&self) -> &BoxSpace {
-            &self.act
-        }
-        fn reset(&mut self, _seed: Option<u64>) -> Result<Vec<f32>, EnvError> {
-            self.t = 0;
-            Ok(self.obs())
-        }
-        fn step(&mut self, _action: &[f32]) -> Result<Step, EnvError> {
-            self.t += 1;
-            Ok(Step {
-                obs: self.obs(),
-                reward: self.t as f64,
-                terminated: self.t == self.end,
-                truncated: false,
-            })
-        }
-    }
 
     /// The replay slots a collector fills in `steps` env steps of `env`, as
     /// `(obs, action == 0, reward, next_obs, terminated, truncated)`.
