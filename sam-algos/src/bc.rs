@@ -111,7 +111,7 @@ pub(crate) fn prepare_pretraining<G: AllReduce + ?Sized>(
     if let Some(norm) = normalize {
         let mine = if group.rank() == 0 { expert_obs } else { &[] };
         for rows in group.gather(mine) {
-            norm.stats.update(&rows);
+            norm.update(&rows);
         }
     }
     Ok(true)

@@ -1529,6 +1529,29 @@ mod tests {
         assert_eq!(out, vec![1.0, v, v, 4.0, v, v]);
     }
 
+    /// Behavioural cloning with absorbing states merges the expert's observations (not their
+    /// indicator) into the statistics.
+    #[test]
+    fn cloning_with_absorbing_states_keeps_the_statistics_of_the_observations() {
+        let dev = Default::default();
+        let c = SamConfig {
+            absorbing_states: true,
+            bc_epochs: 1,
+            ..cfg()
+        };
+        let space = sam_core::Env::action_space(&PointEnv::new()).clone();
+        let nets = SamNetworks::<B>::new(2, &space, &c, &dev);
+        let demos = expert();
+        let mut learner =
+            SamLearner::<B, Single>::new(nets, 2, &space, Some(&demos), c, Single, &dev).unwrap();
+        learner.behavioural_cloning(1).unwrap();
+        let mean = learner.obs_norm.stats.mean();
+        assert!(
+            (mean[0] - 0.45).abs() < 1e-6 && (mean[1] + 0.05).abs() < 1e-6,
+            "{mean:?}"
+        );
+    }
+
     /// On one learner with stored rewards the reward updates run alongside the actor-critic
     /// updates; the result is the same as running them one after the other.
     #[test]
