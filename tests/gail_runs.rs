@@ -38,7 +38,7 @@ fn run(cfg: GailConfig, dir: &Path, with_demos: bool) -> Result<GailReport, Algo
 }
 
 fn best(r: &GailReport) -> f64 {
-    r.evaluations.iter().map(|e| e.1).fold(f64::MIN, f64::max)
+    common::best_return(&r.evaluations)
 }
 
 fn learner(optimizer: PolicyOptimizer, source: RewardSource, interactions: usize) -> GailConfig {

@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{eval_rounds, replay};
+use common::{best_return, eval_rounds, replay};
 use sam::algos::{AlgoError, CpuAutodiff, SamConfig, train_sam};
 use sam::data::Demonstrations;
 use std::path::{Path, PathBuf};
@@ -164,11 +164,7 @@ fn sam_learns_inverted_pendulum_from_four_demonstrations() {
         ..SamConfig::default()
     };
     let report = run(cfg, &dir).unwrap();
-    let best = report
-        .evaluations
-        .iter()
-        .map(|e| e.1)
-        .fold(f64::NEG_INFINITY, f64::max);
+    let best = best_return(&report.evaluations);
     std::fs::remove_dir_all(&dir).ok();
     assert!(
         best >= 900.0,
@@ -201,11 +197,7 @@ fn the_actor_critic_alone_learns_inverted_pendulum_from_the_env_reward() {
     let report =
         train_sam::<CpuAutodiff, _>(make, None, cfg, &dir, &Default::default(), &|_| {}).unwrap();
     std::fs::remove_dir_all(&dir).ok();
-    let best = report
-        .evaluations
-        .iter()
-        .map(|e| e.1)
-        .fold(f64::NEG_INFINITY, f64::max);
+    let best = best_return(&report.evaluations);
     assert!(
         best >= 900.0,
         "best evaluation return {best} ({:?})",
@@ -318,11 +310,7 @@ fn the_dac_preset_learns_inverted_pendulum_with_the_logit_reward() {
     .unwrap();
     assert_eq!(p.obs_dim(), 4);
     std::fs::remove_dir_all(&dir).ok();
-    let best = report
-        .evaluations
-        .iter()
-        .map(|e| e.1)
-        .fold(f64::NEG_INFINITY, f64::max);
+    let best = best_return(&report.evaluations);
     assert!(
         best >= 900.0,
         "best evaluation return {best} ({:?})",

@@ -112,3 +112,11 @@ pub fn fresh_dir(name: &str) -> std::path::PathBuf {
     std::fs::remove_dir_all(&d).ok();
     d
 }
+
+/// The best mean evaluation return of a run's `(interactions, mean return)` evaluations.
+pub fn best_return(evaluations: &[(usize, f64)]) -> f64 {
+    evaluations
+        .iter()
+        .map(|e| e.1)
+        .fold(f64::NEG_INFINITY, f64::max)
+}

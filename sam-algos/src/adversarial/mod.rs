@@ -201,6 +201,16 @@ impl<B: AutodiffBackend> Discriminator<B> {
         }
     }
 
+    /// With `on`, the observation input's last column is DAC's absorbing-state indicator
+    /// ([`crate::absorbing`]): the normaliser passes it and maps absorbing rows to zeros, and
+    /// the gradient penalty leaves out the interpolates with the absorbing state.
+    pub fn with_absorbing_states(mut self, on: bool) -> Self {
+        if on {
+            self.obs_norm = ObsNormalizer::with_absorbing(self.obs_dim.saturating_sub(1), true);
+        }
+        self
+    }
+
     fn inputs(&self, obs: &[f32], act: &[f32]) -> Vec<f32> {
         let norm = self.normalize_obs.then_some(&self.obs_norm);
         disc_inputs(norm, obs, act, self.obs_dim, self.act_dim)
@@ -327,8 +337,8 @@ impl<B: AutodiffBackend> Discriminator<B> {
                     interp.push(eps * e[c] + (1.0 - eps) * q[c]);
                 }
                 if absorbing {
-                    let obs = |x: &[f32]| x[r * w..r * w + self.obs_dim].to_vec();
-                    let either = is_absorbing(&obs(&e)) || is_absorbing(&obs(&q));
+                    let obs = r * w..r * w + self.obs_dim;
+                    let either = is_absorbing(&e[obs.clone()]) || is_absorbing(&q[obs]);
                     gp_weights.push(if either { 0.0 } else { 1.0 });
                 }
             }
@@ -752,8 +762,8 @@ mod tests {
             .with_layer_norm(true)
             .with_init(Init::HeNormal)
             .init_with_rng(&dev, &mut rand::rngs::StdRng::seed_from_u64(seed));
-        let mut d = Discriminator::<CpuAutodiff>::from_net(net, 3, 1, RewardKind::Logit, true);
-        d.obs_norm = ObsNormalizer::with_absorbing(2, true);
+        let mut d = Discriminator::<CpuAutodiff>::from_net(net, 3, 1, RewardKind::Logit, true)
+            .with_absorbing_states(true);
         let mut rng = rand::rngs::StdRng::seed_from_u64(0);
         let training = DiscTraining {
             lr: 1e-3,

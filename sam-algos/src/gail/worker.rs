@@ -127,15 +127,16 @@ impl<B: AutodiffBackend> GailParts<B, ValueNet<B>, StandardReward<B>> {
                     .with_layer_norm(cfg.disc_layer_norm)
                     .with_init(crate::nn::Init::HeNormal)
                     .init_with_rng(device, &mut init_rng);
-                let mut d = Discriminator::from_net(
-                    net,
-                    obs_dim + usize::from(cfg.absorbing_states),
-                    act_dim,
-                    cfg.reward,
-                    cfg.normalize_obs,
-                );
-                d.obs_norm = ObsNormalizer::with_absorbing(obs_dim, cfg.absorbing_states);
-                StandardReward::Discriminator(Box::new(d))
+                StandardReward::Discriminator(Box::new(
+                    Discriminator::from_net(
+                        net,
+                        obs_dim + usize::from(cfg.absorbing_states),
+                        act_dim,
+                        cfg.reward,
+                        cfg.normalize_obs,
+                    )
+                    .with_absorbing_states(cfg.absorbing_states),
+                ))
             }
             RewardSource::Environment => StandardReward::Environment,
         };
@@ -432,14 +433,12 @@ where
     /// The absorbing state's value `r(s_a, 0) / (1 - gamma)` under the current reward
     /// (`absorbing_states`).
     fn absorbing_value(&self) -> Result<f32, AlgoError> {
-        let s_a = crate::absorbing::absorbing_state(self.obs_dim);
-        let zero = vec![0.0; self.space.dim()];
-        let r = crate::adversarial::score_rows(
+        let r = crate::absorbing::absorbing_reward(
             &self.reward.scorer(),
-            (&s_a, &zero, &s_a),
-            &[0.0],
+            self.obs_dim,
+            self.space.dim(),
             &self.device,
-        )?[0];
+        )?;
         Ok(r / (1.0 - self.cfg.gamma))
     }
 

@@ -458,13 +458,7 @@ mod tests {
         assert_eq!(s.len(), 3);
         assert_eq!(s[1].3, vec![2.0, -2.0, 0.0]);
         assert!(!s[1].4 && s[1].5, "cut by the time limit, bootstrapped");
-        assert!(
-            s.iter()
-                .all(|t| !is_absorbing_row(&t.0) && !is_absorbing_row(&t.3))
-        );
-    }
-
-    fn is_absorbing_row(r: &[f32]) -> bool {
-        crate::absorbing::is_absorbing(r)
+        let is_absorbing = crate::absorbing::is_absorbing;
+        assert!(s.iter().all(|t| !is_absorbing(&t.0) && !is_absorbing(&t.3)));
     }
 }

@@ -159,17 +159,16 @@ impl<B: AutodiffBackend> SamNetworks<B> {
         cfg: &SamConfig,
     ) -> SamParts<DeterministicActor<B>, QNetwork<B>, StandardReward<B>> {
         let reward = match cfg.reward_source {
-            RewardSource::Discriminator => {
-                let mut d = Discriminator::from_net(
+            RewardSource::Discriminator => StandardReward::Discriminator(Box::new(
+                Discriminator::from_net(
                     self.disc,
                     cfg.net_obs_dim(obs_dim),
                     act_dim,
                     cfg.reward,
                     cfg.normalize_obs,
-                );
-                d.obs_norm = ObsNormalizer::with_absorbing(obs_dim, cfg.absorbing_states);
-                StandardReward::Discriminator(Box::new(d))
-            }
+                )
+                .with_absorbing_states(cfg.absorbing_states),
+            )),
             RewardSource::Environment => StandardReward::Environment,
         };
         SamParts {
@@ -1205,10 +1204,8 @@ fn absorbing_bootstrap<Bi: burn::tensor::backend::Backend, S: RewardModel<Bi> + 
     if hits.is_empty() {
         return Ok(q);
     }
-    let s_a = crate::absorbing::absorbing_state(obs_dim - 1);
-    let zero = vec![0.0; act_dim];
-    let r_a = score_rows(scorer, (&s_a, &zero, &s_a), &[0.0], device)?[0] * cfg.reward_scale;
-    let value = r_a / (1.0 - cfg.gamma);
+    let r_a = crate::absorbing::absorbing_reward(scorer, obs_dim - 1, act_dim, device)?;
+    let value = r_a * cfg.reward_scale / (1.0 - cfg.gamma);
     for i in hits {
         q[i] = value;
     }
