@@ -13,6 +13,11 @@
 //! interrupted grid continues where it stopped; unfinished BC runs start over); the summary goes to
 //! `<out>/summary.{csv,md}` and the figures to `<out>/figures/`.
 //!
+//! Harder demonstrations: `--subsample 20` keeps every 20th transition of each trajectory (GAIL's
+//! and DAC's setting), `--demo-dir data/demos-noisy` takes the stochastic expert's recordings.
+//! `--summary-only` starts nothing and summarises the complete runs under `--out` (e.g. a folder
+//! of links to runs of several invocations).
+//!
 //! Ablations: give the variant as a preset (`--sam-preset rescore`) or a config file, and its
 //! own folder, e.g.
 //! `--algos sam --sam-config nstep1.toml --out runs/ablation-nstep1` with `nstep = 1` in the
@@ -85,6 +90,33 @@ struct Args {
     /// seed, workers, interactions and demos from the flags).
     #[arg(long)]
     gail_config: Option<PathBuf>,
+    /// Folder of the demonstrations, one `<task>.npz` (or Minari/D4RL `.hdf5`) per task, e.g.
+    /// the stochastic expert's recordings of `--example record_demos -- --action-noise`.
+    #[arg(long, default_value = "data/demos")]
+    demo_dir: PathBuf,
+    /// Keep every K-th transition of each demonstration, from a random offset per trajectory
+    /// drawn from the run's seed (GAIL's and DAC's setting is 20; 1 keeps whole trajectories).
+    #[arg(long, default_value_t = 1)]
+    subsample: usize,
+    /// Start no run: summarise and plot the complete runs already under `--out`.
+    #[arg(long)]
+    summary_only: bool,
+}
+
+/// The demonstrations of `env` in `args.demo_dir`, subsampled for `seed` if asked.
+fn load_demos(args: &Args, env: &str, seed: u64) -> Result<Demonstrations, sam::data::DemoError> {
+    let npz = args.demo_dir.join(format!("{env}.npz"));
+    let path = if npz.is_file() {
+        npz
+    } else {
+        args.demo_dir.join(format!("{env}.hdf5"))
+    };
+    let demos = Demonstrations::load(&path)?;
+    if args.subsample > 1 {
+        demos.subsample(args.subsample, seed)
+    } else {
+        Ok(demos)
+    }
 }
 
 /// The base configs of the grid's SAM and GAIL runs.
@@ -139,7 +171,7 @@ fn run_job(
     args: &Args,
     bases: &Bases,
 ) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
-    let demos = Demonstrations::load(format!("data/demos/{}.npz", job.env))?;
+    let demos = load_demos(args, &job.env, job.seed)?;
     let device = Default::default();
     let quiet = |_: &sam::algos::run::Progress| {};
     let gail_budget = args.gail_interactions.unwrap_or(args.interactions);
@@ -259,6 +291,15 @@ fn main() -> Result<(), Failure> {
             return Err(format!("unknown task `{e}`: one of {:?}", sam::envs::ENV_IDS).into());
         }
     }
+    if args.subsample == 0 {
+        return Err(
+            "--subsample 0: give a period of at least 1 (1 keeps whole trajectories)".into(),
+        );
+    }
+    for env in &args.envs {
+        load_demos(&args, env, args.first_seed)
+            .map_err(|e| format!("--demo-dir {}: {e}", args.demo_dir.display()))?;
+    }
     let bases = Bases::load(&args)?;
     for (name, cfg) in [
         ("sam", bases.sam.validate()),
@@ -281,13 +322,25 @@ fn main() -> Result<(), Failure> {
     }
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let parallel = args.jobs.unwrap_or((cores / 2).max(1)).max(1);
-    let todo: Vec<Job> = jobs.iter().filter(|j| !complete(&j.dir)).cloned().collect();
-    println!(
-        "{} runs ({} already complete), {parallel} at a time -> {}",
-        jobs.len(),
-        jobs.len() - todo.len(),
-        args.out.display()
-    );
+    let todo: Vec<Job> = if args.summary_only {
+        Vec::new()
+    } else {
+        jobs.iter().filter(|j| !complete(&j.dir)).cloned().collect()
+    };
+    let done = jobs.iter().filter(|j| complete(&j.dir)).count();
+    if args.summary_only {
+        println!(
+            "summary only: {done} of {} runs complete in {}",
+            jobs.len(),
+            args.out.display()
+        );
+    } else {
+        println!(
+            "{} runs ({done} already complete), {parallel} at a time -> {}",
+            jobs.len(),
+            args.out.display()
+        );
+    }
     let queue = Mutex::new(todo.into_iter());
     let failures = Mutex::new(Vec::new());
     let started = std::time::Instant::now();

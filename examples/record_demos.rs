@@ -1,7 +1,10 @@
-//! Record deterministic expert demonstrations from a saved actor.
+//! Record expert demonstrations from a saved actor: deterministic, or from a stochastic expert
+//! with `--action-noise` (Gaussian noise in half action ranges, clipped to the bounds).
 //!
 //! ```text
 //! cargo run --release --example record_demos -- --env Hopper-v5 --policy runs/expert/Hopper-v5-s0/actor_best.mpk --episodes 32
+//! cargo run --release --example record_demos -- --env Hopper-v5 --policy data/experts/Hopper-v5/actor.mpk \
+//!     --action-noise 0.3 --out data/demos-noisy/Hopper-v5.npz
 //! ```
 
 #[path = "common/failure.rs"]
@@ -29,6 +32,10 @@ struct Args {
     /// Seed of the first reset.
     #[arg(long, default_value_t = 0)]
     seed: u64,
+    /// Standard deviation of Gaussian action noise, in half action ranges (0: the deterministic
+    /// expert). The noise is seeded with `--seed`.
+    #[arg(long, default_value_t = 0.0)]
+    action_noise: f32,
     /// Output file (default data/demos/<env>.npz).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -48,8 +55,14 @@ fn main() -> Result<(), Failure> {
         )
         .into());
     }
-    let mut policy = |obs: &[f32]| values(actor.forward(tensor2(obs, spec.obs_dim, &device)));
-    let demos = sam::data::record(&mut env, &mut policy, args.episodes, args.seed)?;
+    let policy = |obs: &[f32]| values(actor.forward(tensor2(obs, spec.obs_dim, &device)));
+    let mut noisy = sam::data::GaussianActionNoise::new(
+        policy,
+        env.action_space(),
+        args.action_noise,
+        args.seed,
+    )?;
+    let demos = sam::data::record(&mut env, &mut noisy, args.episodes, args.seed)?;
     let out = args
         .out
         .unwrap_or_else(|| PathBuf::from(format!("data/demos/{}.npz", args.env)));

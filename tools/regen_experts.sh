@@ -24,3 +24,9 @@ for id in InvertedPendulum-v5 InvertedDoublePendulum-v5 Reacher-v5 Hopper-v5 Wal
   cp runs/expert/$id-s0/metrics.csv data/experts/$id/training_metrics.csv
   $R --env $id --policy data/experts/$id/actor.mpk --episodes 32 --seed 0 --out data/demos/$id.npz
 done
+
+# The stochastic expert (issue 15's harder demonstrations): the same actors with Gaussian action
+# noise of 0.1 half action ranges (TD3's exploration noise), seeded by --seed.
+for id in Hopper-v5 Walker2d-v5; do
+  $R --env $id --policy data/experts/$id/actor.mpk --episodes 32 --seed 0 --action-noise 0.1 --out data/demos-noisy/$id.npz
+done

@@ -12,7 +12,7 @@
 //!   layouts, and with the `hdf5` feature Farama Minari datasets and D4RL-style HDF5 files
 //!   ([`Layout`], autodetected), selection ([`Demonstrations::first`], `random`,
 //!   `subsample`, `split`), [`DemoStats`], validation against an env, [`record`]ing from an
-//!   [`Actor`](sam_core::Actor), atomic writes.
+//!   [`Actor`](sam_core::Actor) (a stochastic expert: [`GaussianActionNoise`]), atomic writes.
 //!
 //! # Example
 //! ```
@@ -44,8 +44,8 @@ mod rollout;
 mod sum_tree;
 
 pub use demos::{
-    DemoError, DemoStats, Demonstrations, Layout, LoadOptions, MAX_UNLIMITED_EPISODE, Trajectory,
-    record,
+    DemoError, DemoStats, Demonstrations, GaussianActionNoise, Layout, LoadOptions,
+    MAX_UNLIMITED_EPISODE, Trajectory, record,
 };
 pub use error::DataError;
 pub use prioritized::PrioritizedReplay;

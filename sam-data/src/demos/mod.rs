@@ -3,10 +3,12 @@
 mod error;
 #[cfg(feature = "hdf5")]
 mod hdf5;
+mod noisy;
 mod npz;
 mod record;
 
 pub use error::DemoError;
+pub use noisy::GaussianActionNoise;
 pub use npz::{Layout, LoadOptions};
 pub use record::{MAX_UNLIMITED_EPISODE, record};
 
