@@ -3,6 +3,7 @@
 use crate::AlgoError;
 use crate::adversarial::GpNorm;
 use crate::adversarial::{DiscTraining, RewardKind, RewardSource};
+use crate::optim::LrSchedule;
 use serde::{Deserialize, Serialize};
 
 /// Named starting points for a [`SamConfig`]: the paper's settings and the variants the
@@ -161,6 +162,11 @@ pub struct SamConfig {
     pub actor_lr: f64,
     /// Critic learning rate (1e-3).
     pub critic_lr: f64,
+    /// Schedule of the actor's and the critic's learning rates over the interaction budget
+    /// (`Constant`, the paper's; `Linear`: annealed to 0 at the end of the budget, as PPO's
+    /// rate in OpenAI baselines, so that the policy settles instead of drifting late in a
+    /// run). The discriminator's rate stays constant.
+    pub lr_schedule: LrSchedule,
     /// Discriminator learning rate (3e-4).
     pub disc_lr: f64,
     /// Polyak rate of the target networks (0.01).
@@ -296,6 +302,7 @@ impl Default for SamConfig {
             layer_norm: true,
             actor_lr: 1e-4,
             critic_lr: 1e-3,
+            lr_schedule: LrSchedule::Constant,
             disc_lr: 3e-4,
             tau: 0.01,
             gamma: 0.99,

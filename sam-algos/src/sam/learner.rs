@@ -267,6 +267,8 @@ pub struct SamLearner<
     pub(crate) param_noise: AdaptiveParamNoise,
     expert: ExpertRows,
     pub(crate) train_steps: usize,
+    /// The fraction of the interaction budget spent ([`SamLearner::set_progress`]).
+    progress: f64,
     pub(crate) last: SamStats,
     /// Incremented by every reward update (the reward cache's validity stamp).
     reward_version: u64,
@@ -368,6 +370,7 @@ where
             param_noise: AdaptiveParamNoise::new(cfg.param_noise_std, cfg.param_noise_std),
             expert: ExpertRows::new(expert_obs, expert_act, net_obs_dim, act_dim),
             train_steps: 0,
+            progress: 0.0,
             last: SamStats::default(),
             reward_version: 1,
             overlap: !cfg.rescore_rewards && group.size() == 1,
@@ -375,6 +378,13 @@ where
             device: device.clone(),
             cfg,
         })
+    }
+
+    /// Sets the fraction of the interaction budget spent so far, which `lr_schedule` reads.
+    /// The run loop sets it before every iteration's training steps from its interaction
+    /// count, so it needs no checkpoint.
+    pub fn set_progress(&mut self, progress: f64) {
+        self.progress = progress;
     }
 
     /// The config.
@@ -589,6 +599,7 @@ where
             act_dim: self.act_dim,
             bounds: &self.bounds,
             train_steps: steps,
+            lr_factor: self.cfg.lr_schedule.factor(self.progress),
             reward_version: self.reward_version,
             last: &mut self.last,
         };
@@ -747,6 +758,8 @@ struct AcStep<'a, B: AutodiffBackend, G, A: SamActor<B>, C: SamCritic<B>> {
     act_dim: usize,
     bounds: &'a (Vec<f32>, Vec<f32>),
     train_steps: usize,
+    /// The learning-rate schedule's factor for this training step (`lr_schedule`).
+    lr_factor: f64,
     reward_version: u64,
     last: &'a mut SamStats,
 }
@@ -841,7 +854,7 @@ where
         self.last.reward_mean = mean(&r1);
         self.ac.critic = apply_flat_averaged(
             &mut self.ac.critic_opt,
-            self.cfg.critic_lr,
+            self.cfg.critic_lr * self.lr_factor,
             self.ac.critic.clone(),
             critic.grads,
             self.cfg.clip_norm,
@@ -861,7 +874,7 @@ where
         self.last.actor_loss = actor_grads.1;
         self.ac.actor = apply_flat_averaged(
             &mut self.ac.actor_opt,
-            self.cfg.actor_lr,
+            self.cfg.actor_lr * self.lr_factor,
             self.ac.actor.clone(),
             actor_grads.0,
             self.cfg.clip_norm,
@@ -1398,7 +1411,7 @@ fn critic_gradients<B: AutodiffBackend, C: AutodiffModule<B> + Critic<B>>(
 mod tests {
     use super::*;
     use crate::CpuAutodiff;
-    use crate::optim::flat_params;
+    use crate::optim::{LrSchedule, flat_params};
     use crate::parallel::{Single, ThreadGroup};
     use crate::sam::SamPreset;
     use sam_core::testing::PointEnv;
@@ -1607,6 +1620,11 @@ mod tests {
     /// Actor and critic parameters after `steps` training steps of a one-collector learner
     /// with config `c` and critic `twin` (a twin critic) or the paper's.
     fn params_after(c: &SamConfig, steps: usize) -> (Vec<f32>, Vec<f32>) {
+        params_after_at(c, steps, 0.0)
+    }
+
+    /// [`params_after`] with the budget's fraction `progress` spent (`set_progress`).
+    fn params_after_at(c: &SamConfig, steps: usize, progress: f64) -> (Vec<f32>, Vec<f32>) {
         let dev = Default::default();
         let space = sam_core::Env::action_space(&PointEnv::new()).clone();
         let nets = SamNetworks::<B>::new(2, &space, c, &dev);
@@ -1620,6 +1638,7 @@ mod tests {
         ];
         learner.start(&mut collectors).unwrap();
         learner.collect(&mut collectors).unwrap();
+        learner.set_progress(progress);
         for _ in 0..steps {
             learner.train_step(&mut collectors).unwrap();
         }
@@ -1627,6 +1646,30 @@ mod tests {
             flat_params(&learner.ac.actor),
             flat_params(&learner.ac.critic),
         )
+    }
+
+    #[test]
+    fn the_linear_schedule_scales_the_actor_and_critic_rates_by_the_budget_left() {
+        let c = SamConfig {
+            workers: 1,
+            ..cfg()
+        };
+        let linear = SamConfig {
+            lr_schedule: LrSchedule::Linear,
+            ..c.clone()
+        };
+        // A quarter of the budget spent: the rates are 3/4 of the configured ones.
+        let slow = SamConfig {
+            actor_lr: c.actor_lr * 0.75,
+            critic_lr: c.critic_lr * 0.75,
+            ..c.clone()
+        };
+        assert_eq!(params_after_at(&linear, 2, 0.25), params_after(&slow, 2));
+        assert_ne!(params_after(&slow, 2), params_after(&c, 2));
+        // Constant ignores the progress; at the end of the budget the linear rates are 0 and
+        // the actor stays where it started (the critic's output layer still follows Pop-Art).
+        assert_eq!(params_after_at(&c, 2, 0.25), params_after(&c, 2));
+        assert_eq!(params_after_at(&linear, 2, 1.0).0, params_after(&c, 0).0);
     }
 
     #[test]

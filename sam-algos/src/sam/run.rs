@@ -223,6 +223,9 @@ fn run_agent<B: AutodiffBackend, G: AllReduce, C: SamCritic<B>>(
         agent.learner.collect(&mut agent.collectors)?;
         // `train_steps` training steps of the one learner on all collectors' sub-batches.
         let t_train = Instant::now();
+        agent.learner.set_progress(
+            ((it - 1) * cfg.interactions_per_iteration()) as f64 / total.max(1) as f64,
+        );
         for _ in 0..cfg.train_steps {
             agent.learner.train_step(&mut agent.collectors)?;
         }
