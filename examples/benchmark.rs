@@ -23,6 +23,9 @@
 //! `--algos sam --sam-config nstep1.toml --out runs/ablation-nstep1` with `nstep = 1` in the
 //! file; `--example plot` then draws the folders side by side.
 
+#[path = "common/alloc.rs"]
+mod alloc;
+
 #[path = "common/failure.rs"]
 mod failure;
 use clap::Parser;

@@ -7,6 +7,9 @@
 //! `PATH` is an `.npz` file, a Minari dataset (its directory, `data/` directory or
 //! `main_data.hdf5`) or a D4RL-style HDF5 file.
 
+#[path = "common/alloc.rs"]
+mod alloc;
+
 use clap::{Parser, ValueEnum};
 use sam::data::{Demonstrations, Layout, LoadOptions};
 use std::process::ExitCode;

@@ -6,6 +6,9 @@
 //! cargo run --release --example evaluate -- --run runs/sam/Hopper-v5-s0 --best --episodes 10
 //! ```
 
+#[path = "common/alloc.rs"]
+mod alloc;
+
 #[path = "common/failure.rs"]
 mod failure;
 use clap::Parser;

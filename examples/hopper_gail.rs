@@ -7,6 +7,9 @@
 //! cargo run --release --example hopper_gail -- --optimizer ppo
 //! ```
 
+#[path = "common/alloc.rs"]
+mod alloc;
+
 #[path = "common/failure.rs"]
 mod failure;
 use failure::Failure;

@@ -5,6 +5,9 @@
 //! cargo run --release --example hopper_sam
 //! ```
 
+#[path = "common/alloc.rs"]
+mod alloc;
+
 #[path = "common/failure.rs"]
 mod failure;
 use failure::Failure;

@@ -9,6 +9,9 @@
 //! cargo run --release --example plot -- runs/sam/Hopper-v5-s0 runs/gail-trpo --out hopper.png
 //! ```
 
+#[path = "common/alloc.rs"]
+mod alloc;
+
 #[path = "common/failure.rs"]
 mod failure;
 use clap::Parser;

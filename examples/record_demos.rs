@@ -7,6 +7,9 @@
 //!     --action-noise 0.3 --out data/demos-noisy/Hopper-v5.npz
 //! ```
 
+#[path = "common/alloc.rs"]
+mod alloc;
+
 #[path = "common/failure.rs"]
 mod failure;
 use clap::Parser;

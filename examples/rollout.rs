@@ -4,6 +4,9 @@
 //! cargo run --release --example rollout -- --env Hopper-v5 --episodes 10 --seed 0
 //! ```
 
+#[path = "common/alloc.rs"]
+mod alloc;
+
 #[path = "common/failure.rs"]
 mod failure;
 use clap::Parser;

@@ -10,6 +10,9 @@
 //! expert's level) at 1 600 and at every evaluation after, 125 s for the 10 000 interactions with
 //! another run sharing the 2 cores.
 
+#[path = "common/alloc.rs"]
+mod alloc;
+
 use sam::algos::parallel::{Single, in_pool};
 use sam::algos::sam::{Collector, SamLearner, SamNetworks};
 use sam::algos::{CpuAutodiff, SamConfig};

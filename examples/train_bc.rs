@@ -6,6 +6,9 @@
 //! cargo run --release --example train_bc -- --env Hopper-v5 --demos 4 --bc-epochs 200
 //! ```
 
+#[path = "common/alloc.rs"]
+mod alloc;
+
 #[path = "common/failure.rs"]
 mod failure;
 use failure::Failure;

@@ -5,6 +5,9 @@
 //! cargo run --release --example train_expert -- --env Hopper-v5 --steps 1000000 --seed 0
 //! ```
 
+#[path = "common/alloc.rs"]
+mod alloc;
+
 #[path = "common/failure.rs"]
 mod failure;
 use clap::Parser;

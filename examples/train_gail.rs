@@ -4,6 +4,9 @@
 //! cargo run --release --example train_gail -- --env InvertedPendulum-v5 --optimizer ppo
 //! ```
 
+#[path = "common/alloc.rs"]
+mod alloc;
+
 #[path = "common/failure.rs"]
 mod failure;
 use failure::Failure;

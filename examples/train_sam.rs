@@ -4,6 +4,9 @@
 //! cargo run --release --example train_sam -- --env InvertedPendulum-v5 --interactions 10000
 //! ```
 
+#[path = "common/alloc.rs"]
+mod alloc;
+
 #[path = "common/failure.rs"]
 mod failure;
 use failure::Failure;

@@ -14,6 +14,10 @@
 //! Run: `cargo bench -p sam-algos --bench iteration` (nothing else running; 2 cores).
 #![allow(missing_docs)] // criterion_group! generates undocumented items
 
+// The allocator of the examples (examples/common/alloc.rs), so that these figures are theirs.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use burn::tensor::Tensor;
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use sam_algos::nn::tensor2;

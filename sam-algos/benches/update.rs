@@ -5,6 +5,10 @@
 //! Run: `cargo bench -p sam-algos --bench update`.
 #![allow(missing_docs)] // criterion_group! generates undocumented items
 
+// The allocator of the examples (examples/common/alloc.rs), so that these figures are theirs.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use burn::backend::{Autodiff, Flex, NdArray};
 use burn::optim::{GradientsParams, Optimizer};
 use burn::tensor::backend::Backend;
