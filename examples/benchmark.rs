@@ -417,7 +417,10 @@ fn main() -> Result<(), Failure> {
                 .filter_map(|s| s.and_then(|s| s.first_at_0_9))
                 .collect();
             reached.sort_unstable();
-            let median = reached.get(reached.len() / 2).copied();
+            // The median over all seeds, a seed that never reached 0.9 counting as later than
+            // any that did (the upper median for an even count): `never` unless more than half
+            // of the seeds reached it.
+            let median = reached.get(scores.len() / 2).copied();
             let column = |f: &dyn Fn(&ScoreSummary) -> String| -> Vec<String> {
                 scores
                     .iter()
@@ -440,7 +443,7 @@ fn main() -> Result<(), Failure> {
             let random_shown = random.unwrap_or(f64::NAN);
             let walls: Vec<f64> = mine.iter().filter_map(|r| wall_seconds(&r.dir)).collect();
             let (wm, _) = mean_std(&walls);
-            let median = median.map_or(String::new(), |m| m.to_string());
+            let median = median.map_or("never".to_string(), |m| m.to_string());
             csv.push_str(&format!(
                 "{env},{algo},{},{},{median},{},{},{},{},{l10m:.3},{fm:.1},{fs:.1},{expert:.1},{random_shown:.3},{wm:.0}\n",
                 mine.len(),
@@ -455,7 +458,7 @@ fn main() -> Result<(), Failure> {
                 mine.len(),
                 reached.len(),
                 mine.len(),
-                if median.is_empty() { "-" } else { &median },
+                median,
                 join(&to_09, ", "),
                 join(&last10, ", "),
                 join(&best, ", "),
