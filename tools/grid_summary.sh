@@ -31,6 +31,13 @@ cargo run --release --example benchmark -- \
   --envs InvertedPendulum-v5,InvertedDoublePendulum-v5,Reacher-v5,Hopper-v5,Walker2d-v5 \
   --algos sam,gail-trpo,gail-ppo,bc --seeds 5 --summary-only --out "$tmp"
 mkdir -p "$out/figures"
-cp "$tmp/summary.csv" "$tmp/summary.md" "$out/"
+cp "$tmp/summary.csv" "$out/"
+# The runner names its own command and the temporary folder; name this script's instead.
+{
+  echo "Produced by \`tools/grid_summary.sh $out $*\` (working directory: the repository root): the runner's" \
+    "\`--summary-only\` over the complete runs of those folders. Scores are normalised:" \
+    "(R - R_random) / (R_expert - R_random)."
+  tail -n +2 "$tmp/summary.md"
+} > "$out/summary.md"
 cp "$tmp"/figures/*.png "$out/figures/"
 echo "wrote $out/summary.csv, $out/summary.md and $out/figures/"
