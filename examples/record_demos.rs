@@ -4,7 +4,7 @@
 //! ```text
 //! cargo run --release --example record_demos -- --env Hopper-v5 --policy runs/expert/Hopper-v5-s0/actor_best.mpk --episodes 32
 //! cargo run --release --example record_demos -- --env Hopper-v5 --policy data/experts/Hopper-v5/actor.mpk \
-//!     --action-noise 0.3 --out data/demos-noisy/Hopper-v5.npz
+//!     --action-noise 0.1 --out data/demos-noisy/Hopper-v5.npz
 //! ```
 
 #[path = "common/alloc.rs"]

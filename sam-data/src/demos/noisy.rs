@@ -25,9 +25,10 @@ use sam_core::{Actor, BoxSpace, CoreError};
 /// ```
 pub struct GaussianActionNoise<A> {
     actor: A,
+    /// Per-dimension standard deviation.
     std: Vec<f32>,
-    low: Vec<f32>,
-    high: Vec<f32>,
+    /// The box the noisy actions are clipped to.
+    space: BoxSpace,
     rng: StdRng,
 }
 
@@ -51,8 +52,8 @@ impl<A: Actor> GaussianActionNoise<A> {
                 expected: "a finite standard deviation >= 0, in half action ranges".into(),
             });
         }
-        let (low, high) = (space.low().to_vec(), space.high().to_vec());
-        if low.iter().chain(&high).any(|b| !b.is_finite()) {
+        let (low, high) = (space.low(), space.high());
+        if low.iter().chain(high).any(|b| !b.is_finite()) {
             return Err(DemoError::Invalid {
                 name: "action space",
                 value: format!("{low:?} .. {high:?}"),
@@ -61,14 +62,13 @@ impl<A: Actor> GaussianActionNoise<A> {
         }
         let std = low
             .iter()
-            .zip(&high)
+            .zip(high)
             .map(|(l, h)| relative_std * (h - l) / 2.0)
             .collect();
         Ok(Self {
             actor,
             std,
-            low,
-            high,
+            space: space.clone(),
             rng: StdRng::seed_from_u64(seed),
         })
     }
@@ -89,10 +89,11 @@ impl<A: Actor> Actor for GaussianActionNoise<A> {
                 got: a.len(),
             });
         }
-        for (i, x) in a.iter_mut().enumerate() {
+        for (x, s) in a.iter_mut().zip(&self.std) {
             let z: f32 = StandardNormal.sample(&mut self.rng);
-            *x = (*x + self.std[i] * z).clamp(self.low[i], self.high[i]);
+            *x += s * z;
         }
+        self.space.clip(&mut a);
         Ok(a)
     }
 }
