@@ -48,14 +48,14 @@ fn read(dir: &Path, f: &str) -> Vec<u8> {
 
 #[test]
 fn resuming_from_a_checkpoint_equals_an_uninterrupted_run() {
-    resume_equals_uninterrupted(1, SamPreset::Rescore, false);
+    resume_equals_uninterrupted(1, SamPreset::Rescore, false, 0.0);
 }
 
 /// With the rewards stored at collection (`rescore_rewards = false`) the stored rewards are
 /// part of the state: a resumed run that re-scored its replay would diverge.
 #[test]
 fn resuming_with_stored_rewards_equals_an_uninterrupted_run() {
-    resume_equals_uninterrupted(1, SamPreset::Paper, false);
+    resume_equals_uninterrupted(1, SamPreset::Paper, false, 0.0);
 }
 
 /// The `td3` preset: a twin critic (its two heads and their Adam state in the checkpoint),
@@ -63,31 +63,45 @@ fn resuming_with_stored_rewards_equals_an_uninterrupted_run() {
 /// counted from the restored training step.
 #[test]
 fn resuming_a_td3_preset_run_equals_an_uninterrupted_run() {
-    resume_equals_uninterrupted(1, SamPreset::Td3, false);
+    resume_equals_uninterrupted(1, SamPreset::Td3, false, 0.0);
 }
 
 /// The same with the two collectors split over two learner threads (each thread writes its
 /// collector's files; thread 0 the learner's).
 #[test]
 fn resuming_a_two_thread_run_equals_an_uninterrupted_one() {
-    resume_equals_uninterrupted(2, SamPreset::Rescore, false);
+    resume_equals_uninterrupted(2, SamPreset::Rescore, false, 0.0);
 }
 
 /// DAC's absorbing states with the logit reward: the absorbing transitions are in the saved
 /// replay memories, the normalisers' layout in the state file.
 #[test]
 fn resuming_an_absorbing_states_run_equals_an_uninterrupted_run() {
-    resume_equals_uninterrupted(1, SamPreset::Paper, true);
+    resume_equals_uninterrupted(1, SamPreset::Paper, true, 0.0);
 }
 
-fn resume_equals_uninterrupted(threads: usize, preset: SamPreset, absorbing: bool) {
-    let name = |x: &str| tmp(&format!("{x}{threads}{preset}{absorbing}"));
+/// A slow average of the actor as the evaluated policy (`policy_average`): the average is in
+/// the checkpoint, so the resumed run's evaluations and saved actor are the uninterrupted
+/// run's.
+#[test]
+fn resuming_a_run_with_a_policy_average_equals_an_uninterrupted_run() {
+    resume_equals_uninterrupted(1, SamPreset::Paper, false, 0.05);
+}
+
+fn resume_equals_uninterrupted(
+    threads: usize,
+    preset: SamPreset,
+    absorbing: bool,
+    policy_average: f64,
+) {
+    let name = |x: &str| tmp(&format!("{x}{threads}{preset}{absorbing}{policy_average}"));
     let (a, b) = (name("a"), name("b"));
     let d = demos();
     let dev = Default::default();
     let cfg = || SamConfig {
         threads,
         absorbing_states: absorbing,
+        policy_average,
         reward: if absorbing {
             RewardKind::Logit
         } else {
@@ -146,6 +160,16 @@ fn resume_equals_uninterrupted(threads: usize, preset: SamPreset, absorbing: boo
         read(&b, "eval.csv"),
         "eval.csv identical"
     );
+    if policy_average > 0.0 {
+        assert_eq!(
+            read(&a, "eval_online.csv"),
+            read(&b, "eval_online.csv"),
+            "the online actor's evaluations identical"
+        );
+        assert!(read(&a, "eval_online.csv").len() > 100);
+    } else {
+        assert!(!a.join("eval_online.csv").exists());
+    }
     // The records carry random parameter ids; the values must be identical.
     let load = |d: &Path| {
         let (actor, _) =

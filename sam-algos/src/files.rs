@@ -261,6 +261,25 @@ pub(crate) fn open_logs(
     ))
 }
 
+/// An extra evaluation log of `eval.csv`'s columns (worker 0): created with its header for a
+/// new run, or when resuming a run that has none yet; opened for appending otherwise.
+pub(crate) fn open_eval_log(
+    run_dir: &Path,
+    name: &str,
+    resuming: bool,
+) -> Result<CsvLog, AlgoError> {
+    let path = run_dir.join(name);
+    if resuming && path.exists() {
+        let file = std::fs::OpenOptions::new()
+            .append(true)
+            .open(&path)
+            .map_err(|e| io_err(&path, e))?;
+        Ok(CsvLog { path, file })
+    } else {
+        create_csv(run_dir, name, "seed,interactions,episode,return,length")
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -760,6 +760,10 @@ where
         truncate_csv(&run_dir.join("eval.csv"), |f| {
             col(f, 1).is_some_and(|v| v <= n)
         })?;
+        let online = run_dir.join(crate::run::log::ONLINE_EVAL_CSV);
+        if online.exists() {
+            truncate_csv(&online, |f| col(f, 1).is_some_and(|v| v <= n))?;
+        }
     }
     let mut continued = meta.clone();
     continued.config = cfg.clone();
@@ -917,7 +921,7 @@ where
         *cfg.interactions_mut() = n;
     }
     if crate::parallel::process_rank() == 0 {
-        for f in ["metrics.csv", "eval.csv"] {
+        for f in ["metrics.csv", "eval.csv", crate::run::log::ONLINE_EVAL_CSV] {
             match std::fs::remove_file(run_dir.join(f)) {
                 Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
                     return Err(io_err(&run_dir.join(f), e));

@@ -75,6 +75,10 @@ impl RunReport {
     }
 }
 
+/// The file of the second policy's evaluations ([`RunWorker::evaluates_online`]), with
+/// `eval.csv`'s columns.
+pub(crate) const ONLINE_EVAL_CSV: &str = "eval_online.csv";
+
 /// A worker a run loop drives: its whole training state can be written into and read back from
 /// a checkpoint, and it acts without noise for evaluations.
 pub(crate) trait RunWorker {
@@ -92,6 +96,16 @@ pub(crate) trait RunWorker {
     fn load_state(&mut self, dir: &Path, files: &[FileEntry]) -> Result<(), AlgoError>;
     /// The noise-free action evaluations use.
     fn act_eval(&self, obs: &[f32]) -> Vec<f32>;
+    /// Whether a second policy (SAM's online actor beside its evaluated average) is evaluated
+    /// too, on the same episodes, into `eval_online.csv`.
+    fn evaluates_online(&self) -> bool {
+        false
+    }
+    /// That second policy's noise-free action (only called when
+    /// [`RunWorker::evaluates_online`]).
+    fn act_online(&self, obs: &[f32]) -> Vec<f32> {
+        self.act_eval(obs)
+    }
     /// Writes the evaluated policy and its observation normaliser into `run_dir`, the file
     /// names ending in `suffix` (`""` for the final policy, `"_best"` for the best one).
     fn save_policy(&self, run_dir: &Path, suffix: &str) -> Result<(), AlgoError>;
@@ -119,6 +133,8 @@ pub(crate) struct RunLog<'a, C> {
     /// `metrics.csv`, open on worker 0 only.
     pub metrics: Option<CsvLog>,
     eval_csv: Option<CsvLog>,
+    /// `eval_online.csv` (worker 0, when the worker evaluates a second policy).
+    online_csv: Option<CsvLog>,
     /// TensorBoard events (worker 0, when the config asks for them).
     tb: Option<crate::run::tensorboard::TbLog>,
     start: Instant,
@@ -162,6 +178,15 @@ impl<'a, C: RunConfig> RunLog<'a, C> {
         let lead = worker.rank() == 0;
         let (metrics, eval_csv) =
             crate::files::open_logs(run_dir, lead, resume.is_some(), plan.metrics_header)?;
+        let online_csv = if lead && worker.evaluates_online() {
+            Some(crate::files::open_eval_log(
+                run_dir,
+                ONLINE_EVAL_CSV,
+                resume.is_some(),
+            )?)
+        } else {
+            None
+        };
         let tb = if lead && plan.schedule.tensorboard {
             use crate::run::tensorboard::TbLog;
             let (header, step) = (plan.metrics_header, "interactions");
@@ -177,6 +202,7 @@ impl<'a, C: RunConfig> RunLog<'a, C> {
             lead,
             metrics,
             eval_csv,
+            online_csv,
             tb,
             start: Instant::now(),
             last_checkpoint: Instant::now(),
@@ -280,6 +306,18 @@ impl<'a, C: RunConfig> RunLog<'a, C> {
                 f.row(format_args!("{seed},{interactions},{k},{ret},{len}"))?;
             }
         }
+        // The second policy on the same episodes (the same env seed): a paired comparison.
+        if let Some(f) = self.online_csv.as_mut() {
+            let online = crate::run::eval_episodes(
+                eval.as_mut(),
+                &mut |o| worker.act_online(o),
+                self.plan.schedule.eval_episodes,
+                round_seed,
+            )?;
+            for (k, (ret, len)) in online.iter().enumerate() {
+                f.row(format_args!("{seed},{interactions},{k},{ret},{len}"))?;
+            }
+        }
         let mean = done.iter().map(|e| e.0).sum::<f64>() / done.len().max(1) as f64;
         if let Some(tb) = self.tb.as_mut() {
             let episodes: Vec<(f64, f64)> = done.iter().map(|e| (e.0, e.1 as f64)).collect();
@@ -332,9 +370,13 @@ impl<'a, C: RunConfig> RunLog<'a, C> {
     }
 
     fn flush(&mut self) -> Result<(), AlgoError> {
-        for f in [self.metrics.as_mut(), self.eval_csv.as_mut()]
-            .into_iter()
-            .flatten()
+        for f in [
+            self.metrics.as_mut(),
+            self.eval_csv.as_mut(),
+            self.online_csv.as_mut(),
+        ]
+        .into_iter()
+        .flatten()
         {
             f.flush()?;
         }

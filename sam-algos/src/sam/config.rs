@@ -171,6 +171,16 @@ pub struct SamConfig {
     pub disc_lr: f64,
     /// Polyak rate of the target networks (0.01).
     pub tau: f64,
+    /// Polyak rate of a slow average of the actor, `avg <- (1 - rate) avg + rate actor` after
+    /// every actor update, that is the run's policy: evaluations, `actor.mpk` and
+    /// `actor_best.mpk` use it (0: no average; the online actor is evaluated and saved, as in
+    /// the paper). Training is unchanged: the collectors explore with the online actor and the
+    /// targets bootstrap with the target actor, so a run with an average learns exactly as the
+    /// same seed without one. With the paper's 60 actor updates per 16 interactions, a rate of
+    /// `1e-4` averages over about 2 700 interactions: enough to smooth the single-evaluation
+    /// collapses of a policy that has reached the expert, at the cost of lagging a policy that
+    /// is still improving by about as much.
+    pub policy_average: f64,
     /// Discount (0.99).
     pub gamma: f32,
     /// Minibatch size (32).
@@ -305,6 +315,7 @@ impl Default for SamConfig {
             lr_schedule: LrSchedule::Constant,
             disc_lr: 3e-4,
             tau: 0.01,
+            policy_average: 0.0,
             gamma: 0.99,
             batch_size: 32,
             buffer_size: 100_000,
@@ -482,6 +493,13 @@ impl SamConfig {
         }
         if !(self.tau > 0.0 && self.tau <= 1.0) {
             return bad("tau", self.tau.to_string(), "a Polyak rate in (0, 1]");
+        }
+        if !(self.policy_average >= 0.0 && self.policy_average <= 1.0) {
+            return bad(
+                "policy_average",
+                self.policy_average.to_string(),
+                "a Polyak rate in [0, 1] (0: no average)",
+            );
         }
         if !(0.0..=1.0).contains(&self.gamma) {
             return bad("gamma", self.gamma.to_string(), "a discount in [0, 1]");

@@ -237,6 +237,8 @@ pub(crate) struct ActorCritic<B: AutodiffBackend, A: SamActor<B>, C: SamCritic<B
     pub(crate) actor: A,
     pub(crate) actor_target: A::InnerModule,
     pub(crate) acting: A::InnerModule,
+    /// The slow average of the actor that is evaluated and saved (`policy_average > 0`).
+    pub(crate) average: Option<A::InnerModule>,
     pub(crate) critic: C,
     pub(crate) critic_target: C::InnerModule,
     pub(crate) actor_opt: OptimizerAdaptor<Adam, A, B>,
@@ -358,6 +360,7 @@ where
             ac: ActorCritic {
                 actor_target: parts.actor.valid(),
                 acting: parts.actor.valid(),
+                average: (cfg.policy_average > 0.0).then(|| parts.actor.valid()),
                 critic_target: parts.critic.valid(),
                 actor: parts.actor,
                 critic: parts.critic,
@@ -417,6 +420,12 @@ where
         (&self.ac.acting, &self.obs_norm)
     }
 
+    /// The policy that is evaluated and saved: the slow average of the actor with
+    /// `policy_average > 0`, the noise-free online actor (the acting copy) otherwise.
+    pub fn evaluated_policy(&self) -> &A::InnerModule {
+        self.ac.average.as_ref().unwrap_or(&self.ac.acting)
+    }
+
     /// The online actor.
     pub fn actor(&self) -> &A {
         &self.ac.actor
@@ -446,14 +455,25 @@ where
         norm_obs(&self.cfg, &self.obs_norm, obs)
     }
 
-    /// The noise-free action (evaluation) at a task observation.
+    /// The noise-free action of the evaluated policy ([`SamLearner::evaluated_policy`]) at a
+    /// task observation.
     pub fn act_eval(&self, obs: &[f32]) -> Vec<f32> {
+        self.act_with(self.evaluated_policy(), obs)
+    }
+
+    /// The noise-free action of the online actor at a task observation (what
+    /// [`SamLearner::act_eval`] gives without `policy_average`).
+    pub fn act_online(&self, obs: &[f32]) -> Vec<f32> {
+        self.act_with(&self.ac.acting, obs)
+    }
+
+    fn act_with(&self, policy: &A::InnerModule, obs: &[f32]) -> Vec<f32> {
         let o = if self.cfg.absorbing_states {
             self.norm_obs(&crate::absorbing::widen(obs, obs.len()))
         } else {
             self.norm_obs(obs)
         };
-        values(self.ac.acting.act(tensor2(&o, self.obs_dim, &self.device)))
+        values(policy.act(tensor2(&o, self.obs_dim, &self.device)))
     }
 
     /// One iteration's interaction: every collector makes its `rollout_steps` env steps, then
@@ -522,7 +542,8 @@ where
 
     /// Behavioural cloning of the actor onto the expert actions (`bc_epochs` epochs of
     /// minibatch Adam on the squared error, batch 128), after the observation statistics absorb
-    /// the expert observations. The actor's target and acting copies are reset to the result.
+    /// the expert observations. The actor's target, acting and average copies are reset to the
+    /// result.
     /// Returns each epoch's mean loss.
     ///
     /// # Errors
@@ -554,6 +575,9 @@ where
         self.ac.actor = actor;
         self.ac.acting = self.ac.actor.valid();
         self.ac.actor_target = self.ac.actor.valid();
+        if self.ac.average.is_some() {
+            self.ac.average = Some(self.ac.actor.valid());
+        }
         Ok(losses)
     }
 
@@ -881,8 +905,10 @@ where
             self.group,
             self.device,
         );
-        // Polyak averaging of the targets; the acting copy follows the actor.
+        // Polyak averaging of the targets and of the evaluated average; the acting copy
+        // follows the actor.
         self.update_targets();
+        self.update_average();
         Ok(())
     }
 
@@ -1144,6 +1170,18 @@ where
         self.ac.critic_target =
             polyak_update::<B, C>(self.ac.critic_target.clone(), &self.ac.critic, tau);
         self.ac.acting = self.ac.actor.valid();
+    }
+
+    /// Moves the slow average of the actor (`policy_average > 0`) towards the actor just
+    /// updated.
+    fn update_average(&mut self) {
+        if let Some(avg) = self.ac.average.take() {
+            self.ac.average = Some(polyak_update::<B, A>(
+                avg,
+                &self.ac.actor,
+                self.cfg.policy_average,
+            ));
+        }
     }
 
     /// Critic outputs in return units.
@@ -1625,6 +1663,19 @@ mod tests {
 
     /// [`params_after`] with the budget's fraction `progress` spent (`set_progress`).
     fn params_after_at(c: &SamConfig, steps: usize, progress: f64) -> (Vec<f32>, Vec<f32>) {
+        let learner = learner_after(c, steps, progress);
+        (
+            flat_params(&learner.ac.actor),
+            flat_params(&learner.ac.critic),
+        )
+    }
+
+    /// A one-collector learner (twin-critic parts) after `steps` training steps.
+    fn learner_after(
+        c: &SamConfig,
+        steps: usize,
+        progress: f64,
+    ) -> SamLearner<B, Single, DeterministicActor<B>, TwinQ<B>> {
         let dev = Default::default();
         let space = sam_core::Env::action_space(&PointEnv::new()).clone();
         let nets = SamNetworks::<B>::new(2, &space, c, &dev);
@@ -1642,10 +1693,61 @@ mod tests {
         for _ in 0..steps {
             learner.train_step(&mut collectors).unwrap();
         }
-        (
-            flat_params(&learner.ac.actor),
-            flat_params(&learner.ac.critic),
-        )
+        learner
+    }
+
+    #[test]
+    fn the_policy_average_follows_the_actor_at_its_rate_and_leaves_training_unchanged() {
+        // One actor update per training step: the average after k steps is
+        // sum_i w_i * actor_i with the weights of an exponential moving average.
+        let c = SamConfig {
+            workers: 1,
+            g_steps: 1,
+            ..cfg()
+        };
+        let r = 0.25;
+        let avg = SamConfig {
+            policy_average: r,
+            ..c.clone()
+        };
+        let actors: Vec<Vec<f32>> = (0..3).map(|k| params_after(&c, k).0).collect();
+        let l = learner_after(&avg, 2, 0.0);
+        let got = flat_params(l.ac.average.as_ref().unwrap());
+        let rf = r as f32;
+        let want: Vec<f32> = (0..got.len())
+            .map(|j| {
+                let a1 = actors[0][j] * (1.0 - rf) + actors[1][j] * rf;
+                a1 * (1.0 - rf) + actors[2][j] * rf
+            })
+            .collect();
+        assert!(max_diff(&got, &want) < 1e-6, "{}", max_diff(&got, &want));
+        assert!(
+            max_diff(&got, &actors[2]) > 1e-4,
+            "the average lags the actor"
+        );
+        // Training is the run without an average, bit for bit.
+        assert_eq!(params_after(&avg, 2), params_after(&c, 2));
+        // The average is what is evaluated; without one, the online actor is.
+        let obs = [0.3f32, -0.2];
+        let eval = |p: &<DeterministicActor<B> as AutodiffModule<B>>::InnerModule| {
+            values(p.act(tensor2(&l.norm_obs(&obs), 2, &Default::default())))
+        };
+        assert_eq!(l.act_eval(&obs), eval(l.ac.average.as_ref().unwrap()));
+        assert_ne!(l.act_eval(&obs), eval(&l.ac.acting));
+        assert_eq!(l.act_online(&obs), eval(&l.ac.acting));
+        let plain = learner_after(&c, 2, 0.0);
+        assert!(plain.ac.average.is_none());
+        assert_eq!(plain.act_eval(&obs), eval(&plain.ac.acting));
+        // A rate outside [0, 1] is refused with the field's name.
+        for bad in [-0.1, 1.5, f64::NAN] {
+            let e = SamConfig {
+                policy_average: bad,
+                ..c.clone()
+            }
+            .validate()
+            .unwrap_err();
+            assert!(e.to_string().contains("policy_average"), "{e}");
+        }
     }
 
     #[test]

@@ -26,7 +26,10 @@ pub type SamReport = RunReport;
 /// `metrics.csv` (one row per iteration), `eval.csv` (`seed,interactions,episode,return,length`),
 /// `actor.{mpk,json}` and `obs_norm.json` (the final noise-free actor and its observation
 /// statistics), `actor_best.{mpk,json}` and `obs_norm_best.json` (the actor of the best mean
-/// evaluation; load either with [`crate::TrainedPolicy`]) and `checkpoints/`. `progress`
+/// evaluation; load either with [`crate::TrainedPolicy`]) and `checkpoints/`. With
+/// `policy_average > 0` the evaluated and saved actor is the slow average of the actor, and
+/// `eval_online.csv` (`eval.csv`'s columns, the same episodes) has the online actor's
+/// evaluations beside it. `progress`
 /// receives a [`Progress`] after every iteration.
 ///
 /// # Errors

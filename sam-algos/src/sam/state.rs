@@ -2,7 +2,8 @@
 //! owns, with their checkpoint files.
 //!
 //! Checkpoint layout (format 4): the learner's files once, written by learner thread 0
-//! (`learner-*.mpk` for the online and target networks and the three Adam states,
+//! (`learner-*.mpk` for the online and target networks and the three Adam states, and
+//! `learner-actor_average.mpk` for the evaluated average with `policy_average > 0`,
 //! `learner-state.msgpack` for normalisers, Pop-Art statistics, parameter noise and counters;
 //! `learner-disc*.mpk` only with the adversarial reward),
 //! and per collector `k` (global rank) `c{k}-state.msgpack` (replay memory with priorities, OU
@@ -79,9 +80,17 @@ impl<B: AutodiffBackend, G: AllReduce, C: SamCritic<B>> crate::run::RunWorker
         self.learner.act_eval(obs)
     }
 
+    fn evaluates_online(&self) -> bool {
+        self.learner.ac.average.is_some()
+    }
+
+    fn act_online(&self, obs: &[f32]) -> Vec<f32> {
+        self.learner.act_online(obs)
+    }
+
     fn save_policy(&self, run_dir: &Path, suffix: &str) -> Result<(), AlgoError> {
         let l = &self.learner;
-        let actor = &l.ac.acting;
+        let actor = l.evaluated_policy();
         let bounds = |sign: f32| -> Vec<f32> {
             actor
                 .mid
@@ -134,6 +143,9 @@ impl<B: AutodiffBackend, G: AllReduce, C: SamCritic<B>> crate::run::RunWorker
                 "learner-critic_target.mpk",
                 &module_bytes(&l.ac.critic_target)?,
             )?;
+            if let Some(avg) = &l.ac.average {
+                write_file(dir, "learner-actor_average.mpk", &module_bytes(avg)?)?;
+            }
             write_file(
                 dir,
                 "learner-actor_opt.mpk",
@@ -207,6 +219,10 @@ impl<B: AutodiffBackend, G: AllReduce, C: SamCritic<B>> crate::run::RunWorker
         l.ac.actor_target = module_from_bytes(l.ac.actor_target.clone(), b, &p, &d)?;
         let (b, p) = file("learner-critic_target.mpk".into())?;
         l.ac.critic_target = module_from_bytes(l.ac.critic_target.clone(), b, &p, &d)?;
+        if let Some(avg) = &l.ac.average {
+            let (b, p) = file("learner-actor_average.mpk".into())?;
+            l.ac.average = Some(module_from_bytes(avg.clone(), b, &p, &d)?);
+        }
         let (b, p) = file("learner-actor_opt.mpk".into())?;
         l.ac.actor_opt =
             optim_from_bytes::<B, DeterministicActor<B>, _>(l.ac.actor_opt.clone(), b, &p, &d)?;
