@@ -22,6 +22,10 @@
 //! own folder, e.g.
 //! `--algos sam --sam-config nstep1.toml --out runs/ablation-nstep1` with `nstep = 1` in the
 //! file; `--example plot` then draws the folders side by side.
+//!
+//! A SAM run with a slow average of its actor as the evaluated policy (`policy_average` in the
+//! config) gives two rows, `sam` (its online actor, `eval_online.csv`: the run without the
+//! average) and `sam-avg` (the average, `eval.csv`), evaluated on the same episodes.
 
 #[path = "common/alloc.rs"]
 mod alloc;
@@ -162,6 +166,11 @@ fn make_env(id: &str) -> Result<Box<dyn sam::core::Env>, AlgoError> {
     })?;
     Ok(Box::new(env))
 }
+
+/// The online actor's evaluations of a SAM run with a policy average.
+const ONLINE_EVALS: &str = "eval_online.csv";
+/// The summary's name for the average's evaluations of such a run.
+const AVERAGED: &str = "sam-avg";
 
 fn complete(dir: &Path) -> bool {
     dir.join("run.json").is_file()
@@ -375,11 +384,25 @@ fn main() -> Result<(), Failure> {
             });
         }
     });
-    let runs: Vec<RunData> = jobs
-        .iter()
-        .filter(|j| complete(&j.dir))
-        .map(|j| RunData::load(&j.dir))
-        .collect::<Result<_, _>>()?;
+    // A SAM run with a policy average (`policy_average > 0`) gives two rows: `sam` from its
+    // online actor's evaluations (`eval_online.csv`: the run its training is, without the
+    // average) and `sam-avg` from the average's (`eval.csv`), the same episodes.
+    let mut runs: Vec<RunData> = Vec::new();
+    for j in jobs.iter().filter(|j| complete(&j.dir)) {
+        if j.algo == "sam" && j.dir.join(ONLINE_EVALS).is_file() {
+            runs.push(RunData::load_evals(&j.dir, ONLINE_EVALS)?);
+            let mut avg = RunData::load(&j.dir)?;
+            avg.info.algorithm = AVERAGED.into();
+            runs.push(avg);
+        } else {
+            runs.push(RunData::load(&j.dir)?);
+        }
+    }
+    let mut algos = args.algos.clone();
+    if runs.iter().any(|r| r.info.algorithm == AVERAGED) {
+        let at = algos.iter().position(|a| a == "sam").map_or(0, |k| k + 1);
+        algos.insert(at, AVERAGED.into());
+    }
     let command = format!(
         "cargo run --release --example benchmark -- {}",
         std::env::args().skip(1).collect::<Vec<_>>().join(" ")
@@ -401,7 +424,7 @@ fn main() -> Result<(), Failure> {
         let random = sam::envs::make(env)
             .ok()
             .and_then(|e| e.spec().random_return);
-        for algo in &args.algos {
+        for algo in &algos {
             let mine: Vec<&RunData> = runs
                 .iter()
                 .filter(|r| &r.info.env == env && &r.info.algorithm == algo)

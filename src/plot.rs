@@ -102,11 +102,21 @@ impl RunData {
     /// [`PlotError::Run`] without a readable `run.json`, [`PlotError::Io`] /
     /// [`PlotError::Format`] for `eval.csv`.
     pub fn load(dir: &Path) -> Result<Self, PlotError> {
+        Self::load_evals(dir, "eval.csv")
+    }
+
+    /// Reads `run.json` and the evaluation log `file` (with `eval.csv`'s columns) of a run
+    /// directory: e.g. `eval_online.csv`, the online actor's evaluations of a SAM run whose
+    /// evaluated policy is a slow average (`policy_average`).
+    ///
+    /// # Errors
+    /// As [`RunData::load`], for `file`.
+    pub fn load_evals(dir: &Path, file: &str) -> Result<Self, PlotError> {
         let info = RunInfo::load(dir).map_err(|e| PlotError::Run {
             path: dir.display().to_string(),
             message: e.to_string(),
         })?;
-        let path = dir.join("eval.csv");
+        let path = dir.join(file);
         let text = std::fs::read_to_string(&path).map_err(|e| PlotError::Io {
             path: path.display().to_string(),
             message: e.to_string(),
@@ -269,10 +279,12 @@ impl Default for PlotOptions {
     }
 }
 
-/// The colour of an algorithm: SAM blue, GAIL green (TRPO darker, PPO lighter), BC orange.
+/// The colour of an algorithm: SAM blue (its policy average, `sam-avg`, dark blue), GAIL green
+/// (TRPO darker, PPO lighter), BC orange.
 pub fn algorithm_color(algorithm: &str) -> RGBColor {
     match algorithm {
         "sam" => RGBColor(31, 119, 180),
+        "sam-avg" => RGBColor(20, 40, 120),
         "gail-trpo" => RGBColor(0, 128, 0),
         "gail-ppo" => RGBColor(120, 200, 60),
         "bc" => RGBColor(255, 127, 14),
@@ -370,6 +382,7 @@ fn std(v: &[f64]) -> f64 {
 fn label(algorithm: &str) -> String {
     match algorithm {
         "sam" => "SAM".into(),
+        "sam-avg" => "SAM, policy average".into(),
         "gail-trpo" => "GAIL (TRPO)".into(),
         "gail-ppo" => "GAIL (PPO)".into(),
         "bc" => "BC (no interactions)".into(),

@@ -137,3 +137,39 @@ fn bad_inputs_give_clear_errors() {
     assert!(matches!(RunData::load(&d), Err(PlotError::Run { .. })));
     std::fs::remove_dir_all(root).ok();
 }
+
+/// A SAM run with a policy average: `load_evals` reads its online actor's `eval_online.csv`,
+/// and a `sam-avg` series is drawn dark blue with its own label beside SAM's.
+#[test]
+fn the_online_evaluations_of_an_averaged_run_load_and_plot_beside_the_average() {
+    let root = tmp("avg");
+    let d = fake_run(
+        &root,
+        "sam",
+        "Hopper-v5",
+        0,
+        &[(1000, 500.0), (2000, 3000.0)],
+    );
+    std::fs::write(
+        d.join("eval_online.csv"),
+        "seed,interactions,episode,return,length\n0,1000,0,400,50\n0,2000,0,1200,90\n",
+    )
+    .unwrap();
+    let online = RunData::load_evals(&d, "eval_online.csv").unwrap();
+    assert_eq!(online.curve(), vec![(1000, 400.0), (2000, 1200.0)]);
+    assert_eq!(online.info.algorithm, "sam");
+    let mut avg = RunData::load(&d).unwrap();
+    assert_eq!(avg.curve(), vec![(1000, 501.0), (2000, 3001.0)]);
+    avg.info.algorithm = "sam-avg".into();
+    let svg = root.join("avg.svg");
+    plot_task(&[online, avg], &svg, &PlotOptions::default()).unwrap();
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.contains("SAM, policy average x 1 seed"), "labelled");
+    assert!(text.contains("#142878"), "dark blue");
+    assert!(text.contains("#1F77B4"), "SAM blue beside it");
+    assert!(matches!(
+        RunData::load_evals(&d, "missing.csv"),
+        Err(PlotError::Io { .. })
+    ));
+    std::fs::remove_dir_all(root).ok();
+}
