@@ -245,20 +245,27 @@ pub(crate) fn open_logs(
     }
     let open = |name: &str, header: &str| {
         if resuming {
-            let path = run_dir.join(name);
-            let file = std::fs::OpenOptions::new()
-                .append(true)
-                .open(&path)
-                .map_err(|e| io_err(&path, e))?;
-            Ok(CsvLog { path, file })
+            open_append(run_dir.join(name))
         } else {
             create_csv(run_dir, name, header)
         }
     };
     Ok((
         Some(open("metrics.csv", metrics_header)?),
-        Some(open("eval.csv", "seed,interactions,episode,return,length")?),
+        Some(open("eval.csv", EVAL_HEADER)?),
     ))
+}
+
+/// The columns of `eval.csv` and of every log of its kind.
+pub(crate) const EVAL_HEADER: &str = "seed,interactions,episode,return,length";
+
+/// An existing CSV log opened for appending.
+fn open_append(path: PathBuf) -> Result<CsvLog, AlgoError> {
+    let file = std::fs::OpenOptions::new()
+        .append(true)
+        .open(&path)
+        .map_err(|e| io_err(&path, e))?;
+    Ok(CsvLog { path, file })
 }
 
 /// An extra evaluation log of `eval.csv`'s columns (worker 0): created with its header for a
@@ -270,13 +277,9 @@ pub(crate) fn open_eval_log(
 ) -> Result<CsvLog, AlgoError> {
     let path = run_dir.join(name);
     if resuming && path.exists() {
-        let file = std::fs::OpenOptions::new()
-            .append(true)
-            .open(&path)
-            .map_err(|e| io_err(&path, e))?;
-        Ok(CsvLog { path, file })
+        open_append(path)
     } else {
-        create_csv(run_dir, name, "seed,interactions,episode,return,length")
+        create_csv(run_dir, name, EVAL_HEADER)
     }
 }
 

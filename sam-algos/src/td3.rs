@@ -426,7 +426,7 @@ pub fn train_td3<B: AutodiffBackend, E: Env + ?Sized, F: Env + ?Sized>(
     let mut metrics = open("metrics.csv", HEADER)?;
     let mut tb =
         crate::run::tensorboard::TbLog::create_if(cfg.tensorboard, run_dir, HEADER, "steps")?;
-    let mut eval_csv = open("eval.csv", "seed,interactions,episode,return,length")?;
+    let mut eval_csv = open("eval.csv", crate::files::EVAL_HEADER)?;
     let mut rng = StdRng::seed_from_u64(cfg.seed.wrapping_add(2));
     let start = Instant::now();
     let mut obs = env.reset(Some(cfg.seed))?;

@@ -302,9 +302,7 @@ impl<'a, C: RunConfig> RunLog<'a, C> {
             round_seed,
         )?;
         if let Some(f) = self.eval_csv.as_mut() {
-            for (k, (ret, len)) in done.iter().enumerate() {
-                f.row(format_args!("{seed},{interactions},{k},{ret},{len}"))?;
-            }
+            eval_rows(f, seed, interactions, &done)?;
         }
         // The second policy on the same episodes (the same env seed): a paired comparison.
         if let Some(f) = self.online_csv.as_mut() {
@@ -314,9 +312,7 @@ impl<'a, C: RunConfig> RunLog<'a, C> {
                 self.plan.schedule.eval_episodes,
                 round_seed,
             )?;
-            for (k, (ret, len)) in online.iter().enumerate() {
-                f.row(format_args!("{seed},{interactions},{k},{ret},{len}"))?;
-            }
+            eval_rows(f, seed, interactions, &online)?;
         }
         let mean = done.iter().map(|e| e.0).sum::<f64>() / done.len().max(1) as f64;
         if let Some(tb) = self.tb.as_mut() {
@@ -444,4 +440,17 @@ impl<'a, C: RunConfig> RunLog<'a, C> {
             }
         })
     }
+}
+
+/// One `eval.csv`-style row per episode `(return, length)` of an evaluation round.
+fn eval_rows(
+    f: &mut CsvLog,
+    seed: u64,
+    interactions: usize,
+    episodes: &[(f64, usize)],
+) -> Result<(), AlgoError> {
+    for (k, (ret, len)) in episodes.iter().enumerate() {
+        f.row(format_args!("{seed},{interactions},{k},{ret},{len}"))?;
+    }
+    Ok(())
 }
