@@ -9,7 +9,8 @@ use burn::tensor::Tensor;
 use rand::{Rng, SeedableRng, rngs::StdRng};
 use sam_algos::adversarial::RewardSource;
 use sam_algos::gail::trpo::{
-    backtracking_line_search, conjugate_gradient, fisher_vector_product, trust_region_step,
+    FisherPoint, backtracking_line_search, conjugate_gradient, fisher_vector_product,
+    trust_region_step,
 };
 use sam_algos::gail::{GailWorker, PolicyOptimizer};
 use sam_algos::nn::{Activation, GaussianPolicy, MlpConfig, tensor2, values};
@@ -94,6 +95,55 @@ fn fisher_vector_products_match_a_dense_fisher_matrix() {
                 (got - want).abs() <= 1e-5 * (1.0 + want.abs()),
                 "trial {trial} row {a}: {got} vs {want}"
             );
+        }
+    }
+}
+
+/// The kept-point products of a TRPO step against the plain ones, bit for bit: tanh (the GAIL
+/// policy's), identity (linear) and a tanh output layer, two hidden layers, 64 observations,
+/// several vectors; leaky ReLU has no kept form and must take the plain path (same values).
+#[test]
+fn fisher_point_products_equal_the_plain_products_bit_for_bit() {
+    let mut rng = StdRng::seed_from_u64(11);
+    let cases = [
+        (Activation::Tanh, Activation::Identity, true),
+        (Activation::Identity, Activation::Identity, true),
+        (Activation::Tanh, Activation::Tanh, true),
+        (Activation::LeakyRelu(0.2), Activation::Identity, false),
+    ];
+    for (hidden, output, kept) in cases {
+        let cfg = GaussianPolicy::<B>::config(3, 2, &[8, 6], hidden)
+            .with_output_activation(output)
+            .with_output_init(Some(sam_algos::nn::Init::Orthogonal(1.0)));
+        let policy = GaussianPolicy::<B>::with_rng(&cfg, -0.2, &Default::default(), &mut rng);
+        let obs = (0..64 * 3)
+            .map(|_| rng.random_range(-2.0..2.0))
+            .collect::<Vec<f32>>();
+        let x = tensor2::<I>(&obs, 3, &Default::default());
+        assert_eq!(
+            policy.valid().net.point(x.clone()).is_some(),
+            kept,
+            "{hidden:?}"
+        );
+        let fisher = FisherPoint::new(&policy, x.clone());
+        let p = ParamLayout::of(&policy).len();
+        for trial in 0..4 {
+            let v: Vec<f32> = (0..p).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let want = fisher_vector_product(&policy, x.clone(), &v, 0.1);
+            let got = fisher.product(&policy, &v, 0.1);
+            let bits = |f: &[f32]| f.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(
+                bits(&got),
+                bits(&want),
+                "{hidden:?}/{output:?} trial {trial}"
+            );
+            assert!(want.iter().any(|x| x.abs() > 1e-3), "a non-trivial product");
+        }
+        // The linearised forward pass outputs exactly the forward pass.
+        if let Some(point) = policy.valid().net.point(x.clone()) {
+            let a = values(policy.net.forward(Tensor::from_inner(x.clone())));
+            let b = values(policy.net.forward_at(Tensor::from_inner(x.clone()), &point));
+            assert_eq!(a, b);
         }
     }
 }

@@ -38,8 +38,67 @@ pub fn fisher_vector_product<B: AutodiffBackend>(
     let (_, jv) = inner.net.jvp(obs.clone(), &layout, v);
     let inv_var = (inner.log_std.val() * (-2.0)).exp().unsqueeze_dim::<2>(0);
     let weighted = jv * inv_var / n as f64;
-    // J^T (M J v) = d/dtheta sum(mu(theta) * stop_gradient(M J v)).
     let mean = policy.net.forward(Tensor::from_inner(obs));
+    finish_product(policy, &layout, mean, weighted, v, damping)
+}
+
+/// [`fisher_vector_product`] at one point for many vectors: `policy` and `obs` are fixed for
+/// a whole TRPO step (its conjugate gradient and the step's `F s`), so the mean network's
+/// forward pass is kept once ([`Mlp::point`](crate::nn::Mlp::point)) and every product reuses
+/// it, without evaluating an activation. The products equal [`fisher_vector_product`]'s bit for
+/// bit (networks that [`Mlp::point`](crate::nn::Mlp::point) does not cover take its path).
+#[derive(Debug)]
+pub struct FisherPoint<B: AutodiffBackend> {
+    obs: Tensor<B::InnerBackend, 2>,
+    layout: ParamLayout,
+    inv_var: Tensor<B::InnerBackend, 2>,
+    point: Option<crate::nn::MlpPoint<B::InnerBackend>>,
+}
+
+impl<B: AutodiffBackend> FisherPoint<B> {
+    /// The point of `policy` at the observations `obs` (already normalised).
+    ///
+    /// # Shapes
+    /// - `obs`: `[batch, obs_dim]`
+    pub fn new(policy: &GaussianPolicy<B>, obs: Tensor<B::InnerBackend, 2>) -> Self {
+        let inner = policy.valid();
+        Self {
+            layout: ParamLayout::of(policy),
+            inv_var: (inner.log_std.val() * (-2.0)).exp().unsqueeze_dim::<2>(0),
+            point: inner.net.point(obs.clone()),
+            obs,
+        }
+    }
+
+    /// `(F + damping I) v` at this point; `policy` must be the one the point was taken of, with
+    /// the same parameters.
+    ///
+    /// # Shapes
+    /// - `v`: `[ParamLayout::of(policy).len()]`
+    pub fn product(&self, policy: &GaussianPolicy<B>, v: &[f32], damping: f64) -> Vec<f32> {
+        let Some(point) = &self.point else {
+            return fisher_vector_product(policy, self.obs.clone(), v, damping);
+        };
+        let n = self.obs.dims()[0].max(1);
+        let jv = policy.valid().net.jvp_at(point, &self.layout, v);
+        let weighted = jv * self.inv_var.clone() / n as f64;
+        let mean = policy
+            .net
+            .forward_at(Tensor::from_inner(self.obs.clone()), point);
+        finish_product(policy, &self.layout, mean, weighted, v, damping)
+    }
+}
+
+/// `J^T (M J v)` by one backward pass through `mean`, plus the log-std block and damping.
+fn finish_product<B: AutodiffBackend>(
+    policy: &GaussianPolicy<B>,
+    layout: &ParamLayout,
+    mean: Tensor<B, 2>,
+    weighted: Tensor<B::InnerBackend, 2>,
+    v: &[f32],
+    damping: f64,
+) -> Vec<f32> {
+    // J^T (M J v) = d/dtheta sum(mu(theta) * stop_gradient(M J v)).
     let surrogate = (mean * Tensor::from_inner(weighted)).sum();
     let grads = GradientsParams::from_grads(surrogate.backward(), policy);
     let mut out = FlatGrads::from_grads::<B, _>(policy, &grads).values;

@@ -5,8 +5,7 @@ use super::config::{GailConfig, PolicyOptimizer};
 use crate::AlgoError;
 use crate::adversarial::{DiscStats, Discriminator, RewardLearner, RewardSource, StandardReward};
 use crate::gail::trpo::{
-    LineSearch, backtracking_line_search, conjugate_gradient, fisher_vector_product,
-    trust_region_step,
+    FisherPoint, LineSearch, backtracking_line_search, conjugate_gradient, trust_region_step,
 };
 use crate::nn::Activation;
 use crate::nn::{GaussianPolicy, ValueNet};
@@ -622,13 +621,15 @@ where
         self.group.mean(&mut g);
         check_finite("policy gradient", &g, self.updates)?;
         let damping = self.cfg.cg_damping;
+        // Every product of this step is at the same parameters and observations.
+        let fisher = FisherPoint::new(&self.policy, x.clone());
         let fvp = |v: &[f32]| {
-            let mut fv = fisher_vector_product(&self.policy, x.clone(), v, damping);
+            let mut fv = fisher.product(&self.policy, v, damping);
             self.group.mean(&mut fv);
             fv
         };
         let s = conjugate_gradient(fvp, &g, self.cfg.cg_iters, 1e-10);
-        let mut fs = fisher_vector_product(&self.policy, x.clone(), &s, damping);
+        let mut fs = fisher.product(&self.policy, &s, damping);
         self.group.mean(&mut fs);
         let (step, _expected) = trust_region_step(&s, &fs, &g, self.cfg.max_kl);
         let theta = flat_params(&self.acting);

@@ -3,6 +3,7 @@
 use burn::config::Config;
 use burn::module::{Module, Param, ParamId};
 use burn::nn::{Initializer, LayerNorm, LayerNormConfig, Linear, LinearConfig};
+use burn::tensor::backend::AutodiffBackend;
 use burn::tensor::{Tensor, TensorData, activation, backend::Backend};
 use rand::Rng;
 use rand_distr::StandardNormal;
@@ -435,19 +436,6 @@ impl<B: Backend> Mlp<B> {
         v: &[f32],
     ) -> (Tensor<B, 2>, Tensor<B, 2>) {
         let device = x.device();
-        let tangent_affine = |layer: &Linear<B>, h: Tensor<B, 2>, dh: Option<Tensor<B, 2>>| {
-            let [i, o] = layer.weight.val().dims();
-            let dw: Tensor<B, 2> = layout.tensor(layer.weight.id, v, [i, o], &device);
-            let mut dz = h.matmul(dw);
-            if let Some(dh) = dh {
-                dz = dz + dh.matmul(layer.weight.val());
-            }
-            if let Some(b) = &layer.bias {
-                let db: Tensor<B, 1> = layout.tensor(b.id, v, [o], &device);
-                dz = dz + db.unsqueeze_dim(0);
-            }
-            dz
-        };
         // The primal values exactly as `forward` computes them; the tangents from the
         // decomposed layer norm.
         let inference = !B::ad_enabled(&device);
@@ -455,7 +443,7 @@ impl<B: Backend> Mlp<B> {
         let mut dh: Option<Tensor<B, 2>> = None;
         for k in 0..self.depth() {
             let layer = &self.layers[k];
-            let dz = tangent_affine(layer, h.clone(), dh.take());
+            let dz = tangent_affine(layer, h.clone(), dh.take(), layout, v);
             let z = Self::affine(layer, h);
             let mut a = self.activate(z.clone(), inference);
             let mut da = self.activation.derivative(z) * dz;
@@ -482,12 +470,149 @@ impl<B: Backend> Mlp<B> {
             dh = Some(da);
         }
         let out = &self.layers[self.depth()];
-        let dz = tangent_affine(out, h.clone(), dh);
+        let dz = tangent_affine(out, h.clone(), dh, layout, v);
         let z = Self::affine(out, h);
         let dy = self.output_activation.derivative(z.clone()) * dz;
         (self.output_activation.apply(z), dy)
     }
 
+    /// The forward pass at `x`, kept for many Jacobian products at the same parameters and
+    /// input (TRPO's conjugate gradient takes ~10 Fisher-vector products at one point): every
+    /// layer's input, pre-activation, activation and slope `f'(z)`, computed once. `None`
+    /// for networks with layer norms or activations other than tanh and identity, whose
+    /// products [`jvp`](Self::jvp) and the plain backward pass compute as before. With a
+    /// point, [`jvp_at`](Self::jvp_at) and [`Mlp::forward_at`] give bit for bit the values of
+    /// `jvp` and of the backward pass through `forward`, without evaluating an activation
+    /// (tanh is most of TRPO's time otherwise: burn evaluates it once in the forward pass and
+    /// once more in its backward pass).
+    ///
+    /// # Shapes
+    /// - `x`: `[batch, input]`
+    pub fn point(&self, x: Tensor<B, 2>) -> Option<MlpPoint<B>> {
+        let cached = |a: Activation| matches!(a, Activation::Tanh | Activation::Identity);
+        if !self.norms.is_empty() || !cached(self.activation) || !cached(self.output_activation) {
+            return None;
+        }
+        let inference = !B::ad_enabled(&x.device());
+        let mut point = MlpPoint {
+            inputs: vec![x],
+            pre: Vec::new(),
+            slopes: Vec::new(),
+        };
+        for k in 0..=self.depth() {
+            let f = if k < self.depth() {
+                self.activation
+            } else {
+                self.output_activation
+            };
+            let z = Self::affine(&self.layers[k], point.inputs[k].clone());
+            let (a, slope) = match f {
+                // `derivative` of tanh, from the activation `forward` computes: 1 - t t.
+                Activation::Tanh => {
+                    let t = if k < self.depth() {
+                        self.activate(z.clone(), inference)
+                    } else {
+                        f.apply(z.clone())
+                    };
+                    (t.clone(), Some(t.clone().mul(t).neg().add_scalar(1.0)))
+                }
+                _ => (z.clone(), None),
+            };
+            point.pre.push(z);
+            point.slopes.push(slope);
+            point.inputs.push(a);
+        }
+        Some(point)
+    }
+
+    /// The directional derivative `J v` of [`jvp`](Self::jvp) at a [`point`](Self::point) of
+    /// this network (same parameters): the same tensor, bit for bit, from the kept primal
+    /// values.
+    ///
+    /// # Shapes
+    /// - result `[batch, output]`
+    pub fn jvp_at(
+        &self,
+        point: &MlpPoint<B>,
+        layout: &crate::optim::ParamLayout,
+        v: &[f32],
+    ) -> Tensor<B, 2> {
+        let mut dh: Option<Tensor<B, 2>> = None;
+        for (k, layer) in self.layers.iter().enumerate() {
+            let dz = tangent_affine(layer, point.inputs[k].clone(), dh.take(), layout, v);
+            dh = Some(match &point.slopes[k] {
+                Some(slope) => slope.clone() * dz,
+                // Identity: `derivative` is ones, and 1 * dz is dz.
+                None => dz,
+            });
+        }
+        dh.expect("an Mlp has an output layer")
+    }
+}
+
+/// A forward pass of an [`Mlp`] at fixed parameters and input, from [`Mlp::point`]: the
+/// primal values that Jacobian products at that point reuse.
+#[derive(Debug, Clone)]
+pub struct MlpPoint<B: Backend> {
+    /// The input of every layer: `x`, then each hidden layer's activation, then the output.
+    inputs: Vec<Tensor<B, 2>>,
+    /// Every layer's pre-activation `z = h W + b`.
+    pre: Vec<Tensor<B, 2>>,
+    /// Every layer's `f'(z)` for tanh; `None` for identity.
+    slopes: Vec<Option<Tensor<B, 2>>>,
+}
+
+impl<B: AutodiffBackend> Mlp<B> {
+    /// [`forward`](Self::forward) with autodiff, its activations replaced by their
+    /// linearisation at `point` (a [`point`](Self::point) of [`valid`](burn::module::AutodiffModule::valid)
+    /// of this network at the same `x`): `f(z) = f(z0) + f'(z0) (z - z0)`. `z - z0` is exactly
+    /// zero (the same operations on the same values), so the output equals `forward`'s, and the
+    /// backward pass multiplies by the kept `f'(z0)` where tanh's would evaluate tanh again:
+    /// the parameters' gradients are bit for bit those through `forward`.
+    ///
+    /// # Shapes
+    /// - `x`: `[batch, input]`; output `[batch, output]`
+    pub fn forward_at(&self, x: Tensor<B, 2>, point: &MlpPoint<B::InnerBackend>) -> Tensor<B, 2> {
+        let mut h = x;
+        for (k, layer) in self.layers.iter().enumerate() {
+            let z = Self::affine(layer, h);
+            h = match &point.slopes[k] {
+                Some(slope) => {
+                    let delta = z - Tensor::from_inner(point.pre[k].clone());
+                    Tensor::from_inner(point.inputs[k + 1].clone())
+                        + delta * Tensor::from_inner(slope.clone())
+                }
+                None => z,
+            };
+        }
+        h
+    }
+}
+
+/// `dz = h dW + dh W + db`: the tangent of `z = h W + b` for the parameter tangent laid out in
+/// `v` (parameters `layout` does not list get zero) and the input's tangent `dh` (none: zero).
+fn tangent_affine<B: Backend>(
+    layer: &Linear<B>,
+    h: Tensor<B, 2>,
+    dh: Option<Tensor<B, 2>>,
+    layout: &crate::optim::ParamLayout,
+    v: &[f32],
+) -> Tensor<B, 2> {
+    let device = h.device();
+    let [i, o] = layer.weight.val().dims();
+    let dw: Tensor<B, 2> = layout.tensor(layer.weight.id, v, [i, o], &device);
+    let mut dz = h.matmul(dw);
+    if let Some(dh) = dh {
+        dz = dz + dh.matmul(layer.weight.val());
+    }
+    if let Some(b) = &layer.bias {
+        let db: Tensor<B, 1> = layout.tensor(b.id, v, [o], &device);
+        dz = dz + db.unsqueeze_dim(0);
+    }
+    dz
+}
+
+impl<B: Backend> Mlp<B> {
     /// `0.5 * sum of squares` of the hidden layers' weight matrices (not biases, not the output
     /// layer, not layer norms). Add `weight_decay * mlp.hidden_weight_l2()` to a loss for
     /// TensorFlow-style L2 regularisation restricted to hidden weights, as SAM's critic: its

@@ -122,4 +122,4 @@ pub use actor_critic::{
     ActorSpec, DeterministicActor, QNetwork, TwinQ, load_actor, save_actor, tensor2, values,
 };
 pub use gaussian::{GaussianPolicy, PolicySpec, ValueNet, load_policy, save_policy};
-pub use mlp::{Activation, Init, LAYER_NORM_EPS, Mlp, MlpConfig, MlpTrace, perturb_mlp};
+pub use mlp::{Activation, Init, LAYER_NORM_EPS, Mlp, MlpConfig, MlpPoint, MlpTrace, perturb_mlp};
