@@ -222,7 +222,7 @@ fn act_norm_autodiff<I: Backend>(
 }
 
 /// `t` as a `U` when it is one (the backend type parameters are equal).
-fn cast<T: 'static, U: 'static>(t: T) -> Option<U> {
+pub(super) fn cast<T: 'static, U: 'static>(t: T) -> Option<U> {
     (Box::new(t) as Box<dyn Any>)
         .downcast::<U>()
         .ok()

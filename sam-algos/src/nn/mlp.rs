@@ -28,7 +28,8 @@ impl Activation {
     pub fn apply<B: Backend, const D: usize>(self, x: Tensor<B, D>) -> Tensor<B, D> {
         match self {
             Self::Identity => x,
-            Self::Tanh => activation::tanh(x),
+            // burn's tanh, with the output kept for the backward pass (`nn/tanh.rs`).
+            Self::Tanh => super::tanh::tanh(x),
             Self::Relu => activation::relu(x),
             // Through relu: 1.2-1.55x faster than burn's leaky_relu (a comparison + mask_where).
             Self::LeakyRelu(s) => activation::relu(x.clone()) * (1.0 - s) + x * s,

@@ -29,6 +29,7 @@ mod actor_critic;
 pub mod fused;
 mod gaussian;
 mod mlp;
+mod tanh;
 
 /// Loads a network record (burn's named MessagePack, full precision: what [`save_actor`],
 /// [`save_policy`] and checkpoints write) into a module of the architecture of `m`: the bytes
