@@ -8,6 +8,12 @@
 # root's run of the same algorithm, task and seed), the runner summarises them with
 # `--summary-only` (no run is started), and summary.csv, summary.md and the PNG figures are
 # copied to OUT (e.g. docs/results). Run from the repository root.
+#
+# Rows are merged into OUT's summary.csv and summary.md: a task x algorithm row of these runs
+# replaces the same row there, every other row stays (rows of runs summarised earlier whose
+# run directories are gone; `tools/keep_runs.sh` keeps what a summary needs in the repository).
+# Per-task figures are replaced for the tasks these runs cover; all-tasks.png only when they
+# cover all five.
 set -euo pipefail
 out=$1
 shift
@@ -31,13 +37,58 @@ cargo run --release --example benchmark -- \
   --envs InvertedPendulum-v5,InvertedDoublePendulum-v5,Reacher-v5,Hopper-v5,Walker2d-v5 \
   --algos sam,gail-trpo,gail-ppo,bc --seeds 5 --summary-only --out "$tmp"
 mkdir -p "$out/figures"
-cp "$tmp/summary.csv" "$out/"
 # The runner names its own command and the temporary folder; name this script's instead.
-{
-  echo "Produced by \`tools/grid_summary.sh $out $*\` (working directory: the repository root): the runner's" \
-    "\`--summary-only\` over the complete runs of those folders. Scores are normalised:" \
-    "(R - R_random) / (R_expert - R_random)."
-  tail -n +2 "$tmp/summary.md"
-} > "$out/summary.md"
-cp "$tmp"/figures/*.png "$out/figures/"
-echo "wrote $out/summary.csv, $out/summary.md and $out/figures/"
+note="Produced by \`tools/grid_summary.sh $out $*\` (working directory: the repository root) and earlier runs of it: the runner's \`--summary-only\` over the complete runs of those folders, merged into the rows already here. Scores are normalised: (R - R_random) / (R_expert - R_random)."
+python3 - "$tmp" "$out" "$note" <<'PY'
+import csv, io, os, sys
+tmp, out, note = sys.argv[1:4]
+envs = ["InvertedPendulum-v5", "InvertedDoublePendulum-v5", "Reacher-v5", "Hopper-v5", "Walker2d-v5"]
+algos = ["sam", "sam-avg", "gail-trpo", "gail-ppo", "bc"]
+def order(key):
+    env, algo = key
+    return (envs.index(env) if env in envs else len(envs), algos.index(algo) if algo in algos else len(algos), key)
+# summary.csv: one row per (env, algorithm).
+def read_csv(path):
+    if not os.path.isfile(path):
+        return None, {}
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    return rows[0], {(r[0], r[1]): r for r in rows[1:] if r and r[2] != "0"}
+header, new = read_csv(os.path.join(tmp, "summary.csv"))
+old_header, old = read_csv(os.path.join(out, "summary.csv"))
+if old_header is not None and old_header != header:
+    sys.exit(f"{out}/summary.csv has other columns than the runner's: merge by hand")
+rows = {**old, **new}
+buf = io.StringIO()
+w = csv.writer(buf, lineterminator="\n")
+w.writerow(header)
+for k in sorted(rows, key=order):
+    w.writerow(rows[k])
+open(os.path.join(out, "summary.csv.tmp"), "w").write(buf.getvalue())
+os.replace(os.path.join(out, "summary.csv.tmp"), os.path.join(out, "summary.csv"))
+# summary.md: the table's rows, keyed by their first two cells.
+def read_md(path):
+    if not os.path.isfile(path):
+        return [], {}
+    lines = open(path).read().splitlines()
+    table = [l for l in lines if l.startswith("|")]
+    head, body = table[:2], table[2:]
+    key = lambda l: tuple(c.strip() for c in l.strip("|").split("|")[:2])
+    seeds = lambda l: l.strip("|").split("|")[2].strip()
+    return head, {key(l): l for l in body if key(l)[1] and seeds(l) != "0"}
+head, new_md = read_md(os.path.join(tmp, "summary.md"))
+_, old_md = read_md(os.path.join(out, "summary.md"))
+md = {**old_md, **new_md}
+text = note + "\n\n" + "\n".join(head + [md[k] for k in sorted(md, key=order)]) + "\n"
+open(os.path.join(out, "summary.md.tmp"), "w").write(text)
+os.replace(os.path.join(out, "summary.md.tmp"), os.path.join(out, "summary.md"))
+PY
+tasks=0
+for png in "$tmp"/figures/*.png; do
+  name=$(basename "$png")
+  [ "$name" = all-tasks.png ] && continue
+  cp "$png" "$out/figures/"
+  tasks=$((tasks + 1))
+done
+if [ "$tasks" -ge 5 ] && [ -f "$tmp/figures/all-tasks.png" ]; then cp "$tmp/figures/all-tasks.png" "$out/figures/"; fi
+echo "merged into $out/summary.csv and $out/summary.md; $tasks per-task figures in $out/figures/"
