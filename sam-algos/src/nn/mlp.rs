@@ -528,7 +528,7 @@ impl<B: Backend> Mlp<B> {
 
     /// The directional derivative `J v` of [`jvp`](Self::jvp) at a [`point`](Self::point) of
     /// this network (same parameters): the same tensor, bit for bit, from the kept primal
-    /// values.
+    /// values. A point of another network gives meaningless values (it is not checked).
     ///
     /// # Shapes
     /// - result `[batch, output]`
@@ -539,15 +539,16 @@ impl<B: Backend> Mlp<B> {
         v: &[f32],
     ) -> Tensor<B, 2> {
         let mut dh: Option<Tensor<B, 2>> = None;
-        for (k, layer) in self.layers.iter().enumerate() {
-            let dz = tangent_affine(layer, point.inputs[k].clone(), dh.take(), layout, v);
-            dh = Some(match &point.slopes[k] {
+        for ((layer, input), slope) in self.layers.iter().zip(&point.inputs).zip(&point.slopes) {
+            let dz = tangent_affine(layer, input.clone(), dh.take(), layout, v);
+            dh = Some(match slope {
                 Some(slope) => slope.clone() * dz,
                 // Identity: `derivative` is ones, and 1 * dz is dz.
                 None => dz,
             });
         }
-        dh.expect("an Mlp has an output layer")
+        // Every Mlp has an output layer; a network without layers has no tangent.
+        dh.unwrap_or_else(|| point.inputs[0].zeros_like())
     }
 }
 
@@ -575,13 +576,13 @@ impl<B: AutodiffBackend> Mlp<B> {
     /// - `x`: `[batch, input]`; output `[batch, output]`
     pub fn forward_at(&self, x: Tensor<B, 2>, point: &MlpPoint<B::InnerBackend>) -> Tensor<B, 2> {
         let mut h = x;
-        for (k, layer) in self.layers.iter().enumerate() {
+        let kept = point.pre.iter().zip(&point.slopes).zip(&point.inputs[1..]);
+        for (layer, ((z0, slope), a0)) in self.layers.iter().zip(kept) {
             let z = Self::affine(layer, h);
-            h = match &point.slopes[k] {
+            h = match slope {
                 Some(slope) => {
-                    let delta = z - Tensor::from_inner(point.pre[k].clone());
-                    Tensor::from_inner(point.inputs[k + 1].clone())
-                        + delta * Tensor::from_inner(slope.clone())
+                    let delta = z - Tensor::from_inner(z0.clone());
+                    Tensor::from_inner(a0.clone()) + delta * Tensor::from_inner(slope.clone())
                 }
                 None => z,
             };
