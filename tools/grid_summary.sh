@@ -33,7 +33,9 @@ for root in "$@"; do
     done
   done
 done
-cargo run --release --example benchmark -- \
+# BENCHMARK: a built benchmark binary to use instead of `cargo run` (e.g. while the tree is
+# being edited and a rebuild would cost minutes).
+${BENCHMARK:-cargo run --release --example benchmark --} \
   --envs InvertedPendulum-v5,InvertedDoublePendulum-v5,Reacher-v5,Hopper-v5,Walker2d-v5 \
   --algos sam,gail-trpo,gail-ppo,bc --seeds 5 --summary-only --out "$tmp"
 mkdir -p "$out/figures"

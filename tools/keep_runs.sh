@@ -6,8 +6,9 @@
 # Run directories hold checkpoints (replays, optimiser states: hundreds of MB) and live outside
 # git, so they are lost with the machine. What a summary, a figure or an evaluation needs is
 # small: per complete run (`<algo>/<task>-s<seed>` under RUN_ROOT) this copies run.json,
-# config.json, eval.csv, eval_online.csv (SAM with a policy average) and the final policy with its
-# normaliser (actor/policy .mpk/.json, obs_norm.json; tens of KB) to DEST/<algo>/<task>-s<seed>,
+# config.json, eval.csv, eval_online.csv (SAM with a policy average), the final policy with its
+# normaliser (actor/policy .mpk/.json, obs_norm.json; tens of KB) and the header and last row of
+# metrics.csv (wall time, final statistics) to DEST/<algo>/<task>-s<seed>,
 # which `tools/grid_summary.sh` and the runner's `--summary-only` read like the run itself.
 # An existing copy is replaced. Run from the repository root.
 set -euo pipefail
@@ -26,6 +27,11 @@ for run in "$root"/*/*/; do
       policy.json obs_norm.json; do
       if [ -f "$run/$f" ]; then cp "$run/$f" "$to.tmp/"; fi
     done
+    # metrics.csv (one row per iteration, MBs): its header and last row only, which hold the
+    # run's wall time and final statistics that the summary reads.
+    if [ -f "$run/metrics.csv" ]; then
+      { head -n 1 "$run/metrics.csv"; tail -n 1 "$run/metrics.csv"; } > "$to.tmp/metrics.csv"
+    fi
     rm -rf "$to"
     mv "$to.tmp" "$to"
     kept=$((kept + 1))
