@@ -5,6 +5,7 @@ mod common;
 
 use common::sam_metrics as metrics;
 use sam::algos::adversarial::RewardKind;
+use sam::algos::optim::LrSchedule;
 use sam::algos::sam::SamPreset;
 use sam::algos::{AlgoError, CpuAutodiff, SamConfig, resume_sam, train_sam};
 use sam::data::Demonstrations;
@@ -48,14 +49,14 @@ fn read(dir: &Path, f: &str) -> Vec<u8> {
 
 #[test]
 fn resuming_from_a_checkpoint_equals_an_uninterrupted_run() {
-    resume_equals_uninterrupted(1, SamPreset::Rescore, false, 0.0);
+    resume_equals_uninterrupted(1, SamPreset::Rescore, false, 0.0, LrSchedule::Constant);
 }
 
 /// With the rewards stored at collection (`rescore_rewards = false`) the stored rewards are
 /// part of the state: a resumed run that re-scored its replay would diverge.
 #[test]
 fn resuming_with_stored_rewards_equals_an_uninterrupted_run() {
-    resume_equals_uninterrupted(1, SamPreset::Paper, false, 0.0);
+    resume_equals_uninterrupted(1, SamPreset::Paper, false, 0.0, LrSchedule::Constant);
 }
 
 /// The `td3` preset: a twin critic (its two heads and their Adam state in the checkpoint),
@@ -63,21 +64,21 @@ fn resuming_with_stored_rewards_equals_an_uninterrupted_run() {
 /// counted from the restored training step.
 #[test]
 fn resuming_a_td3_preset_run_equals_an_uninterrupted_run() {
-    resume_equals_uninterrupted(1, SamPreset::Td3, false, 0.0);
+    resume_equals_uninterrupted(1, SamPreset::Td3, false, 0.0, LrSchedule::Constant);
 }
 
 /// The same with the two collectors split over two learner threads (each thread writes its
 /// collector's files; thread 0 the learner's).
 #[test]
 fn resuming_a_two_thread_run_equals_an_uninterrupted_one() {
-    resume_equals_uninterrupted(2, SamPreset::Rescore, false, 0.0);
+    resume_equals_uninterrupted(2, SamPreset::Rescore, false, 0.0, LrSchedule::Constant);
 }
 
 /// DAC's absorbing states with the logit reward: the absorbing transitions are in the saved
 /// replay memories, the normalisers' layout in the state file.
 #[test]
 fn resuming_an_absorbing_states_run_equals_an_uninterrupted_run() {
-    resume_equals_uninterrupted(1, SamPreset::Paper, true, 0.0);
+    resume_equals_uninterrupted(1, SamPreset::Paper, true, 0.0, LrSchedule::Constant);
 }
 
 /// A slow average of the actor as the evaluated policy (`policy_average`): the average is in
@@ -85,7 +86,15 @@ fn resuming_an_absorbing_states_run_equals_an_uninterrupted_run() {
 /// run's.
 #[test]
 fn resuming_a_run_with_a_policy_average_equals_an_uninterrupted_run() {
-    resume_equals_uninterrupted(1, SamPreset::Paper, false, 0.05);
+    resume_equals_uninterrupted(1, SamPreset::Paper, false, 0.05, LrSchedule::Constant);
+}
+
+/// The exploration noises annealed over the budget (`noise_schedule = "linear"`): the schedule's
+/// clock is set before each collection from the iteration, so a resumed run's rollouts use the
+/// uninterrupted run's noise scales.
+#[test]
+fn resuming_a_run_with_a_noise_schedule_equals_an_uninterrupted_run() {
+    resume_equals_uninterrupted(1, SamPreset::Paper, false, 0.0, LrSchedule::Linear);
 }
 
 fn resume_equals_uninterrupted(
@@ -93,8 +102,13 @@ fn resume_equals_uninterrupted(
     preset: SamPreset,
     absorbing: bool,
     policy_average: f64,
+    noise_schedule: LrSchedule,
 ) {
-    let name = |x: &str| tmp(&format!("{x}{threads}{preset}{absorbing}{policy_average}"));
+    let name = |x: &str| {
+        tmp(&format!(
+            "{x}{threads}{preset}{absorbing}{policy_average}{noise_schedule:?}"
+        ))
+    };
     let (a, b) = (name("a"), name("b"));
     let d = demos();
     let dev = Default::default();
@@ -102,6 +116,7 @@ fn resume_equals_uninterrupted(
         threads,
         absorbing_states: absorbing,
         policy_average,
+        noise_schedule,
         reward: if absorbing {
             RewardKind::Logit
         } else {

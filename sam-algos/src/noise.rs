@@ -58,10 +58,27 @@ impl OuNoise {
 
     /// Advances the process and adds it to `action`.
     pub fn apply<R: Rng + ?Sized>(&mut self, action: &mut [f32], rng: &mut R) {
+        self.apply_scaled(action, 1.0, rng);
+    }
+
+    /// Advances the process and adds `scale` times it to `action` (a noise schedule's factor;
+    /// the process itself, and so the random stream, is the same whatever the scale).
+    ///
+    /// ```
+    /// use rand::SeedableRng;
+    /// use sam_algos::noise::OuNoise;
+    /// let (mut full, mut half) = (OuNoise::new(2, 0.2, 0.15, 0.01), OuNoise::new(2, 0.2, 0.15, 0.01));
+    /// let (mut a, mut b) = ([0.0f32; 2], [0.0f32; 2]);
+    /// full.apply(&mut a, &mut rand::rngs::StdRng::seed_from_u64(0));
+    /// half.apply_scaled(&mut b, 0.5, &mut rand::rngs::StdRng::seed_from_u64(0));
+    /// assert_eq!(full.state(), half.state());
+    /// assert!((b[0] - 0.5 * a[0]).abs() < 1e-7 && (b[1] - 0.5 * a[1]).abs() < 1e-7);
+    /// ```
+    pub fn apply_scaled<R: Rng + ?Sized>(&mut self, action: &mut [f32], scale: f64, rng: &mut R) {
         for (x, a) in self.state.iter_mut().zip(action) {
             *x += self.theta * (0.0 - *x) * self.dt
                 + self.sigma * self.dt.sqrt() * rng.sample::<f64, _>(StandardNormal);
-            *a += *x as f32;
+            *a += (scale * *x) as f32;
         }
     }
 }

@@ -48,6 +48,9 @@ pub struct Collector<B: Backend, P = DeterministicActor<B>> {
     fresh: Vec<usize>,
     /// Return and length of the exploration episode under way (env rewards).
     pub(crate) episode: (f64, usize),
+    /// The noise schedule's factor on both exploration noises (`noise_schedule`; 1 at the
+    /// paper's constant schedule), set by the learner before each rollout.
+    pub(crate) noise_scale: f64,
     /// `(return, length)` of the exploration episodes finished since the last
     /// [`Collector::take_episodes`].
     finished: Vec<(f64, usize)>,
@@ -100,6 +103,7 @@ impl<B: Backend, P: PerturbablePolicy<B> + Clone> Collector<B, P> {
             episode: (0.0, 0),
             finished: Vec::new(),
             fresh: Vec::new(),
+            noise_scale: 1.0,
         })
     }
 
@@ -175,11 +179,11 @@ impl<B: Backend, P: PerturbablePolicy<B> + Clone> Collector<B, P> {
     }
 
     /// Re-draws the parameter perturbation of `acting` and resets the OU process (at episode
-    /// starts).
+    /// starts). The perturbation's std is the adapted one times the noise schedule's factor.
     pub fn reset_noise(&mut self, acting: &P, noise: &AdaptiveParamNoise, cfg: &SamConfig) {
         self.ou.reset();
         if cfg.param_noise_std > 0.0 {
-            self.perturbed = acting.perturbed(noise.std, &mut self.rng);
+            self.perturbed = acting.perturbed(noise.std * self.noise_scale, &mut self.rng);
         }
     }
 
@@ -208,7 +212,8 @@ impl<B: Backend, P: PerturbablePolicy<B> + Clone> Collector<B, P> {
         };
         let mut a = values(net.act(tensor2(&o, width, &self.device)));
         if cfg.ou_sigma > 0.0 {
-            self.ou.apply(&mut a, &mut self.rng);
+            self.ou
+                .apply_scaled(&mut a, self.noise_scale, &mut self.rng);
         }
         space.clip(&mut a);
         a
@@ -369,6 +374,7 @@ impl<B: Backend, P: PerturbablePolicy<B> + Clone> Collector<B, P> {
 mod tests {
     use super::*;
     use crate::nn::{Activation, Init};
+    use sam_core::Policy;
     use sam_core::TimeLimit;
     use sam_core::testing::Countdown;
 
@@ -417,6 +423,83 @@ mod tests {
                 (o, zero, t.reward, n, t.terminated, t.truncated)
             })
             .collect()
+    }
+
+    /// The noise schedule's factor scales both exploration noises: at 0 the stored actions are
+    /// exactly the actor's own (clipped), at 1 (the paper's constant schedule) they are not; at
+    /// 0.5 the random stream is the same as at 1 (the same episode ends, the same draws).
+    #[test]
+    fn the_noise_scale_scales_both_exploration_noises() {
+        let dev = Default::default();
+        let cfg = SamConfig {
+            rollout_steps: 12,
+            buffer_size: 64,
+            ..SamConfig::default()
+        };
+        let env = || -> Box<dyn Env> { Box::new(TimeLimit::new(Countdown::new(100), 5)) };
+        let space = env().action_space().clone();
+        // Weights drawn now (`with_rng`): `new`'s lazily initialised parameters would be drawn
+        // anew in each perturbed copy.
+        let actor = DeterministicActor::<B>::with_rng(
+            cfg.net_obs_dim(2),
+            &space,
+            &[8],
+            Activation::Tanh,
+            false,
+            Init::HeNormal,
+            &dev,
+            &mut rand::rngs::StdRng::seed_from_u64(5),
+        );
+        let noise = AdaptiveParamNoise::new(0.2, 0.2);
+        let run = |cfg: &SamConfig, scale: f64| {
+            let mut c = Collector::new(0, env(), &actor, cfg, &dev).unwrap();
+            c.noise_scale = scale;
+            c.start(&actor, &noise, cfg).unwrap();
+            c.rollout(&actor, None, &noise, cfg).unwrap();
+            let buf = c.replay().buffer();
+            let rows: Vec<(Vec<f32>, Vec<f32>)> = (0..buf.len())
+                .map(|i| {
+                    let t = buf.get(i).unwrap();
+                    (t.obs.to_vec(), t.action.to_vec())
+                })
+                .collect();
+            (rows, c.rng.clone())
+        };
+        let own = |obs: &[f32]| {
+            let mut a = values(actor.act(tensor2(obs, obs.len(), &dev)));
+            space.clip(&mut a);
+            a
+        };
+        let (quiet, _) = run(&cfg, 0.0);
+        assert_eq!(quiet.len(), 12);
+        for (obs, act) in &quiet {
+            assert_eq!(act, &own(obs), "no noise at scale 0");
+        }
+        let (full, rng_full) = run(&cfg, 1.0);
+        let (_, rng_half) = run(&cfg, 0.5);
+        assert!(full.iter().all(|(o, a)| a != &own(o)), "noise at scale 1");
+        assert_eq!(rng_full, rng_half, "the same draws whatever the scale");
+        // OU noise alone: at half the scale, exactly half the offset from the actor's action.
+        let ou_only = SamConfig {
+            param_noise_std: 0.0,
+            ..cfg.clone()
+        };
+        let ((full, _), (half, _)) = (run(&ou_only, 1.0), run(&ou_only, 0.5));
+        let mut compared = 0;
+        for ((o, a), (_, b)) in full.iter().zip(&half) {
+            let m = own(o);
+            for k in 0..m.len() {
+                let unclipped = |x: f32| x.abs() < 1.0 - 1e-3;
+                if unclipped(a[k]) && unclipped(b[k]) && unclipped(m[k]) {
+                    assert!(
+                        (b[k] - m[k] - 0.5 * (a[k] - m[k])).abs() < 1e-5,
+                        "{a:?} {b:?} {m:?}"
+                    );
+                    compared += 1;
+                }
+            }
+        }
+        assert!(compared > 6, "most actions are inside the box");
     }
 
     #[test]

@@ -169,6 +169,14 @@ pub struct SamConfig {
     pub lr_schedule: LrSchedule,
     /// Discriminator learning rate (3e-4).
     pub disc_lr: f64,
+    /// Schedule of both exploration noises over the interaction budget, with the factors of
+    /// [`LrSchedule`] (`Constant`, the paper's; `Linear`: the OU noise added to the actions and
+    /// the parameter perturbation's std are scaled by the fraction of the budget left, so
+    /// that late in a run the replay fills with the policy's own, nearly noise-free actions and
+    /// the discriminator can no longer tell the policy by its noise from the deterministic
+    /// expert). Adaptation of the parameter noise is unchanged: it keeps measuring the
+    /// unscaled perturbation. Evaluation is always noise-free.
+    pub noise_schedule: LrSchedule,
     /// Polyak rate of the target networks (0.01).
     pub tau: f64,
     /// Polyak rate of a slow average of the actor, `avg <- (1 - rate) avg + rate actor` after
@@ -313,6 +321,7 @@ impl Default for SamConfig {
             actor_lr: 1e-4,
             critic_lr: 1e-3,
             lr_schedule: LrSchedule::Constant,
+            noise_schedule: LrSchedule::Constant,
             disc_lr: 3e-4,
             tau: 0.01,
             policy_average: 0.0,

@@ -486,7 +486,9 @@ where
         collectors: &mut [Collector<B::InnerBackend, A::InnerModule>],
     ) -> Result<(), AlgoError> {
         let norm = self.cfg.normalize_obs.then_some(&self.obs_norm);
+        let noise_scale = self.cfg.noise_schedule.factor(self.progress);
         for c in collectors.iter_mut() {
+            c.noise_scale = noise_scale;
             c.rollout(&self.ac.acting, norm, &self.param_noise, &self.cfg)?;
         }
         if !self.cfg.rescore_rewards && self.reward.is_learned() {

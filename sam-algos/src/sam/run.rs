@@ -222,13 +222,14 @@ fn run_agent<B: AutodiffBackend, G: AllReduce, C: SamCritic<B>>(
     }
     let total = iterations * cfg.interactions_per_iteration();
     for it in log.first_iteration()..=iterations {
+        // The budget's fraction spent before this iteration: the schedules' clock.
+        agent.learner.set_progress(
+            ((it - 1) * cfg.interactions_per_iteration()) as f64 / total.max(1) as f64,
+        );
         // Every collector steps its env `rollout_steps` times; shared observation statistics.
         agent.learner.collect(&mut agent.collectors)?;
         // `train_steps` training steps of the one learner on all collectors' sub-batches.
         let t_train = Instant::now();
-        agent.learner.set_progress(
-            ((it - 1) * cfg.interactions_per_iteration()) as f64 / total.max(1) as f64,
-        );
         for _ in 0..cfg.train_steps {
             agent.learner.train_step(&mut agent.collectors)?;
         }
