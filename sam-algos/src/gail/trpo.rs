@@ -13,7 +13,7 @@
 //! [`fisher_vector_product`] computes `J v` with the forward-mode pass [`Mlp::jvp`](crate::nn::Mlp::jvp)
 //! and `J^T (.)` with one reverse-mode backward pass: `F v` exactly, without second-order autodiff.
 
-use crate::nn::GaussianPolicy;
+use crate::nn::{GaussianPolicy, Mlp, MlpPoint};
 use crate::optim::{FlatGrads, ParamLayout};
 use burn::module::AutodiffModule;
 use burn::optim::GradientsParams;
@@ -31,15 +31,7 @@ pub fn fisher_vector_product<B: AutodiffBackend>(
     v: &[f32],
     damping: f64,
 ) -> Vec<f32> {
-    let layout = ParamLayout::of(policy);
-    let inner = policy.valid();
-    let n = obs.dims()[0].max(1);
-    // M J v with M = diag(1 / sigma^2) / N.
-    let (_, jv) = inner.net.jvp(obs.clone(), &layout, v);
-    let inv_var = (inner.log_std.val() * (-2.0)).exp().unsqueeze_dim::<2>(0);
-    let weighted = jv * inv_var / n as f64;
-    let mean = policy.net.forward(Tensor::from_inner(obs));
-    finish_product(policy, &layout, mean, weighted, v, damping)
+    FisherPoint::build(policy, obs, false).product(policy, v, damping)
 }
 
 /// [`fisher_vector_product`] at one point for many vectors: `policy` and `obs` are fixed for
@@ -51,8 +43,12 @@ pub fn fisher_vector_product<B: AutodiffBackend>(
 pub struct FisherPoint<B: AutodiffBackend> {
     obs: Tensor<B::InnerBackend, 2>,
     layout: ParamLayout,
+    /// The mean network without autodiff, at the point's parameters (`J v`).
+    net: Mlp<B::InnerBackend>,
+    /// `1 / sigma^2`, `[1, act_dim]`.
     inv_var: Tensor<B::InnerBackend, 2>,
-    point: Option<crate::nn::MlpPoint<B::InnerBackend>>,
+    /// The kept forward pass; `None`: every product from scratch.
+    point: Option<MlpPoint<B::InnerBackend>>,
 }
 
 impl<B: AutodiffBackend> FisherPoint<B> {
@@ -61,11 +57,21 @@ impl<B: AutodiffBackend> FisherPoint<B> {
     /// # Shapes
     /// - `obs`: `[batch, obs_dim]`
     pub fn new(policy: &GaussianPolicy<B>, obs: Tensor<B::InnerBackend, 2>) -> Self {
+        Self::build(policy, obs, true)
+    }
+
+    /// With `keep`, the forward pass kept where [`Mlp::point`] covers the network.
+    fn build(policy: &GaussianPolicy<B>, obs: Tensor<B::InnerBackend, 2>, keep: bool) -> Self {
         let inner = policy.valid();
         Self {
             layout: ParamLayout::of(policy),
             inv_var: (inner.log_std.val() * (-2.0)).exp().unsqueeze_dim::<2>(0),
-            point: inner.net.point(obs.clone()),
+            point: if keep {
+                inner.net.point(obs.clone())
+            } else {
+                None
+            },
+            net: inner.net,
             obs,
         }
     }
@@ -76,41 +82,35 @@ impl<B: AutodiffBackend> FisherPoint<B> {
     /// # Shapes
     /// - `v`: `[ParamLayout::of(policy).len()]`
     pub fn product(&self, policy: &GaussianPolicy<B>, v: &[f32], damping: f64) -> Vec<f32> {
-        let Some(point) = &self.point else {
-            return fisher_vector_product(policy, self.obs.clone(), v, damping);
-        };
         let n = self.obs.dims()[0].max(1);
-        let jv = policy.valid().net.jvp_at(point, &self.layout, v);
+        let obs = || Tensor::from_inner(self.obs.clone());
+        // J v, and the mean of the policy for the backward pass J^T (.).
+        let (jv, mean) = match &self.point {
+            Some(point) => (
+                self.net.jvp_at(point, &self.layout, v),
+                policy.net.forward_at(obs(), point),
+            ),
+            None => (
+                self.net.jvp(self.obs.clone(), &self.layout, v).1,
+                policy.net.forward(obs()),
+            ),
+        };
+        // M J v with M = diag(1 / sigma^2) / N.
         let weighted = jv * self.inv_var.clone() / n as f64;
-        let mean = policy
-            .net
-            .forward_at(Tensor::from_inner(self.obs.clone()), point);
-        finish_product(policy, &self.layout, mean, weighted, v, damping)
-    }
-}
-
-/// `J^T (M J v)` by one backward pass through `mean`, plus the log-std block and damping.
-fn finish_product<B: AutodiffBackend>(
-    policy: &GaussianPolicy<B>,
-    layout: &ParamLayout,
-    mean: Tensor<B, 2>,
-    weighted: Tensor<B::InnerBackend, 2>,
-    v: &[f32],
-    damping: f64,
-) -> Vec<f32> {
-    // J^T (M J v) = d/dtheta sum(mu(theta) * stop_gradient(M J v)).
-    let surrogate = (mean * Tensor::from_inner(weighted)).sum();
-    let grads = GradientsParams::from_grads(surrogate.backward(), policy);
-    let mut out = FlatGrads::from_grads::<B, _>(policy, &grads).values;
-    if let Some(r) = layout.range(policy.log_std.id) {
-        for i in r {
-            out[i] += 2.0 * v[i];
+        // J^T (M J v) = d/dtheta sum(mu(theta) * stop_gradient(M J v)).
+        let surrogate = (mean * Tensor::from_inner(weighted)).sum();
+        let grads = GradientsParams::from_grads(surrogate.backward(), policy);
+        let mut out = FlatGrads::from_grads::<B, _>(policy, &grads).values;
+        if let Some(r) = self.layout.range(policy.log_std.id) {
+            for i in r {
+                out[i] += 2.0 * v[i];
+            }
         }
+        for (o, x) in out.iter_mut().zip(v) {
+            *o += (damping * f64::from(*x)) as f32;
+        }
+        out
     }
-    for (o, x) in out.iter_mut().zip(v) {
-        *o += (damping * f64::from(*x)) as f32;
-    }
-    out
 }
 
 /// Solves `A x = b` for a symmetric positive-definite `A` given as a matrix-vector product, by

@@ -40,14 +40,16 @@ impl Activation {
     pub fn derivative<B: Backend, const D: usize>(self, z: Tensor<B, D>) -> Tensor<B, D> {
         match self {
             Self::Identity => z.ones_like(),
-            Self::Tanh => {
-                let t = activation::tanh(z);
-                t.clone().mul(t).neg().add_scalar(1.0)
-            }
+            Self::Tanh => tanh_slope(activation::tanh(z)),
             Self::Relu => z.greater_elem(0.0).float(),
             Self::LeakyRelu(s) => z.greater_elem(0.0).float() * (1.0 - s) + s,
         }
     }
+}
+
+/// tanh's derivative from its output `t`: `1 - t t`.
+fn tanh_slope<B: Backend, const D: usize>(t: Tensor<B, D>) -> Tensor<B, D> {
+    t.clone().mul(t).neg().add_scalar(1.0)
 }
 
 /// Weight initialisation schemes; biases start at zero (except [`Init::Default`]).
@@ -494,7 +496,6 @@ impl<B: Backend> Mlp<B> {
         if !self.norms.is_empty() || !cached(self.activation) || !cached(self.output_activation) {
             return None;
         }
-        let inference = !B::ad_enabled(&x.device());
         let mut point = MlpPoint {
             inputs: vec![x],
             pre: Vec::new(),
@@ -508,14 +509,11 @@ impl<B: Backend> Mlp<B> {
             };
             let z = Self::affine(&self.layers[k], point.inputs[k].clone());
             let (a, slope) = match f {
-                // `derivative` of tanh, from the activation `forward` computes: 1 - t t.
+                // The activation `forward` computes (`activate` is `apply` for tanh), and the
+                // `derivative` from it.
                 Activation::Tanh => {
-                    let t = if k < self.depth() {
-                        self.activate(z.clone(), inference)
-                    } else {
-                        f.apply(z.clone())
-                    };
-                    (t.clone(), Some(t.clone().mul(t).neg().add_scalar(1.0)))
+                    let t = f.apply(z.clone());
+                    (t.clone(), Some(tanh_slope(t)))
                 }
                 _ => (z.clone(), None),
             };
@@ -549,6 +547,51 @@ impl<B: Backend> Mlp<B> {
         }
         // Every Mlp has an output layer; a network without layers has no tangent.
         dh.unwrap_or_else(|| point.inputs[0].zeros_like())
+    }
+    /// `0.5 * sum of squares` of the hidden layers' weight matrices (not biases, not the output
+    /// layer, not layer norms). Add `weight_decay * mlp.hidden_weight_l2()` to a loss for
+    /// TensorFlow-style L2 regularisation restricted to hidden weights, as SAM's critic: its
+    /// gradient is `weight_decay * w` on exactly those weights.
+    pub fn hidden_weight_l2(&self) -> Tensor<B, 1> {
+        let device = self.layers[0].weight.val().device();
+        self.layers[..self.depth()]
+            .iter()
+            .fold(Tensor::zeros([1], &device), |acc, l| {
+                acc + l.weight.val().powi_scalar(2).sum() * 0.5
+            })
+    }
+
+    /// Ids of the hidden layers' weight matrices (SAM decays only these in the critic).
+    pub fn hidden_weight_ids(&self) -> Vec<ParamId> {
+        self.layers[..self.depth()]
+            .iter()
+            .map(|l| l.weight.id)
+            .collect()
+    }
+
+    /// Rescales the output layer from return statistics `old` to `new` (`(mu, sigma)` pairs) so
+    /// that `sigma_new * y' + mu_new == sigma * y + mu` (Pop-Art's preserving update): weights
+    /// times `sigma / sigma_new`, bias `(sigma * b + mu - mu_new) / sigma_new`.
+    pub fn rescale_output(self, old: (f64, f64), new: (f64, f64)) -> Self {
+        let (mu, sigma) = old;
+        let (mu_new, sigma_new) = new;
+        let mut net = self;
+        let last = net.layers.len() - 1;
+        let layer = &mut net.layers[last];
+        let w_scale = sigma / sigma_new;
+        let placeholder = Param::from_tensor(layer.weight.val());
+        // detach + require_grad: the rescaled values are new leaves (on an autodiff backend the
+        // optimiser must see them as parameters, not as the output of an operation).
+        layer.weight = std::mem::replace(&mut layer.weight, placeholder)
+            .map(|w| (w * w_scale).detach().require_grad());
+        if let Some(b) = layer.bias.take() {
+            layer.bias = Some(b.map(|b| {
+                ((b * sigma + (mu - mu_new)) / sigma_new)
+                    .detach()
+                    .require_grad()
+            }));
+        }
+        net
     }
 }
 
@@ -612,54 +655,6 @@ fn tangent_affine<B: Backend>(
         dz = dz + db.unsqueeze_dim(0);
     }
     dz
-}
-
-impl<B: Backend> Mlp<B> {
-    /// `0.5 * sum of squares` of the hidden layers' weight matrices (not biases, not the output
-    /// layer, not layer norms). Add `weight_decay * mlp.hidden_weight_l2()` to a loss for
-    /// TensorFlow-style L2 regularisation restricted to hidden weights, as SAM's critic: its
-    /// gradient is `weight_decay * w` on exactly those weights.
-    pub fn hidden_weight_l2(&self) -> Tensor<B, 1> {
-        let device = self.layers[0].weight.val().device();
-        self.layers[..self.depth()]
-            .iter()
-            .fold(Tensor::zeros([1], &device), |acc, l| {
-                acc + l.weight.val().powi_scalar(2).sum() * 0.5
-            })
-    }
-
-    /// Ids of the hidden layers' weight matrices (SAM decays only these in the critic).
-    pub fn hidden_weight_ids(&self) -> Vec<ParamId> {
-        self.layers[..self.depth()]
-            .iter()
-            .map(|l| l.weight.id)
-            .collect()
-    }
-
-    /// Rescales the output layer from return statistics `old` to `new` (`(mu, sigma)` pairs) so
-    /// that `sigma_new * y' + mu_new == sigma * y + mu` (Pop-Art's preserving update): weights
-    /// times `sigma / sigma_new`, bias `(sigma * b + mu - mu_new) / sigma_new`.
-    pub fn rescale_output(self, old: (f64, f64), new: (f64, f64)) -> Self {
-        let (mu, sigma) = old;
-        let (mu_new, sigma_new) = new;
-        let mut net = self;
-        let last = net.layers.len() - 1;
-        let layer = &mut net.layers[last];
-        let w_scale = sigma / sigma_new;
-        let placeholder = Param::from_tensor(layer.weight.val());
-        // detach + require_grad: the rescaled values are new leaves (on an autodiff backend the
-        // optimiser must see them as parameters, not as the output of an operation).
-        layer.weight = std::mem::replace(&mut layer.weight, placeholder)
-            .map(|w| (w * w_scale).detach().require_grad());
-        if let Some(b) = layer.bias.take() {
-            layer.bias = Some(b.map(|b| {
-                ((b * sigma + (mu - mu_new)) / sigma_new)
-                    .detach()
-                    .require_grad()
-            }));
-        }
-        net
-    }
 }
 
 /// A copy of `net` with every linear weight and bias perturbed by independent `N(0, std^2)`

@@ -55,10 +55,11 @@ fn tanh_autodiff<I: Backend, const D: usize>(x: Tensor<Autodiff<I>, D>) -> Tenso
 pub(crate) fn tanh<B: Backend, const D: usize>(x: Tensor<B, D>) -> Tensor<B, D> {
     use super::fused::cast;
     fn on<B: Backend, I: Backend, const D: usize>(x: Tensor<B, D>) -> Tensor<B, D> {
-        match cast::<_, Tensor<Autodiff<I>, D>>(x.clone()) {
-            Some(t) => cast(tanh_autodiff(t)).unwrap_or_else(|| burn::tensor::activation::tanh(x)),
-            None => burn::tensor::activation::tanh(x),
-        }
+        // `B` is `Autodiff<I>` here (the caller compared the type ids): both casts succeed.
+        cast::<_, Tensor<Autodiff<I>, D>>(x.clone())
+            .map(tanh_autodiff)
+            .and_then(cast)
+            .unwrap_or_else(|| burn::tensor::activation::tanh(x))
     }
     let b = TypeId::of::<B>();
     if b == TypeId::of::<crate::CpuAutodiff>() {
