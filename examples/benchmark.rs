@@ -465,10 +465,16 @@ fn main() -> Result<(), Failure> {
                 .map_or(f64::NAN, |e| e.return_mean);
             let random_shown = random.unwrap_or(f64::NAN);
             let walls: Vec<f64> = mine.iter().filter_map(|r| wall_seconds(&r.dir)).collect();
-            let (wm, _) = mean_std(&walls);
+            // Runs kept without their metrics (or not started) have no wall time: say so.
+            let (wall_csv, wall_md) = if walls.is_empty() {
+                (String::new(), "-".to_string())
+            } else {
+                let (wm, _) = mean_std(&walls);
+                (format!("{wm:.0}"), format!("{wm:.0} s"))
+            };
             let median = median.map_or("never".to_string(), |m| m.to_string());
             csv.push_str(&format!(
-                "{env},{algo},{},{},{median},{},{},{},{},{l10m:.3},{fm:.1},{fs:.1},{expert:.1},{random_shown:.3},{wm:.0}\n",
+                "{env},{algo},{},{},{median},{},{},{},{},{l10m:.3},{fm:.1},{fs:.1},{expert:.1},{random_shown:.3},{wall_csv}\n",
                 mine.len(),
                 reached.len(),
                 join(&to_09, " "),
@@ -477,7 +483,7 @@ fn main() -> Result<(), Failure> {
                 join(&last, " "),
             ));
             md.push_str(&format!(
-                "| {env} | {algo} | {} | {}/{} | {} ({}) | {l10m:.3} ({}) | {} | {fm:.1} +- {fs:.1} | {expert:.1} / {random_shown:.1} | {wm:.0} s |\n",
+                "| {env} | {algo} | {} | {}/{} | {} ({}) | {l10m:.3} ({}) | {} | {fm:.1} +- {fs:.1} | {expert:.1} / {random_shown:.1} | {wall_md} |\n",
                 mine.len(),
                 reached.len(),
                 mine.len(),

@@ -347,3 +347,26 @@ fn clipped_step_moves_by_the_clipped_gradient() {
     // SGD with lr 0.1 on a gradient of global norm 1 moves the parameters by exactly 0.1.
     assert!((moved - 0.1).abs() < 1e-4, "moved {moved}");
 }
+
+#[test]
+fn a_fresh_network_and_its_clones_are_the_same_network() {
+    // burn's initialisers are lazy; a clone taken before first use must not draw anew.
+    let dev = Default::default();
+    for init in [Init::Default, Init::HeNormal, Init::XavierUniform] {
+        let net: Mlp<B> = MlpConfig::new(3, vec![5, 4], 2)
+            .with_layer_norm(true)
+            .with_init(init)
+            .init(&dev);
+        let copy = net.clone();
+        assert_eq!(params(&net), params(&copy), "{init:?}");
+    }
+    let space = sam_core::BoxSpace::new(vec![-2.0, -0.5], vec![2.0, 0.5]).unwrap();
+    let actor: DeterministicActor<B> =
+        DeterministicActor::new(3, &space, &[8], Activation::Relu, true, Init::Default, &dev);
+    let target = actor.clone();
+    let obs = t2::<B>(&[0.3, -1.0, 2.0, 1.5, 0.0, -0.7], 3);
+    assert_eq!(
+        values(actor.forward(obs.clone())),
+        values(target.forward(obs))
+    );
+}

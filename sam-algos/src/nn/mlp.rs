@@ -94,7 +94,27 @@ pub struct MlpConfig {
 /// Layer-norm epsilon (burn's and PyTorch's default).
 pub const LAYER_NORM_EPS: f64 = 1e-5;
 
+/// Forces every parameter of `module` to take its value now.
+///
+/// burn's initialisers are lazy: a parameter draws its value on first use, and a clone of a
+/// never-used parameter keeps the initialiser, not a value, so it draws again. Without this, the
+/// copies of a fresh network (a target network, a perturbed actor) would be unrelated networks.
+fn materialise<B: Backend, M: Module<B>>(module: M) -> M {
+    struct Touch;
+    impl<B: Backend> burn::module::ModuleVisitor<B> for Touch {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<B, D>>) {
+            let _ = param.val();
+        }
+    }
+    module.visit(&mut Touch);
+    module
+}
+
 fn linear<B: Backend>(i: usize, o: usize, init: Init, device: &B::Device) -> Linear<B> {
+    materialise(lazy_linear(i, o, init, device))
+}
+
+fn lazy_linear<B: Backend>(i: usize, o: usize, init: Init, device: &B::Device) -> Linear<B> {
     let initializer = match init {
         Init::HeNormal => Initializer::KaimingNormal {
             gain: 2f64.sqrt(),
