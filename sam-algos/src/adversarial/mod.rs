@@ -62,6 +62,9 @@ pub struct DiscTraining {
     pub label_smoothing: bool,
     /// Gradient penalty coefficient (0 disables).
     pub gp_coef: f64,
+    /// Weight of the entropy bonus: the loss is the logistic loss minus this times the mean
+    /// Bernoulli entropy of `D` over all rows ([`discriminator_loss`]; 0 disables).
+    pub entropy_coef: f64,
     /// Which gradient norm the penalty pulls towards 1.
     pub gp_norm: GpNorm,
     /// Global gradient-norm clip after averaging over workers.
@@ -348,12 +351,7 @@ impl<B: AutodiffBackend> Discriminator<B> {
         let le = self.net.forward(tensor2::<B>(&xe, w, device));
         let lp = self.net.forward(tensor2::<B>(&xp, w, device));
         let y = tensor2::<B>(&labels, 1, device);
-        // BCE with logits: y * softplus(-l) + (1 - y) * softplus(l).
-        let loss_e = (y.clone() * activation::softplus(-le.clone(), 1.0)
-            + (y.neg().add_scalar(1.0)) * activation::softplus(le.clone(), 1.0))
-        .mean();
-        let loss_p = activation::softplus(lp.clone(), 1.0).mean();
-        let loss = loss_e + loss_p;
+        let (loss, bonus) = discriminator_loss(le.clone(), lp.clone(), y, cfg.entropy_coef);
         let penalty = gradient_penalty_weighted(
             &self.net,
             tensor2::<B>(&interp, w, device),
@@ -371,6 +369,10 @@ impl<B: AutodiffBackend> Discriminator<B> {
             d_policy: mean(&values(activation::sigmoid(lp).inner())),
         };
         let total = loss + penalty.unsqueeze_dim::<2>(0).mean();
+        let total = match bonus {
+            Some(bonus) => total - bonus,
+            None => total,
+        };
         let grads = GradientsParams::from_grads(total.backward(), &self.net);
         self.net = apply_averaged(
             &mut self.opt,
@@ -678,6 +680,36 @@ fn disc_inputs(
     x
 }
 
+/// The discriminator's loss on one update's logits `l` (`D = sigmoid(l)`): the logistic loss
+/// with expert labels `labels` and policy rows labelled 0,
+/// `mean_e[y softplus(-l) + (1 - y) softplus(l)] + mean_p[softplus(l)]`, and the entropy bonus
+/// `entropy_coef * mean(H(l))` over the expert and the policy rows together, with
+/// `H(l) = softplus(l) - sigmoid(l) l` the Bernoulli entropy of `D` in nats. The update
+/// minimises `loss - bonus`; the bonus is `None` when `entropy_coef` is 0 (nothing is added
+/// to the graph, so runs without it are unchanged).
+///
+/// # Shapes
+/// - `expert_logits`, `labels`: `[n_e, 1]`; `policy_logits`: `[n_p, 1]`; both outputs `[1]`
+pub fn discriminator_loss<B: burn::tensor::backend::Backend>(
+    expert_logits: Tensor<B, 2>,
+    policy_logits: Tensor<B, 2>,
+    labels: Tensor<B, 2>,
+    entropy_coef: f64,
+) -> (Tensor<B, 1>, Option<Tensor<B, 1>>) {
+    let (le, lp, y) = (expert_logits, policy_logits, labels);
+    let bonus = (entropy_coef != 0.0).then(|| {
+        let l = Tensor::cat(vec![le.clone(), lp.clone()], 0);
+        let entropy = activation::softplus(l.clone(), 1.0) - activation::sigmoid(l.clone()) * l;
+        entropy.mean().mul_scalar(entropy_coef)
+    });
+    // BCE with logits: y * softplus(-l) + (1 - y) * softplus(l).
+    let loss_e = (y.clone() * activation::softplus(-le.clone(), 1.0)
+        + (y.neg().add_scalar(1.0)) * activation::softplus(le, 1.0))
+    .mean();
+    let loss_p = activation::softplus(lp, 1.0).mean();
+    (loss_e + loss_p, bonus)
+}
+
 fn reward_from_logits<B: burn::tensor::backend::Backend>(
     logits: Tensor<B, 2>,
     kind: RewardKind,
@@ -769,6 +801,7 @@ mod tests {
             lr: 1e-3,
             label_smoothing: true,
             gp_coef: 10.0,
+            entropy_coef: 0.0,
             gp_norm: GpNorm::PerSample,
             clip_norm: 5.0,
         };
@@ -808,5 +841,99 @@ mod tests {
             &[0.0, 0.0, 0.9],
             &dev,
         )
+    }
+
+    /// The loss and the bonus against the formulas written out in f64, the entropy from `D`
+    /// itself (`-D ln D - (1 - D) ln(1 - D)`), not from the logit form the code uses.
+    #[test]
+    fn the_discriminator_loss_and_its_entropy_bonus_equal_the_formulas() {
+        type B = burn::backend::NdArray<f32>;
+        let dev = Default::default();
+        let (le, lp, y) = ([0.0f32, 2.0], [-1.0f32, 1.5], [1.0f32, 0.8]);
+        let sp = |x: f64| (1.0 + x.exp()).ln();
+        let loss_e = le
+            .iter()
+            .zip(&y)
+            .map(|(&l, &y)| {
+                f64::from(y) * sp(-f64::from(l)) + (1.0 - f64::from(y)) * sp(f64::from(l))
+            })
+            .sum::<f64>()
+            / 2.0;
+        let loss_p = lp.iter().map(|&l| sp(f64::from(l))).sum::<f64>() / 2.0;
+        let h = |l: f32| {
+            let d = 1.0 / (1.0 + (-f64::from(l)).exp());
+            -d * d.ln() - (1.0 - d) * (1.0 - d).ln()
+        };
+        let entropy = le.iter().chain(&lp).map(|&l| h(l)).sum::<f64>() / 4.0;
+        let t = |v: &[f32]| tensor2::<B>(v, 1, &dev);
+        let (loss, bonus) = discriminator_loss(t(&le), t(&lp), t(&y), 0.5);
+        let (loss, bonus) = (values(loss)[0], values(bonus.unwrap())[0]);
+        assert!((f64::from(loss) - (loss_e + loss_p)).abs() < 1e-6, "{loss}");
+        assert!((f64::from(bonus) - 0.5 * entropy).abs() < 1e-6, "{bonus}");
+        // H(0) = ln 2: at D = 1/2 the bonus is largest.
+        assert!((h(0.0) - std::f64::consts::LN_2).abs() < 1e-12);
+        let (_, none) = discriminator_loss(t(&le), t(&lp), t(&y), 0.0);
+        assert!(none.is_none());
+    }
+
+    /// With the entropy bonus the discriminator stays less certain on two sets it can tell
+    /// apart: the gap `D(expert) - D(policy)` after 400 updates shrinks as the weight grows
+    /// (measured 0.998, 0.994, 0.806 for weights 0, 0.3, 1). On a row it tells apart, the
+    /// loss `-ln D - c H(D)` is smallest at a logit `l = 1 / (c D)`: about 1.3 (`D = 0.78`) for
+    /// `c = 1`, 3.4 (`D = 0.97`) for `c = 0.3`, which 400 updates do not reach yet.
+    #[test]
+    fn the_entropy_bonus_keeps_the_discriminator_from_certainty() {
+        let gaps: Vec<f64> = [0.0, 0.3, 1.0].iter().map(|&c| separation(c)).collect();
+        assert!(gaps[0] > 0.99, "{gaps:?}");
+        assert!(gaps[1] < gaps[0] && gaps[2] < gaps[1] - 0.1, "{gaps:?}");
+        assert!(gaps[2] > 0.5, "{gaps:?}");
+    }
+
+    /// `D(expert) - D(policy)` on the last of 400 updates on separable sets.
+    fn separation(entropy_coef: f64) -> f64 {
+        let dev = Default::default();
+        let net = MlpConfig::new(3, vec![32, 32], 1)
+            .with_activation(Activation::LeakyRelu(0.2))
+            .with_layer_norm(true)
+            .init_with_rng(&dev, &mut rand::rngs::StdRng::seed_from_u64(3));
+        let mut d = Discriminator::<CpuAutodiff>::from_net(net, 2, 1, RewardKind::Saturating, true);
+        let mut rng = rand::rngs::StdRng::seed_from_u64(0);
+        let training = DiscTraining {
+            lr: 1e-3,
+            label_smoothing: false,
+            gp_coef: 0.0,
+            entropy_coef,
+            gp_norm: GpNorm::PerSample,
+            clip_norm: 5.0,
+        };
+        let mut last = DiscStats::default();
+        for step in 0..400 {
+            let draw = |centre: f32, rng: &mut rand::rngs::StdRng| -> Vec<f32> {
+                (0..32 * 3)
+                    .map(|_| centre + rng.random_range(-0.5..0.5))
+                    .collect()
+            };
+            let (e, q) = (draw(1.0, &mut rng), draw(-1.0, &mut rng));
+            let split = |x: &[f32]| -> (Vec<f32>, Vec<f32>) {
+                let (mut o, mut a) = (Vec::new(), Vec::new());
+                for r in x.chunks_exact(3) {
+                    o.extend_from_slice(&r[..2]);
+                    a.push(r[2]);
+                }
+                (o, a)
+            };
+            let ((eo, ea), (po, pa)) = (split(&e), split(&q));
+            let mut parts = [DiscPart {
+                policy_obs: &po,
+                policy_act: &pa,
+                expert_obs: &eo,
+                expert_act: &ea,
+                rng: &mut rng,
+            }];
+            last = d
+                .step(&mut parts, &training, &crate::parallel::Single, step, &dev)
+                .unwrap();
+        }
+        last.d_expert - last.d_policy
     }
 }

@@ -114,6 +114,14 @@ pub struct GailConfig {
     pub disc_lr: f64,
     /// Gradient penalty coefficient (10).
     pub gp_coef: f64,
+    /// Weight `c` of the discriminator's entropy bonus (0, the paper's): the discriminator's
+    /// loss is its logistic loss minus `c` times the mean Bernoulli entropy of `D` over the
+    /// update's expert and policy rows ([`crate::adversarial::discriminator_loss`]), which keeps
+    /// it from becoming certain about either set. On a row it tells apart, the loss is smallest
+    /// at a logit of about `1 / c`: 1e-3 (`entcoeff` of OpenAI baselines' GAIL adversary) hardly
+    /// bounds it, 0.1-1 keeps `D` well inside (0, 1). The SAM authors' code has it as
+    /// `ent_reg_scale`, 0 in their launchers.
+    pub disc_entropy_coef: f64,
     /// Gradient norm of the penalty (per sample).
     pub gp_norm: GpNorm,
     /// One-sided label smoothing (true).
@@ -194,6 +202,7 @@ impl Default for GailConfig {
             vf_epochs: 5,
             disc_lr: 3e-4,
             gp_coef: 10.0,
+            disc_entropy_coef: 0.0,
             gp_norm: GpNorm::PerSample,
             label_smoothing: true,
             reward: RewardKind::Saturating,
@@ -224,6 +233,7 @@ impl GailConfig {
             lr: self.disc_lr,
             label_smoothing: self.label_smoothing,
             gp_coef: self.gp_coef,
+            entropy_coef: self.disc_entropy_coef,
             gp_norm: self.gp_norm,
             clip_norm: self.disc_clip_norm,
         }
@@ -330,6 +340,7 @@ impl GailConfig {
             ("cg_damping", self.cg_damping),
             ("entropy_coef", self.entropy_coef),
             ("gp_coef", self.gp_coef),
+            ("disc_entropy_coef", self.disc_entropy_coef),
         ];
         for (field, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
@@ -353,5 +364,31 @@ impl GailConfig {
             );
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_discriminator_entropy_weight_is_checked_and_reaches_the_discriminator() {
+        for bad in [-0.1, f64::NAN, f64::INFINITY] {
+            let cfg = GailConfig {
+                disc_entropy_coef: bad,
+                ..GailConfig::default()
+            };
+            match cfg.validate() {
+                Err(AlgoError::Config { field, .. }) => assert_eq!(field, "disc_entropy_coef"),
+                other => panic!("{bad}: expected a config error, got {other:?}"),
+            }
+        }
+        let cfg = GailConfig {
+            disc_entropy_coef: 0.3,
+            ..GailConfig::default()
+        };
+        assert!(cfg.validate().is_ok());
+        assert_eq!(cfg.disc_training().entropy_coef, 0.3);
+        assert_eq!(GailConfig::default().disc_training().entropy_coef, 0.0);
     }
 }

@@ -246,6 +246,14 @@ pub struct SamConfig {
     pub ou_dt: f64,
     /// Gradient penalty coefficient (10).
     pub gp_coef: f64,
+    /// Weight `c` of the discriminator's entropy bonus (0, the paper's): the discriminator's
+    /// loss is its logistic loss minus `c` times the mean Bernoulli entropy of `D` over the
+    /// update's expert and policy rows ([`crate::adversarial::discriminator_loss`]), which keeps
+    /// it from becoming certain about either set. On a row it tells apart, the loss is smallest
+    /// at a logit of about `1 / c`: 1e-3 (`entcoeff` of OpenAI baselines' GAIL adversary) hardly
+    /// bounds it, 0.1-1 keeps `D` well inside (0, 1). The SAM authors' code has it as
+    /// `ent_reg_scale`, 0 in their launchers.
+    pub disc_entropy_coef: f64,
     /// Gradient norm of the penalty (per sample; `Batch` reproduces the original).
     pub gp_norm: GpNorm,
     /// One-sided label smoothing: expert labels drawn from `U(0.7, 1.2)` (true).
@@ -351,6 +359,7 @@ impl Default for SamConfig {
             ou_theta: 0.15,
             ou_dt: 0.01,
             gp_coef: 10.0,
+            disc_entropy_coef: 0.0,
             gp_norm: GpNorm::PerSample,
             label_smoothing: true,
             reward: RewardKind::Saturating,
@@ -389,6 +398,7 @@ impl SamConfig {
             lr: self.disc_lr,
             label_smoothing: self.label_smoothing,
             gp_coef: self.gp_coef,
+            entropy_coef: self.disc_entropy_coef,
             gp_norm: self.gp_norm,
             clip_norm: self.clip_norm,
         }
@@ -479,6 +489,7 @@ impl SamConfig {
             ("ou_sigma", self.ou_sigma),
             ("ou_theta", self.ou_theta),
             ("gp_coef", self.gp_coef),
+            ("disc_entropy_coef", self.disc_entropy_coef),
             ("per_eps", self.per_eps),
             ("target_noise", self.target_noise),
         ] {
@@ -538,5 +549,31 @@ impl SamConfig {
             );
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_discriminator_entropy_weight_is_checked_and_reaches_the_discriminator() {
+        for bad in [-0.1, f64::NAN, f64::INFINITY] {
+            let cfg = SamConfig {
+                disc_entropy_coef: bad,
+                ..SamConfig::default()
+            };
+            match cfg.validate() {
+                Err(AlgoError::Config { field, .. }) => assert_eq!(field, "disc_entropy_coef"),
+                other => panic!("{bad}: expected a config error, got {other:?}"),
+            }
+        }
+        let cfg = SamConfig {
+            disc_entropy_coef: 0.3,
+            ..SamConfig::default()
+        };
+        assert!(cfg.validate().is_ok());
+        assert_eq!(cfg.disc_training().entropy_coef, 0.3);
+        assert_eq!(SamConfig::default().disc_training().entropy_coef, 0.0);
     }
 }
