@@ -826,15 +826,7 @@ mod tests {
                 ));
                 ea.push(rng.random_range(-0.1..0.1));
             }
-            let mut parts = [DiscPart {
-                policy_obs: &po,
-                policy_act: &pa,
-                expert_obs: &eo,
-                expert_act: &ea,
-                rng: &mut rng,
-            }];
-            d.step(&mut parts, &training, &crate::parallel::Single, step, &dev)
-                .unwrap();
+            step_one_part(&mut d, &training, step, (&po, &pa), (&eo, &ea), &mut rng);
         }
         d.rewards(
             &[s_a.clone(), widen(&[0.05, -0.05], 2), widen(&[0.9, 0.9], 2)].concat(),
@@ -906,34 +898,48 @@ mod tests {
             gp_norm: GpNorm::PerSample,
             clip_norm: 5.0,
         };
+        // 32 rows of 2 observation and 1 action columns, uniform within 0.5 of `centre`.
+        let draw = |centre: f32, rng: &mut rand::rngs::StdRng| -> (Vec<f32>, Vec<f32>) {
+            let (mut obs, mut act) = (Vec::new(), Vec::new());
+            for _ in 0..32 {
+                obs.extend((0..2).map(|_| centre + rng.random_range(-0.5..0.5)));
+                act.push(centre + rng.random_range(-0.5..0.5));
+            }
+            (obs, act)
+        };
         let mut last = DiscStats::default();
         for step in 0..400 {
-            let draw = |centre: f32, rng: &mut rand::rngs::StdRng| -> Vec<f32> {
-                (0..32 * 3)
-                    .map(|_| centre + rng.random_range(-0.5..0.5))
-                    .collect()
-            };
-            let (e, q) = (draw(1.0, &mut rng), draw(-1.0, &mut rng));
-            let split = |x: &[f32]| -> (Vec<f32>, Vec<f32>) {
-                let (mut o, mut a) = (Vec::new(), Vec::new());
-                for r in x.chunks_exact(3) {
-                    o.extend_from_slice(&r[..2]);
-                    a.push(r[2]);
-                }
-                (o, a)
-            };
-            let ((eo, ea), (po, pa)) = (split(&e), split(&q));
-            let mut parts = [DiscPart {
-                policy_obs: &po,
-                policy_act: &pa,
-                expert_obs: &eo,
-                expert_act: &ea,
-                rng: &mut rng,
-            }];
-            last = d
-                .step(&mut parts, &training, &crate::parallel::Single, step, &dev)
-                .unwrap();
+            let (eo, ea) = draw(1.0, &mut rng);
+            let (po, pa) = draw(-1.0, &mut rng);
+            last = step_one_part(&mut d, &training, step, (&po, &pa), (&eo, &ea), &mut rng);
         }
         last.d_expert - last.d_policy
+    }
+
+    /// One [`Discriminator::step`] on a single part: policy rows `(obs, act)`, expert rows
+    /// `(obs, act)`.
+    fn step_one_part(
+        d: &mut Discriminator<CpuAutodiff>,
+        training: &DiscTraining,
+        step: usize,
+        policy: (&[f32], &[f32]),
+        expert: (&[f32], &[f32]),
+        rng: &mut rand::rngs::StdRng,
+    ) -> DiscStats {
+        let mut parts = [DiscPart {
+            policy_obs: policy.0,
+            policy_act: policy.1,
+            expert_obs: expert.0,
+            expert_act: expert.1,
+            rng,
+        }];
+        d.step(
+            &mut parts,
+            training,
+            &crate::parallel::Single,
+            step,
+            &Default::default(),
+        )
+        .unwrap()
     }
 }
