@@ -16,7 +16,9 @@
 //! Harder demonstrations: `--subsample 20` keeps every 20th transition of each trajectory (GAIL's
 //! and DAC's setting), `--demo-dir data/demos-noisy` takes the stochastic expert's recordings.
 //! `--summary-only` starts nothing and summarises the complete runs under `--out` (e.g. a folder
-//! of links to runs of several invocations).
+//! of links to runs of several invocations). `--extend` continues complete runs of a smaller
+//! budget than asked for from their final checkpoints (a grid's 200 000-interaction runs to
+//! 500 000 without running the first 200 000 again).
 //!
 //! Ablations: give the variant as a preset (`--sam-preset rescore`) or a config file, and its
 //! own folder, e.g.
@@ -108,6 +110,13 @@ struct Args {
     /// Start no run: summarise and plot the complete runs already under `--out`.
     #[arg(long)]
     summary_only: bool,
+    /// Continue complete SAM and GAIL runs whose budget is below the one asked for
+    /// (`--interactions`, `--gail-interactions`) from their final checkpoint to it, instead of
+    /// reusing them as they are: bit-identical to runs of the longer budget from the start.
+    /// Refused for a run whose schedules depend on the budget (a linear `lr_schedule` or
+    /// `noise_schedule`, GAIL-PPO's default `ppo_lr_schedule`).
+    #[arg(long)]
+    extend: bool,
 }
 
 /// The demonstrations of `env` in `args.demo_dir`, subsampled for `seed` if asked.
@@ -178,6 +187,25 @@ fn complete(dir: &Path) -> bool {
         && (dir.join("actor.mpk").is_file() || dir.join("policy.mpk").is_file())
 }
 
+/// The budget `args` asks of `job` (none for BC, which counts epochs).
+fn budget(job: &Job, args: &Args) -> Option<usize> {
+    match job.algo.as_str() {
+        "sam" => Some(args.interactions),
+        "gail-trpo" | "gail-ppo" => Some(args.gail_interactions.unwrap_or(args.interactions)),
+        _ => None,
+    }
+}
+
+/// The budget of a complete run below the one `args` asks of it: `Some((run's, asked))`.
+fn short(job: &Job, args: &Args) -> Option<(usize, usize)> {
+    let asked = budget(job, args)?;
+    if !complete(&job.dir) {
+        return None;
+    }
+    let had = sam::algos::run::RunInfo::load(&job.dir).ok()?.interactions;
+    (had < asked).then_some((had, asked))
+}
+
 fn run_job(
     job: &Job,
     args: &Args,
@@ -188,8 +216,26 @@ fn run_job(
     let quiet = |_: &sam::algos::run::Progress| {};
     let gail_budget = args.gail_interactions.unwrap_or(args.interactions);
     // An unfinished run of an earlier invocation continues from its newest checkpoint (or
-    // starts again from its config if it wrote none).
+    // starts again from its config if it wrote none); with --extend a complete one of a
+    // smaller budget continues from its final checkpoint to the one asked for.
     let started = job.dir.join("config.json").is_file();
+    let extend = short(job, args).map(|(_, asked)| asked);
+    if extend.is_some() {
+        let config = job.dir.join("config.json");
+        let scheduled = if job.algo == "sam" {
+            load_config::<SamConfig>(&config)?.depends_on_budget()
+        } else {
+            load_config::<GailConfig>(&config)?.depends_on_budget()
+        };
+        if scheduled {
+            return Err(format!(
+                "{}: its schedules depend on the budget, so an extension would not be the run of \
+                 the longer budget; start that run in another --out",
+                job.dir.display()
+            )
+            .into());
+        }
+    }
     match job.algo.as_str() {
         "sam" => {
             let cfg = SamConfig {
@@ -204,7 +250,7 @@ fn run_job(
                     |_| make_env(&job.env),
                     Some(&demos),
                     &job.dir,
-                    None,
+                    extend,
                     &device,
                     &quiet,
                 )?;
@@ -237,7 +283,7 @@ fn run_job(
                     |_| make_env(&job.env),
                     Some(&demos),
                     &job.dir,
-                    None,
+                    extend,
                     &device,
                     &quiet,
                 )?;
@@ -337,9 +383,24 @@ fn main() -> Result<(), Failure> {
     let todo: Vec<Job> = if args.summary_only {
         Vec::new()
     } else {
-        jobs.iter().filter(|j| !complete(&j.dir)).cloned().collect()
+        jobs.iter()
+            .filter(|j| !complete(&j.dir) || (args.extend && short(j, &args).is_some()))
+            .cloned()
+            .collect()
     };
-    let done = jobs.iter().filter(|j| complete(&j.dir)).count();
+    for j in &jobs {
+        if let Some((had, asked)) = short(j, &args).filter(|_| !args.extend || args.summary_only) {
+            eprintln!(
+                "note: {} is a complete run of {had} interactions, below the {asked} asked for: \
+                 summarised as it is (--extend continues it)",
+                j.dir.display()
+            );
+        }
+    }
+    let done = jobs
+        .iter()
+        .filter(|j| complete(&j.dir) && !(args.extend && short(j, &args).is_some()))
+        .count();
     if args.summary_only {
         println!(
             "summary only: {done} of {} runs complete in {}",

@@ -283,3 +283,54 @@ fn resumed_gail_runs_equal_uninterrupted_ones() {
         std::fs::remove_dir_all(d).ok();
     }
 }
+
+/// A finished GAIL-TRPO run extended to a longer budget (`interactions` of `resume_gail`) is the
+/// run of that budget from the start (TRPO has no schedule on the budget; GAIL evaluates after
+/// every iteration, so `eval.csv` has no extra round).
+#[test]
+fn extending_a_finished_gail_run_equals_a_run_of_the_longer_budget() {
+    let cfg = |iterations: usize| GailConfig {
+        workers: 2,
+        seed: 5,
+        rollout_steps: 128,
+        g_steps: 2,
+        interactions: iterations * 2 * 128 * 2,
+        optimizer: PolicyOptimizer::Trpo,
+        eval_episodes: 2,
+        checkpoint_every: 2,
+        bc_epochs: 1,
+        ..GailConfig::default()
+    };
+    assert!(!cfg(4).depends_on_budget());
+    let (a, b) = (tmp("extend-long"), tmp("extend-short"));
+    run(cfg(4), &a, true).unwrap();
+    run(cfg(2), &b, true).unwrap();
+    let make = |_r: usize| -> Result<Box<dyn sam::core::Env>, AlgoError> {
+        Ok(Box::new(sam::envs::make("InvertedPendulum-v5").unwrap()))
+    };
+    let r = resume_gail::<CpuAutodiff, _>(
+        make,
+        Some(&demos()),
+        &b,
+        Some(2048),
+        &Default::default(),
+        &|_| {},
+    )
+    .unwrap();
+    assert_eq!(r.interactions, 2048);
+    let read = |d: &Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
+    assert_eq!(common::gail_metrics(&a), common::gail_metrics(&b));
+    for f in ["eval.csv", "config.json", "run.json"] {
+        assert_eq!(read(&a, f), read(&b, f), "{f} identical");
+    }
+    let policy = |d: &Path| {
+        let (p, _) =
+            sam::algos::nn::load_policy::<sam::algos::Cpu>(&d.join("policy"), &Default::default())
+                .unwrap();
+        sam::algos::optim::flat_params(&p)
+    };
+    assert!(policy(&a) == policy(&b), "final policies identical");
+    for d in [a, b] {
+        std::fs::remove_dir_all(d).ok();
+    }
+}

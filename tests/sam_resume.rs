@@ -97,6 +97,97 @@ fn resuming_a_run_with_a_noise_schedule_equals_an_uninterrupted_run() {
     resume_equals_uninterrupted(1, SamPreset::Paper, false, 0.0, LrSchedule::Linear);
 }
 
+/// A finished run extended to a longer budget (`interactions` of `resume_sam`) is the run of
+/// that budget from the start: the same logs, final actor, `config.json` and `run.json`. The
+/// shorter budget ends on an evaluation round (6 iterations, `eval_every = 3`), so `eval.csv`
+/// has no extra round either.
+#[test]
+fn extending_a_finished_run_equals_a_run_of_the_longer_budget() {
+    let (a, b) = (tmp("extend-long"), tmp("extend-short"));
+    let d = demos();
+    let dev = Default::default();
+    let long = SamConfig {
+        interactions: 2 * 4 * 12,
+        keep_checkpoints: 4,
+        ..cfg()
+    };
+    let short = SamConfig {
+        interactions: 2 * 4 * 6,
+        ..long.clone()
+    };
+    assert!(!long.depends_on_budget());
+    for (c, dir) in [(long, &a), (short, &b)] {
+        train_sam::<CpuAutodiff, _>(
+            env_maker("InvertedPendulum-v5"),
+            Some(&d),
+            c,
+            dir,
+            &dev,
+            &|_| {},
+        )
+        .unwrap();
+    }
+    assert!(b.join("actor.mpk").is_file());
+    assert_ne!(read(&a, "eval.csv"), read(&b, "eval.csv"));
+    let r = resume_sam::<CpuAutodiff, _>(
+        env_maker("InvertedPendulum-v5"),
+        Some(&d),
+        &b,
+        Some(96),
+        &dev,
+        &|_| {},
+    )
+    .unwrap();
+    assert_eq!(r.interactions, 96);
+    assert_eq!(
+        metrics(&a),
+        metrics(&b),
+        "metrics.csv identical except timings"
+    );
+    for f in ["eval.csv", "config.json", "run.json"] {
+        assert_eq!(read(&a, f), read(&b, f), "{f} identical");
+    }
+    let load = |d: &Path| {
+        let (actor, _) =
+            sam::algos::nn::load_actor::<sam::algos::Cpu>(&d.join("actor"), &dev).unwrap();
+        sam::algos::optim::flat_params(&actor)
+    };
+    assert!(load(&a) == load(&b), "final actor identical");
+    let log = std::fs::read_to_string(b.join("resume.log")).unwrap();
+    assert!(
+        log.contains("budget changed from 48 to 96 interactions"),
+        "{log}"
+    );
+    // Killed after the budget changed, before the extension's first checkpoint (iteration 8):
+    // a plain resume goes on to the new budget from the shorter run's last checkpoint.
+    let ck = b.join("checkpoints");
+    for f in ["iter-000000008", "iter-000000012"] {
+        std::fs::remove_dir_all(ck.join(f)).unwrap();
+    }
+    for f in ["actor.mpk", "actor.json", "obs_norm.json"] {
+        std::fs::remove_file(b.join(f)).unwrap();
+    }
+    assert!(ck.join("iter-000000006").is_dir());
+    let r = resume_sam::<CpuAutodiff, _>(
+        env_maker("InvertedPendulum-v5"),
+        Some(&d),
+        &b,
+        None,
+        &dev,
+        &|_| {},
+    )
+    .unwrap();
+    assert_eq!(r.interactions, 96);
+    assert_eq!(metrics(&a), metrics(&b), "metrics.csv identical again");
+    for f in ["eval.csv", "config.json", "run.json"] {
+        assert_eq!(read(&a, f), read(&b, f), "{f} identical again");
+    }
+    assert!(load(&a) == load(&b), "final actor identical again");
+    for d in [a, b] {
+        std::fs::remove_dir_all(d).ok();
+    }
+}
+
 fn resume_equals_uninterrupted(
     threads: usize,
     preset: SamPreset,

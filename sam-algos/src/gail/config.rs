@@ -227,6 +227,23 @@ impl GailConfig {
         self.workers * self.rollout_steps * self.g_steps
     }
 
+    /// Whether anything in a run depends on its total budget: PPO's learning rate under the
+    /// (default) linear `ppo_lr_schedule` runs on the fraction of `interactions` spent; TRPO
+    /// has no schedule. Without one, a finished run extended to a longer budget
+    /// ([`crate::resume_gail`] with `interactions`) is the run of the longer budget from the
+    /// start, bit for bit; with one, the extension's rate continues on the new budget's clock.
+    ///
+    /// ```
+    /// use sam_algos::{gail::PolicyOptimizer, GailConfig};
+    /// let trpo = GailConfig { optimizer: PolicyOptimizer::Trpo, ..GailConfig::default() };
+    /// assert!(!trpo.depends_on_budget());
+    /// let ppo = GailConfig { optimizer: PolicyOptimizer::Ppo, ..GailConfig::default() };
+    /// assert!(ppo.depends_on_budget());
+    /// ```
+    pub fn depends_on_budget(&self) -> bool {
+        self.optimizer == PolicyOptimizer::Ppo && self.ppo_lr_schedule != LrSchedule::Constant
+    }
+
     /// The discriminator's training settings from this config.
     pub fn disc_training(&self) -> DiscTraining {
         DiscTraining {

@@ -50,8 +50,10 @@ where
 /// ones are set aside as [`crate::resume_sam`] does): policy, value function, discriminator,
 /// their Adam states, normalisers, generator positions, envs and counters are restored,
 /// `metrics.csv` and `eval.csv` are cut back to the checkpoint, and training goes on —
-/// bit-identically to an uninterrupted run. `interactions`, if given, replaces the budget. A
-/// run that stopped before its first checkpoint starts again from its `config.json`.
+/// bit-identically to an uninterrupted run. `interactions`, if given, replaces the budget (to
+/// extend a finished run; as [`crate::resume_sam`], bit-identical to a run of the longer
+/// budget from the start unless [`GailConfig::depends_on_budget`]). A run that stopped before
+/// its first checkpoint starts again from its `config.json`.
 ///
 /// # Errors
 /// [`AlgoError::Checkpoint`] when there is neither a complete checkpoint nor a `config.json`,

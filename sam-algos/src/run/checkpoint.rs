@@ -710,8 +710,15 @@ where
         )));
     }
     let mut cfg = meta.config.clone();
-    if let Some(n) = interactions {
-        *cfg.interactions_mut() = n;
+    match interactions {
+        Some(n) => *cfg.interactions_mut() = n,
+        // A change of budget killed before its first checkpoint: `run.json` already says the
+        // new budget (`rebudget`), so a plain resume goes on with it.
+        None => {
+            if let Ok(info) = crate::run::RunInfo::load(run_dir) {
+                *cfg.interactions_mut() = info.interactions;
+            }
+        }
     }
     cfg.check()?;
     let probe = make_env(0)?;
@@ -765,6 +772,10 @@ where
             truncate_csv(&online, |f| col(f, 1).is_some_and(|v| v <= n))?;
         }
     }
+    let before = meta.config.interactions();
+    if cfg.interactions() != before && crate::parallel::process_rank() == 0 {
+        rebudget(run_dir, &cfg, before)?;
+    }
     let mut continued = meta.clone();
     continued.config = cfg.clone();
     Ok(Opened {
@@ -775,6 +786,45 @@ where
         expert,
         _lock: lock,
     })
+}
+
+/// The files of a finished run's final policy (`actor` for SAM, `policy` for GAIL), which say
+/// that the run reached its budget.
+const FINAL_POLICY_FILES: [&str; 5] = [
+    "actor.mpk",
+    "actor.json",
+    "policy.mpk",
+    "policy.json",
+    "obs_norm.json",
+];
+
+/// A run resumed with another budget than its checkpoint's (`interactions` of the resume
+/// functions): the final policy of the shorter budget is removed first, so that until the run
+/// reaches the new budget its directory reads as an unfinished run (a process killed in
+/// between leaves a run that a plain resume finishes at the old budget, and that can be
+/// extended again); then `config.json` and `run.json` say the new budget (from then on a plain
+/// resume goes on to it), and `resume.log` the change. The best policy (`*_best.*`) stays: its
+/// evaluation is among the kept rows.
+fn rebudget<C: RunConfig>(run_dir: &Path, cfg: &C, before: usize) -> Result<(), AlgoError> {
+    for f in FINAL_POLICY_FILES {
+        let p = run_dir.join(f);
+        match std::fs::remove_file(&p) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(io_err(&p, e)),
+            _ => {}
+        }
+    }
+    let cfg_json = serde_json::to_string_pretty(cfg).map_err(|e| io_err(run_dir, e))?;
+    write_atomic(&run_dir.join("config.json"), cfg_json.as_bytes())?;
+    let mut info = crate::run::RunInfo::load(run_dir)?;
+    info.interactions = cfg.interactions();
+    info.save(run_dir)?;
+    append_resume_log(
+        run_dir,
+        &[format!(
+            "budget changed from {before} to {} interactions",
+            cfg.interactions()
+        )],
+    )
 }
 
 /// Why a checkpoint cannot be resumed from.

@@ -392,6 +392,22 @@ impl SamConfig {
         obs_dim + usize::from(self.absorbing_states)
     }
 
+    /// Whether anything in a run depends on its total budget: a linear `lr_schedule` or
+    /// `noise_schedule` runs on the fraction of `interactions` spent. Without one, a finished
+    /// run extended to a longer budget ([`crate::resume_sam`] with `interactions`) is the run of
+    /// the longer budget from the start, bit for bit; with one, the extension's schedules
+    /// continue on the new budget's clock (the rate and noise jump back up), a different run.
+    ///
+    /// ```
+    /// use sam_algos::{optim::LrSchedule, SamConfig};
+    /// assert!(!SamConfig::default().depends_on_budget());
+    /// let annealed = SamConfig { noise_schedule: LrSchedule::Linear, ..SamConfig::default() };
+    /// assert!(annealed.depends_on_budget());
+    /// ```
+    pub fn depends_on_budget(&self) -> bool {
+        self.lr_schedule != LrSchedule::Constant || self.noise_schedule != LrSchedule::Constant
+    }
+
     /// The discriminator's training settings from this config.
     pub fn disc_training(&self) -> DiscTraining {
         DiscTraining {

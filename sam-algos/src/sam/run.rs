@@ -64,6 +64,13 @@ where
 ///
 /// `interactions`, if given, replaces the budget (to extend a finished run); every other field
 /// comes from the checkpoint. `make_env` and `demos` must be the ones the run was started with.
+/// A changed budget is written to `config.json` and `run.json`, and the final policy of the
+/// shorter budget is removed first, so the directory reads as unfinished until the run ends.
+/// A finished run so extended is, when no schedule depends on the budget
+/// ([`SamConfig::depends_on_budget`]), bit-identical to a run of the longer budget from the
+/// start; its `eval.csv` has one round more if the shorter budget did not end on a multiple of
+/// `eval_every` iterations (every run evaluates after its last iteration; evaluating changes
+/// nothing else in a run).
 ///
 /// # Errors
 /// [`AlgoError::Checkpoint`] when there is neither a complete checkpoint nor a `config.json`,
