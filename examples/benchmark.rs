@@ -91,7 +91,8 @@ struct Args {
     /// come from the flags.
     #[arg(long, conflicts_with = "sam_preset")]
     sam_config: Option<PathBuf>,
-    /// SAM preset every SAM run starts from (`paper`, the default, `rescore`, `td3` or `dac`); seed,
+    /// SAM preset every SAM run starts from (`paper`, the default, `rescore`, `td3`, `dac` or
+    /// `entropy`); seed,
     /// workers, interactions and demos still come from the flags.
     #[arg(long)]
     sam_preset: Option<sam::algos::sam::SamPreset>,

@@ -20,6 +20,9 @@ use serde::{Deserialize, Serialize};
 /// assert!(dac.absorbing_states && !dac.twin_critic && dac.seed == 7);
 /// assert_eq!(dac.reward, sam_algos::adversarial::RewardKind::Logit);
 /// assert_eq!(SamPreset::Paper.config_with(dac), SamConfig { seed: 7, ..SamConfig::default() });
+/// let ent = SamPreset::Entropy.config_with(SamConfig::preset(SamPreset::Dac));
+/// assert!(ent.disc_entropy_coef == 1.0 && !ent.absorbing_states);
+/// assert_eq!(SamPreset::Paper.config_with(ent), SamConfig::default());
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -40,20 +43,26 @@ pub enum SamPreset {
     /// absorbing states ([`crate::absorbing`], `absorbing_states = true`) and the
     /// discriminator's logit as the reward (`reward = "Logit"`, a reward of either sign).
     Dac,
+    /// The paper's settings with the discriminator's entropy bonus (`disc_entropy_coef = 1`,
+    /// `docs/DECISIONS.md`): its loss minus the mean Bernoulli entropy of `D`, which keeps it
+    /// from certainty on the rows it tells apart, so the reward stays larger and flatter on the
+    /// policy's rows.
+    Entropy,
 }
 
 impl SamPreset {
     /// Every preset, in the order `--help` lists them.
-    pub const ALL: [SamPreset; 4] = [
+    pub const ALL: [SamPreset; 5] = [
         SamPreset::Paper,
         SamPreset::Rescore,
         SamPreset::Td3,
         SamPreset::Dac,
+        SamPreset::Entropy,
     ];
 
     /// `base` with the fields that distinguish the presets (`rescore_rewards`, `twin_critic`,
-    /// `target_noise`, `target_noise_clip`, `actor_delay`, `absorbing_states`, `reward`) set to
-    /// this preset's values; every other field is kept.
+    /// `target_noise`, `target_noise_clip`, `actor_delay`, `absorbing_states`, `reward`,
+    /// `disc_entropy_coef`) set to this preset's values; every other field is kept.
     pub fn config_with(self, base: SamConfig) -> SamConfig {
         let paper = SamConfig::default();
         let base = SamConfig {
@@ -64,6 +73,7 @@ impl SamPreset {
             actor_delay: paper.actor_delay,
             absorbing_states: paper.absorbing_states,
             reward: paper.reward,
+            disc_entropy_coef: paper.disc_entropy_coef,
             ..base
         };
         match self {
@@ -84,6 +94,10 @@ impl SamPreset {
                 reward: RewardKind::Logit,
                 ..base
             },
+            Self::Entropy => SamConfig {
+                disc_entropy_coef: 1.0,
+                ..base
+            },
         }
     }
 
@@ -94,6 +108,7 @@ impl SamPreset {
             Self::Rescore => "rescore",
             Self::Td3 => "td3",
             Self::Dac => "dac",
+            Self::Entropy => "entropy",
         }
     }
 }
@@ -113,7 +128,7 @@ impl std::str::FromStr for SamPreset {
             .ok_or_else(|| AlgoError::Config {
                 field: "preset",
                 value: s.to_string(),
-                expected: "one of: paper, rescore, td3, dac",
+                expected: "one of: paper, rescore, td3, dac, entropy",
             })
     }
 }
