@@ -12,8 +12,9 @@
 # Rows are merged into OUT's summary.csv and summary.md: a task x algorithm row of these runs
 # replaces the same row there, every other row stays (rows of runs summarised earlier whose
 # run directories are gone; `tools/keep_runs.sh` keeps what a summary needs in the repository).
-# Per-task figures are replaced for the tasks these runs cover; all-tasks.png only when they
-# cover all five.
+# Per-task figures are replaced for the tasks whose every row now comes from these runs; for a
+# task that still has rows of older runs the figure of these runs goes to <task>-kept.png and
+# the old figure (of all its algorithms) stays. all-tasks.png only when they cover all five.
 set -euo pipefail
 out=$1
 shift
@@ -84,12 +85,21 @@ md = {**old_md, **new_md}
 text = note + "\n\n" + "\n".join(head + [md[k] for k in sorted(md, key=order)]) + "\n"
 open(os.path.join(out, "summary.md.tmp"), "w").write(text)
 os.replace(os.path.join(out, "summary.md.tmp"), os.path.join(out, "summary.md"))
+# Tasks whose every row now comes from these runs: only their figures may replace the old ones.
+whole = sorted({k[0] for k in md if all(j in new_md for j in md if j[0] == k[0])})
+open(os.path.join(tmp, "whole-tasks"), "w").write("\n".join(whole) + "\n")
 PY
 tasks=0
 for png in "$tmp"/figures/*.png; do
   name=$(basename "$png")
   [ "$name" = all-tasks.png ] && continue
-  cp "$png" "$out/figures/"
+  # A task with rows of older runs keeps its figure (of all its algorithms); the figure of
+  # these runs alone goes beside it as <task>-kept.png.
+  if grep -qx "${name%.png}" "$tmp/whole-tasks"; then
+    cp "$png" "$out/figures/"
+  else
+    cp "$png" "$out/figures/${name%.png}-kept.png"
+  fi
   tasks=$((tasks + 1))
 done
 if [ "$tasks" -ge 5 ] && [ -f "$tmp/figures/all-tasks.png" ]; then cp "$tmp/figures/all-tasks.png" "$out/figures/"; fi
