@@ -163,6 +163,8 @@ struct Job {
     algo: String,
     seed: u64,
     dir: PathBuf,
+    /// With `--extend`, the budget this complete run of a smaller one is continued to.
+    extend_to: Option<usize>,
 }
 
 /// Compiling MuJoCo models concurrently is not reproducible: one at a time.
@@ -188,11 +190,16 @@ fn complete(dir: &Path) -> bool {
         && (dir.join("actor.mpk").is_file() || dir.join("policy.mpk").is_file())
 }
 
+/// GAIL's budget: `--gail-interactions`, else `--interactions`.
+fn gail_budget(args: &Args) -> usize {
+    args.gail_interactions.unwrap_or(args.interactions)
+}
+
 /// The budget `args` asks of `job` (none for BC, which counts epochs).
 fn budget(job: &Job, args: &Args) -> Option<usize> {
     match job.algo.as_str() {
         "sam" => Some(args.interactions),
-        "gail-trpo" | "gail-ppo" => Some(args.gail_interactions.unwrap_or(args.interactions)),
+        "gail-trpo" | "gail-ppo" => Some(gail_budget(args)),
         _ => None,
     }
 }
@@ -215,12 +222,11 @@ fn run_job(
     let demos = load_demos(args, &job.env, job.seed)?;
     let device = Default::default();
     let quiet = |_: &sam::algos::run::Progress| {};
-    let gail_budget = args.gail_interactions.unwrap_or(args.interactions);
     // An unfinished run of an earlier invocation continues from its newest checkpoint (or
     // starts again from its config if it wrote none); with --extend a complete one of a
     // smaller budget continues from its final checkpoint to the one asked for.
     let started = job.dir.join("config.json").is_file();
-    let extend = short(job, args).map(|(_, asked)| asked);
+    let extend = job.extend_to;
     if extend.is_some() {
         let config = job.dir.join("config.json");
         let scheduled = if job.algo == "sam" {
@@ -270,7 +276,7 @@ fn run_job(
             let cfg = GailConfig {
                 seed: job.seed,
                 workers: args.workers,
-                interactions: gail_budget,
+                interactions: gail_budget(args),
                 demos: args.demos,
                 optimizer: if job.algo == "gail-trpo" {
                     PolicyOptimizer::Trpo
@@ -375,22 +381,21 @@ fn main() -> Result<(), Failure> {
                     algo: algo.clone(),
                     seed,
                     dir: args.out.join(algo).join(format!("{env}-s{seed}")),
+                    extend_to: None,
                 });
             }
         }
     }
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let parallel = args.jobs.unwrap_or((cores / 2).max(1)).max(1);
-    let todo: Vec<Job> = if args.summary_only {
-        Vec::new()
-    } else {
-        jobs.iter()
-            .filter(|j| !complete(&j.dir) || (args.extend && short(j, &args).is_some()))
-            .cloned()
-            .collect()
-    };
-    for j in &jobs {
-        if let Some((had, asked)) = short(j, &args).filter(|_| !args.extend || args.summary_only) {
+    for j in &mut jobs {
+        let Some((had, asked)) = short(j, &args) else {
+            continue;
+        };
+        if args.extend {
+            j.extend_to = Some(asked);
+        }
+        if !args.extend || args.summary_only {
             eprintln!(
                 "note: {} is a complete run of {had} interactions, below the {asked} asked for: \
                  summarised as it is (--extend continues it)",
@@ -398,9 +403,17 @@ fn main() -> Result<(), Failure> {
             );
         }
     }
+    let todo: Vec<Job> = if args.summary_only {
+        Vec::new()
+    } else {
+        jobs.iter()
+            .filter(|j| !complete(&j.dir) || j.extend_to.is_some())
+            .cloned()
+            .collect()
+    };
     let done = jobs
         .iter()
-        .filter(|j| complete(&j.dir) && !(args.extend && short(j, &args).is_some()))
+        .filter(|j| complete(&j.dir) && j.extend_to.is_none())
         .count();
     if args.summary_only {
         println!(

@@ -23,15 +23,25 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 fn run(cfg: GailConfig, dir: &Path, with_demos: bool) -> Result<GailReport, AlgoError> {
-    let make = |_r: usize| -> Result<Box<dyn sam::core::Env>, AlgoError> {
-        Ok(Box::new(sam::envs::make("InvertedPendulum-v5").unwrap()))
-    };
     let d = demos();
     train_gail::<CpuAutodiff, _>(
-        make,
+        common::inverted_pendulum,
         with_demos.then_some(&d),
         cfg,
         dir,
+        &Default::default(),
+        &|_| {},
+    )
+}
+
+/// Resumes the InvertedPendulum run in `dir` with the test demonstrations (`interactions`:
+/// [`resume_gail`]'s budget override).
+fn resume(dir: &Path, interactions: Option<usize>) -> Result<GailReport, AlgoError> {
+    resume_gail::<CpuAutodiff, _>(
+        common::inverted_pendulum,
+        Some(&demos()),
+        dir,
+        interactions,
         &Default::default(),
         &|_| {},
     )
@@ -262,12 +272,7 @@ fn resumed_gail_runs_equal_uninterrupted_ones() {
     run(cfg, &b, true).unwrap();
     let ck = b.join("checkpoints");
     std::fs::remove_dir_all(ck.join("iter-000000004")).unwrap();
-    let make = |_r: usize| -> Result<Box<dyn sam::core::Env>, AlgoError> {
-        Ok(Box::new(sam::envs::make("InvertedPendulum-v5").unwrap()))
-    };
-    let r =
-        resume_gail::<CpuAutodiff, _>(make, Some(&demos()), &b, None, &Default::default(), &|_| {})
-            .unwrap();
+    let r = resume(&b, None).unwrap();
     assert_eq!(r.interactions, 2048);
     let read = |d: &Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
     assert_eq!(common::gail_metrics(&a), common::gail_metrics(&b));
@@ -305,18 +310,7 @@ fn extending_a_finished_gail_run_equals_a_run_of_the_longer_budget() {
     let (a, b) = (tmp("extend-long"), tmp("extend-short"));
     run(cfg(4), &a, true).unwrap();
     run(cfg(2), &b, true).unwrap();
-    let make = |_r: usize| -> Result<Box<dyn sam::core::Env>, AlgoError> {
-        Ok(Box::new(sam::envs::make("InvertedPendulum-v5").unwrap()))
-    };
-    let r = resume_gail::<CpuAutodiff, _>(
-        make,
-        Some(&demos()),
-        &b,
-        Some(2048),
-        &Default::default(),
-        &|_| {},
-    )
-    .unwrap();
+    let r = resume(&b, Some(2048)).unwrap();
     assert_eq!(r.interactions, 2048);
     let read = |d: &Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
     assert_eq!(common::gail_metrics(&a), common::gail_metrics(&b));

@@ -129,30 +129,32 @@ fn extending_a_finished_run_equals_a_run_of_the_longer_budget() {
     }
     assert!(b.join("actor.mpk").is_file());
     assert_ne!(read(&a, "eval.csv"), read(&b, "eval.csv"));
-    let r = resume_sam::<CpuAutodiff, _>(
-        env_maker("InvertedPendulum-v5"),
-        Some(&d),
-        &b,
-        Some(96),
-        &dev,
-        &|_| {},
-    )
-    .unwrap();
-    assert_eq!(r.interactions, 96);
-    assert_eq!(
-        metrics(&a),
-        metrics(&b),
-        "metrics.csv identical except timings"
-    );
-    for f in ["eval.csv", "config.json", "run.json"] {
-        assert_eq!(read(&a, f), read(&b, f), "{f} identical");
-    }
+    let resume = |interactions: Option<usize>| {
+        resume_sam::<CpuAutodiff, _>(
+            env_maker("InvertedPendulum-v5"),
+            Some(&d),
+            &b,
+            interactions,
+            &dev,
+            &|_| {},
+        )
+        .unwrap()
+    };
     let load = |d: &Path| {
         let (actor, _) =
             sam::algos::nn::load_actor::<sam::algos::Cpu>(&d.join("actor"), &dev).unwrap();
         sam::algos::optim::flat_params(&actor)
     };
-    assert!(load(&a) == load(&b), "final actor identical");
+    // The extended run `b` against the long run `a`: logs (but timings), configs, final actor.
+    let same_as_long = |when: &str| {
+        assert_eq!(metrics(&a), metrics(&b), "metrics.csv identical {when}");
+        for f in ["eval.csv", "config.json", "run.json"] {
+            assert_eq!(read(&a, f), read(&b, f), "{f} identical {when}");
+        }
+        assert!(load(&a) == load(&b), "final actor identical {when}");
+    };
+    assert_eq!(resume(Some(96)).interactions, 96);
+    same_as_long("after the extension");
     let log = std::fs::read_to_string(b.join("resume.log")).unwrap();
     assert!(
         log.contains("budget changed from 48 to 96 interactions"),
@@ -168,21 +170,8 @@ fn extending_a_finished_run_equals_a_run_of_the_longer_budget() {
         std::fs::remove_file(b.join(f)).unwrap();
     }
     assert!(ck.join("iter-000000006").is_dir());
-    let r = resume_sam::<CpuAutodiff, _>(
-        env_maker("InvertedPendulum-v5"),
-        Some(&d),
-        &b,
-        None,
-        &dev,
-        &|_| {},
-    )
-    .unwrap();
-    assert_eq!(r.interactions, 96);
-    assert_eq!(metrics(&a), metrics(&b), "metrics.csv identical again");
-    for f in ["eval.csv", "config.json", "run.json"] {
-        assert_eq!(read(&a, f), read(&b, f), "{f} identical again");
-    }
-    assert!(load(&a) == load(&b), "final actor identical again");
+    assert_eq!(resume(None).interactions, 96);
+    same_as_long("after the killed extension's plain resume");
     for d in [a, b] {
         std::fs::remove_dir_all(d).ok();
     }

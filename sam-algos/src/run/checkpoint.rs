@@ -648,8 +648,7 @@ where
     };
     if lead {
         std::fs::create_dir_all(run_dir).map_err(|e| io_err(run_dir, e))?;
-        let cfg_json = serde_json::to_string_pretty(&cfg).map_err(|e| io_err(run_dir, e))?;
-        crate::files::write_atomic(&run_dir.join("config.json"), cfg_json.as_bytes())?;
+        save_config(run_dir, &cfg)?;
         crate::run::RunInfo::new(
             algorithm,
             &env_id,
@@ -788,6 +787,12 @@ where
     })
 }
 
+/// Writes `run_dir/config.json` (pretty JSON) atomically.
+fn save_config<C: RunConfig>(run_dir: &Path, cfg: &C) -> Result<(), AlgoError> {
+    let json = serde_json::to_string_pretty(cfg).map_err(|e| io_err(run_dir, e))?;
+    write_atomic(&run_dir.join("config.json"), json.as_bytes())
+}
+
 /// The files of a finished run's final policy (`actor` for SAM, `policy` for GAIL), which say
 /// that the run reached its budget.
 const FINAL_POLICY_FILES: [&str; 5] = [
@@ -813,8 +818,7 @@ fn rebudget<C: RunConfig>(run_dir: &Path, cfg: &C, before: usize) -> Result<(), 
             _ => {}
         }
     }
-    let cfg_json = serde_json::to_string_pretty(cfg).map_err(|e| io_err(run_dir, e))?;
-    write_atomic(&run_dir.join("config.json"), cfg_json.as_bytes())?;
+    save_config(run_dir, cfg)?;
     let mut info = crate::run::RunInfo::load(run_dir)?;
     info.interactions = cfg.interactions();
     info.save(run_dir)?;
