@@ -38,8 +38,9 @@ pub enum RewardKind {
     NonSaturating,
     /// `log D - log(1 - D)`, i.e. the logit itself (the AIRL / DAC form), of either sign.
     ///
-    /// Unsuitable for tasks that end early without DAC's absorbing states (not implemented):
-    /// on Hopper-v5 the policy learned to fall within 7 steps (docs/RESULTS.md).
+    /// Unsuitable for tasks that end early without DAC's absorbing states
+    /// ([`crate::absorbing`], `absorbing_states = true`): without them, on Hopper-v5 the
+    /// policy learned to fall within 7 steps (docs/RESULTS.md).
     Logit,
 }
 
@@ -65,6 +66,11 @@ pub struct DiscTraining {
     /// Weight of the entropy bonus: the loss is the logistic loss minus this times the mean
     /// Bernoulli entropy of `D` over all rows ([`discriminator_loss`]; 0 disables).
     pub entropy_coef: f64,
+    /// Standard deviation of the instance noise: Gaussian noise added to every input column
+    /// (normalised observation and action) of the expert and policy rows the update trains on,
+    /// and so to the penalty's interpolates between them (0 disables; rewards are scored on
+    /// clean rows). See [`Discriminator::update`].
+    pub input_noise: f64,
     /// Which gradient norm the penalty pulls towards 1.
     pub gp_norm: GpNorm,
     /// Global gradient-norm clip after averaging over workers.
@@ -306,8 +312,10 @@ impl<B: AutodiffBackend> Discriminator<B> {
     /// averaged over `group` before clipping and Adam. The loss is the mean over all rows, which
     /// equals the mean of the per-part losses for equal-sized parts; the gradient penalty's
     /// interpolates pair each part's rows, and a `GpNorm::Batch` norm is taken per part and
-    /// averaged. Each part draws its expert labels (with label smoothing), then its
-    /// interpolation coefficients, from its own generator.
+    /// averaged. Each part draws its expert labels (with label smoothing), then its instance
+    /// noise (`cfg.input_noise > 0`: one `N(0, input_noise^2)` draw per input entry, expert
+    /// rows first; with absorbing states the indicator column and the absorbing rows stay
+    /// clean), then its interpolation coefficients, from its own generator.
     pub fn update<G: AllReduce + ?Sized, R: Rng + ?Sized>(
         &mut self,
         parts: &mut [DiscPart<'_, R>],
@@ -323,8 +331,8 @@ impl<B: AutodiffBackend> Discriminator<B> {
         let absorbing = self.obs_norm.absorbing;
         let mut gp_weights = Vec::new();
         for p in parts.iter_mut() {
-            let e = self.inputs(p.expert_obs, p.expert_act);
-            let q = self.inputs(p.policy_obs, p.policy_act);
+            let mut e = self.inputs(p.expert_obs, p.expert_act);
+            let mut q = self.inputs(p.policy_obs, p.policy_act);
             let (n_e, n_p) = (e.len() / w, q.len() / w);
             labels.extend((0..n_e).map(|_| {
                 if cfg.label_smoothing {
@@ -333,6 +341,10 @@ impl<B: AutodiffBackend> Discriminator<B> {
                     1.0f32
                 }
             }));
+            if cfg.input_noise > 0.0 {
+                add_instance_noise(&mut e, w, self.obs_dim, absorbing, cfg.input_noise, p.rng);
+                add_instance_noise(&mut q, w, self.obs_dim, absorbing, cfg.input_noise, p.rng);
+            }
             let n = n_e.min(n_p);
             for r in 0..n {
                 let eps: f32 = p.rng.random();
@@ -660,6 +672,30 @@ where
     Ok(parts.concat())
 }
 
+/// Adds `N(0, sd^2)` instance noise to every entry of the discriminator's input rows `x`
+/// (`w` columns, the first `obs_dim` the observation). With `absorbing`, the observation's
+/// last column is the absorbing-state indicator: it stays clean, and so do absorbing rows
+/// (their all-zero observation is what marks them).
+fn add_instance_noise<R: Rng + ?Sized>(
+    x: &mut [f32],
+    w: usize,
+    obs_dim: usize,
+    absorbing: bool,
+    sd: f64,
+    rng: &mut R,
+) {
+    for row in x.chunks_exact_mut(w) {
+        let skip = absorbing && is_absorbing(&row[..obs_dim]);
+        for (c, v) in row.iter_mut().enumerate() {
+            let z: f64 = rng.sample(rand_distr::StandardNormal);
+            let clean = skip || (absorbing && c == obs_dim - 1);
+            if !clean {
+                *v += (z * sd) as f32;
+            }
+        }
+    }
+}
+
 /// The discriminator's input rows `[normalised obs, action]` from flat observations and actions.
 fn disc_inputs(
     norm: Option<&ObsNormalizer>,
@@ -802,6 +838,7 @@ mod tests {
             label_smoothing: true,
             gp_coef: 10.0,
             entropy_coef: 0.0,
+            input_noise: 0.0,
             gp_norm: GpNorm::PerSample,
             clip_norm: 5.0,
         };
@@ -875,14 +912,76 @@ mod tests {
     /// `c = 1`, 3.4 (`D = 0.97`) for `c = 0.3`, which 400 updates do not reach yet.
     #[test]
     fn the_entropy_bonus_keeps_the_discriminator_from_certainty() {
-        let gaps: Vec<f64> = [0.0, 0.3, 1.0].iter().map(|&c| separation(c)).collect();
+        let gaps: Vec<f64> = [0.0, 0.3, 1.0]
+            .iter()
+            .map(|&c| separation(c, 0.0).0)
+            .collect();
         assert!(gaps[0] > 0.99, "{gaps:?}");
         assert!(gaps[1] < gaps[0] && gaps[2] < gaps[1] - 0.1, "{gaps:?}");
         assert!(gaps[2] > 0.5, "{gaps:?}");
     }
 
-    /// `D(expert) - D(policy)` on the last of 400 updates on separable sets.
-    fn separation(entropy_coef: f64) -> f64 {
+    /// Instance noise blurs the two sets the discriminator trains on, so on the clean rows it
+    /// is less certain: the gap `D(expert) - D(policy)` after 400 updates falls as the noise
+    /// grows (the sets' centres are about 1.9 standard deviations apart in each of their 3
+    /// columns; gaps measured 0.998, 0.986, 0.861 for `sd` 0, 1, 2), and the last update's
+    /// statistics, taken on the noisy rows it trained on, show the overlap (0.50 for `sd = 2`).
+    #[test]
+    fn instance_noise_keeps_the_discriminator_from_certainty() {
+        let gaps: Vec<(f64, f64)> = [0.0, 1.0, 2.0]
+            .iter()
+            .map(|&sd| separation(0.0, sd))
+            .collect();
+        assert!(gaps[0].0 > 0.99, "{gaps:?}");
+        assert!(
+            gaps[1].0 < gaps[0].0 && gaps[2].0 < gaps[1].0 - 0.1,
+            "{gaps:?}"
+        );
+        assert!(gaps[2].0 > 0.5 && gaps[2].0 < 0.95, "{gaps:?}");
+        // On the noisy rows the last update saw, the sets overlap more than on clean ones.
+        assert!(gaps[2].1 < gaps[2].0 - 0.2, "{gaps:?}");
+    }
+
+    /// Instance noise leaves the absorbing indicator and absorbing rows as they are and adds
+    /// `N(0, sd^2)` to every other entry.
+    #[test]
+    fn instance_noise_spares_the_absorbing_indicator_and_rows() {
+        // Rows of 2 observation columns + indicator, then 1 action column; row 1 absorbing.
+        let rows = 2_000;
+        let mut x = Vec::new();
+        for r in 0..rows {
+            if r % 2 == 1 {
+                x.extend([0.0, 0.0, 1.0, 0.0]);
+            } else {
+                x.extend([1.0, -1.0, 0.0, 0.5]);
+            }
+        }
+        let clean = x.clone();
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        add_instance_noise(&mut x, 4, 3, true, 0.3, &mut rng);
+        let mut sq = 0.0f64;
+        for (r, (row, c)) in x.chunks_exact(4).zip(clean.chunks_exact(4)).enumerate() {
+            if r % 2 == 1 {
+                assert_eq!(row, c, "absorbing row {r}");
+            } else {
+                assert_eq!(row[2], 0.0, "indicator of row {r}");
+                for k in [0, 1, 3] {
+                    assert_ne!(row[k], c[k]);
+                    sq += f64::from(row[k] - c[k]).powi(2);
+                }
+            }
+        }
+        let sd = (sq / (3.0 * rows as f64 / 2.0)).sqrt();
+        assert!((sd - 0.3).abs() < 0.015, "{sd}");
+        // Without absorbing states every entry is noised.
+        let mut y = clean.clone();
+        add_instance_noise(&mut y, 4, 3, false, 0.3, &mut rng);
+        assert!(y.iter().zip(&clean).all(|(a, b)| a != b));
+    }
+
+    /// `(D(expert) - D(policy))` on clean rows after 400 updates on separable sets, and the
+    /// same gap in the last update's statistics (on the rows it trained on).
+    fn separation(entropy_coef: f64, input_noise: f64) -> (f64, f64) {
         let dev = Default::default();
         let net = MlpConfig::new(3, vec![32, 32], 1)
             .with_activation(Activation::LeakyRelu(0.2))
@@ -895,6 +994,7 @@ mod tests {
             label_smoothing: false,
             gp_coef: 0.0,
             entropy_coef,
+            input_noise,
             gp_norm: GpNorm::PerSample,
             clip_norm: 5.0,
         };
@@ -913,7 +1013,19 @@ mod tests {
             let (po, pa) = draw(-1.0, &mut rng);
             last = step_one_part(&mut d, &training, step, (&po, &pa), (&eo, &ea), &mut rng);
         }
-        last.d_expert - last.d_policy
+        let (eo, ea) = draw(1.0, &mut rng);
+        let (po, pa) = draw(-1.0, &mut rng);
+        let scorer = d.scorer();
+        let dev = Default::default();
+        // The saturating reward is -ln(1 - D), so D = 1 - exp(-r).
+        let d_of = |obs: &[f32], act: &[f32]| {
+            let r = scorer.rewards(obs, act, &dev);
+            mean(&r.iter().map(|&r| 1.0 - (-r).exp()).collect::<Vec<_>>())
+        };
+        (
+            d_of(&eo, &ea) - d_of(&po, &pa),
+            last.d_expert - last.d_policy,
+        )
     }
 
     /// One [`Discriminator::step`] on a single part: policy rows `(obs, act)`, expert rows

@@ -269,6 +269,14 @@ pub struct SamConfig {
     /// bounds it, 0.1-1 keeps `D` well inside (0, 1). The SAM authors' code has it as
     /// `ent_reg_scale`, 0 in their launchers.
     pub disc_entropy_coef: f64,
+    /// Standard deviation of the discriminator's instance noise (0, the paper's): Gaussian
+    /// noise added to every input of the rows each discriminator update trains on (the
+    /// observations after the discriminator's normalisation, so in units of their standard
+    /// deviation, and the actions), never to the rows it scores rewards for. It blurs the two
+    /// sets, so the discriminator cannot tell them apart by differences smaller than the noise
+    /// (Sønderby et al. 2017, "Amortised MAP inference for image super-resolution"; Arjovsky &
+    /// Bottou 2017); 0.1-0.5 is the useful range.
+    pub disc_input_noise: f64,
     /// Gradient norm of the penalty (per sample; `Batch` reproduces the original).
     pub gp_norm: GpNorm,
     /// One-sided label smoothing: expert labels drawn from `U(0.7, 1.2)` (true).
@@ -375,6 +383,7 @@ impl Default for SamConfig {
             ou_dt: 0.01,
             gp_coef: 10.0,
             disc_entropy_coef: 0.0,
+            disc_input_noise: 0.0,
             gp_norm: GpNorm::PerSample,
             label_smoothing: true,
             reward: RewardKind::Saturating,
@@ -430,6 +439,7 @@ impl SamConfig {
             label_smoothing: self.label_smoothing,
             gp_coef: self.gp_coef,
             entropy_coef: self.disc_entropy_coef,
+            input_noise: self.disc_input_noise,
             gp_norm: self.gp_norm,
             clip_norm: self.clip_norm,
         }
@@ -521,6 +531,7 @@ impl SamConfig {
             ("ou_theta", self.ou_theta),
             ("gp_coef", self.gp_coef),
             ("disc_entropy_coef", self.disc_entropy_coef),
+            ("disc_input_noise", self.disc_input_noise),
             ("per_eps", self.per_eps),
             ("target_noise", self.target_noise),
         ] {
@@ -587,24 +598,32 @@ impl SamConfig {
 mod tests {
     use super::*;
 
+    /// The discriminator's two regularisers (entropy bonus, instance noise) are checked and
+    /// reach [`DiscTraining`](crate::adversarial::DiscTraining); both are off by default.
     #[test]
-    fn the_discriminator_entropy_weight_is_checked_and_reaches_the_discriminator() {
-        for bad in [-0.1, f64::NAN, f64::INFINITY] {
-            let cfg = SamConfig {
-                disc_entropy_coef: bad,
+    fn the_discriminator_regularisers_are_checked_and_reach_the_discriminator() {
+        let with = |field: &str, v: f64| match field {
+            "disc_entropy_coef" => SamConfig {
+                disc_entropy_coef: v,
                 ..SamConfig::default()
-            };
-            match cfg.validate() {
-                Err(AlgoError::Config { field, .. }) => assert_eq!(field, "disc_entropy_coef"),
-                other => panic!("{bad}: expected a config error, got {other:?}"),
-            }
-        }
-        let cfg = SamConfig {
-            disc_entropy_coef: 0.3,
-            ..SamConfig::default()
+            },
+            _ => SamConfig {
+                disc_input_noise: v,
+                ..SamConfig::default()
+            },
         };
-        assert!(cfg.validate().is_ok());
-        assert_eq!(cfg.disc_training().entropy_coef, 0.3);
-        assert_eq!(SamConfig::default().disc_training().entropy_coef, 0.0);
+        for name in ["disc_entropy_coef", "disc_input_noise"] {
+            for bad in [-0.1, f64::NAN, f64::INFINITY] {
+                match with(name, bad).validate() {
+                    Err(AlgoError::Config { field, .. }) => assert_eq!(field, name),
+                    other => panic!("{name} = {bad}: expected a config error, got {other:?}"),
+                }
+            }
+            assert!(with(name, 0.3).validate().is_ok());
+        }
+        let t = with("disc_entropy_coef", 0.3).disc_training();
+        assert_eq!((t.entropy_coef, t.input_noise), (0.3, 0.0));
+        let t = with("disc_input_noise", 0.3).disc_training();
+        assert_eq!((t.entropy_coef, t.input_noise), (0.0, 0.3));
     }
 }
