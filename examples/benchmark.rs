@@ -362,6 +362,16 @@ fn main() -> Result<(), Failure> {
         );
     }
     for env in &args.envs {
+        let (npz, h5) = (format!("{env}.npz"), format!("{env}.hdf5"));
+        if !args.demo_dir.join(&npz).is_file() && !args.demo_dir.join(&h5).is_file() {
+            return Err(format!(
+                "--demo-dir {}: no demonstrations of {env} (looked for {npz} and {h5}); the \
+                 shipped ones are in data/demos of the repository, so run from its root or \
+                 pass --demo-dir",
+                args.demo_dir.display()
+            )
+            .into());
+        }
         load_demos(&args, env, args.first_seed)
             .map_err(|e| format!("--demo-dir {}: {e}", args.demo_dir.display()))?;
     }
