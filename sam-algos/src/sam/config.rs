@@ -275,8 +275,9 @@ pub struct SamConfig {
     /// deviation, and the actions), never to the rows it scores rewards for. It blurs the two
     /// sets, so the discriminator cannot tell them apart by differences smaller than the noise
     /// (Sønderby et al. 2017, "Amortised MAP inference for image super-resolution"; Arjovsky &
-    /// Bottou 2017); 0.1-0.5 is the useful range. The logged discriminator statistics
-    /// (`d_expert`, `d_policy`, accuracies) are those of the noisy rows the update trains on.
+    /// Bottou 2017): 0.5 hides differences well below half a standard deviation. The logged
+    /// discriminator statistics (`d_expert`, `d_policy`, accuracies) are those of the noisy
+    /// rows the update trains on.
     pub disc_input_noise: f64,
     /// Gradient norm of the penalty (per sample; `Batch` reproduces the original).
     pub gp_norm: GpNorm,
