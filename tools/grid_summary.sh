@@ -14,7 +14,7 @@
 # run directories are gone; `tools/keep_runs.sh` keeps what a summary needs in the repository).
 # Per-task figures are replaced for the tasks whose every row now comes from these runs; for a
 # task that still has rows of older runs the figure of these runs goes to <task>-kept.png and
-# the old figure (of all its algorithms) stays. all-tasks.png only when they cover all five.
+# the old figure (of all its algorithms) stays. all-tasks.png likewise (else all-tasks-kept.png).
 set -euo pipefail
 out=$1
 shift
@@ -90,6 +90,7 @@ whole = sorted({k[0] for k in md if all(j in new_md for j in md if j[0] == k[0])
 open(os.path.join(tmp, "whole-tasks"), "w").write("\n".join(whole) + "\n")
 PY
 tasks=0
+whole=0
 for png in "$tmp"/figures/*.png; do
   name=$(basename "$png")
   [ "$name" = all-tasks.png ] && continue
@@ -97,10 +98,19 @@ for png in "$tmp"/figures/*.png; do
   # these runs alone goes beside it as <task>-kept.png.
   if grep -qx "${name%.png}" "$tmp/whole-tasks"; then
     cp "$png" "$out/figures/"
+    whole=$((whole + 1))
   else
     cp "$png" "$out/figures/${name%.png}-kept.png"
   fi
   tasks=$((tasks + 1))
 done
-if [ "$tasks" -ge 5 ] && [ -f "$tmp/figures/all-tasks.png" ]; then cp "$tmp/figures/all-tasks.png" "$out/figures/"; fi
-echo "merged into $out/summary.csv and $out/summary.md; $tasks per-task figures in $out/figures/"
+# The grid figure likewise: replaced only when every row of all five tasks comes from these
+# runs, else the kept runs' grid goes beside it as all-tasks-kept.png.
+if [ -f "$tmp/figures/all-tasks.png" ]; then
+  if [ "$whole" -ge 5 ]; then
+    cp "$tmp/figures/all-tasks.png" "$out/figures/"
+  else
+    cp "$tmp/figures/all-tasks.png" "$out/figures/all-tasks-kept.png"
+  fi
+fi
+echo "merged into $out/summary.csv and $out/summary.md; $tasks per-task figures ($whole replacing the old ones) in $out/figures/"
