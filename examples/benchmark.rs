@@ -120,20 +120,30 @@ struct Args {
     extend: bool,
 }
 
-/// The demonstrations of `env` in `args.demo_dir`, subsampled for `seed` if asked.
-fn load_demos(args: &Args, env: &str, seed: u64) -> Result<Demonstrations, sam::data::DemoError> {
-    let npz = args.demo_dir.join(format!("{env}.npz"));
-    let path = if npz.is_file() {
-        npz
-    } else {
-        args.demo_dir.join(format!("{env}.hdf5"))
-    };
+/// The demonstrations of `env` in `args.demo_dir` (`<env>.npz`, else `<env>.hdf5`), subsampled
+/// for `seed` if asked.
+fn load_demos(
+    args: &Args,
+    env: &str,
+    seed: u64,
+) -> Result<Demonstrations, Box<dyn std::error::Error + Send + Sync>> {
+    let (npz, h5) = (format!("{env}.npz"), format!("{env}.hdf5"));
+    let path = [&npz, &h5]
+        .into_iter()
+        .map(|name| args.demo_dir.join(name))
+        .find(|path| path.is_file())
+        .ok_or_else(|| {
+            format!(
+                "no demonstrations of {env} (looked for {npz} and {h5}); the shipped ones are \
+                 in data/demos of the repository, so run from its root or pass --demo-dir"
+            )
+        })?;
     let demos = Demonstrations::load(&path)?;
-    if args.subsample > 1 {
-        demos.subsample(args.subsample, seed)
+    Ok(if args.subsample > 1 {
+        demos.subsample(args.subsample, seed)?
     } else {
-        Ok(demos)
-    }
+        demos
+    })
 }
 
 /// The base configs of the grid's SAM and GAIL runs.
@@ -362,16 +372,6 @@ fn main() -> Result<(), Failure> {
         );
     }
     for env in &args.envs {
-        let (npz, h5) = (format!("{env}.npz"), format!("{env}.hdf5"));
-        if !args.demo_dir.join(&npz).is_file() && !args.demo_dir.join(&h5).is_file() {
-            return Err(format!(
-                "--demo-dir {}: no demonstrations of {env} (looked for {npz} and {h5}); the \
-                 shipped ones are in data/demos of the repository, so run from its root or \
-                 pass --demo-dir",
-                args.demo_dir.display()
-            )
-            .into());
-        }
         load_demos(&args, env, args.first_seed)
             .map_err(|e| format!("--demo-dir {}: {e}", args.demo_dir.display()))?;
     }

@@ -801,6 +801,35 @@ mod reward_tests {
     }
 }
 
+/// Test support for the configs that fill a [`DiscTraining`] (SAM's and GAIL's): their two
+/// discriminator regularisers are checked (negative, NaN and infinite values name their field)
+/// and reach the discriminator, and both are off in `default`. `config(entropy_coef,
+/// input_noise)` sets the two fields on the default config and returns its validation and its
+/// [`DiscTraining`].
+#[cfg(test)]
+pub(crate) fn assert_disc_regularisers_are_checked(
+    default: DiscTraining,
+    config: impl Fn(f64, f64) -> (Result<(), AlgoError>, DiscTraining),
+) {
+    for bad in [-0.1, f64::NAN, f64::INFINITY] {
+        for (name, c, s) in [
+            ("disc_entropy_coef", bad, 0.0),
+            ("disc_input_noise", 0.0, bad),
+        ] {
+            match config(c, s).0 {
+                Err(AlgoError::Config { field, .. }) => assert_eq!(field, name),
+                other => panic!("{name} = {bad}: expected a config error, got {other:?}"),
+            }
+        }
+    }
+    for (c, s) in [(0.3, 0.0), (0.0, 0.3)] {
+        let (valid, t) = config(c, s);
+        assert!(valid.is_ok(), "({c}, {s}): {valid:?}");
+        assert_eq!((t.entropy_coef, t.input_noise), (c, s));
+    }
+    assert_eq!((default.entropy_coef, default.input_noise), (0.0, 0.0));
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

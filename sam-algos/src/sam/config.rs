@@ -604,28 +604,16 @@ mod tests {
     /// reach [`DiscTraining`](crate::adversarial::DiscTraining); both are off by default.
     #[test]
     fn the_discriminator_regularisers_are_checked_and_reach_the_discriminator() {
-        let with = |field: &str, v: f64| match field {
-            "disc_entropy_coef" => SamConfig {
-                disc_entropy_coef: v,
-                ..SamConfig::default()
+        crate::adversarial::assert_disc_regularisers_are_checked(
+            SamConfig::default().disc_training(),
+            |disc_entropy_coef, disc_input_noise| {
+                let cfg = SamConfig {
+                    disc_entropy_coef,
+                    disc_input_noise,
+                    ..SamConfig::default()
+                };
+                (cfg.validate(), cfg.disc_training())
             },
-            _ => SamConfig {
-                disc_input_noise: v,
-                ..SamConfig::default()
-            },
-        };
-        for name in ["disc_entropy_coef", "disc_input_noise"] {
-            for bad in [-0.1, f64::NAN, f64::INFINITY] {
-                match with(name, bad).validate() {
-                    Err(AlgoError::Config { field, .. }) => assert_eq!(field, name),
-                    other => panic!("{name} = {bad}: expected a config error, got {other:?}"),
-                }
-            }
-            assert!(with(name, 0.3).validate().is_ok());
-        }
-        let t = with("disc_entropy_coef", 0.3).disc_training();
-        assert_eq!((t.entropy_coef, t.input_noise), (0.3, 0.0));
-        let t = with("disc_input_noise", 0.3).disc_training();
-        assert_eq!((t.entropy_coef, t.input_noise), (0.0, 0.3));
+        );
     }
 }
