@@ -348,6 +348,14 @@ fn damaged_or_mismatched_checkpoints_are_refused_clearly() {
     let ckpts = dir.join("checkpoints");
     let newest = ckpts.join("iter-000000008");
     damage(&newest, "learner-critic.mpk");
+    // The checkpoint resumed from says it was written on a CPU of another SIMD level: the
+    // resume goes on and notes it (meta.json itself is not checksummed).
+    let meta_path = ckpts.join("iter-000000004").join("meta.json");
+    let mut meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&meta_path).unwrap()).unwrap();
+    assert_eq!(meta["simd"], sam::algos::run::simd_level(), "recorded");
+    meta["simd"] = "x86-64-v2".into();
+    std::fs::write(&meta_path, serde_json::to_string(&meta).unwrap()).unwrap();
     let resume = || {
         resume_sam::<CpuAutodiff, _>(
             env_maker("InvertedPendulum-v5"),
@@ -367,6 +375,11 @@ fn damaged_or_mismatched_checkpoints_are_refused_clearly() {
         log.contains("iter-000000008 is damaged")
             && log.contains("learner-critic.mpk")
             && log.contains("resuming from iter-000000004"),
+        "{log}"
+    );
+    assert_eq!(
+        log.contains("written on a CPU whose kernels run at x86-64-v2"),
+        sam::algos::run::simd_level() != "x86-64-v2",
         "{log}"
     );
     assert!(ckpts.join("damaged-iter-000000008").is_dir(), "set aside");

@@ -388,6 +388,10 @@ pub(crate) struct RunMeta<C> {
     /// Processes of the run (MPI; 1 without), which a resume must match.
     #[serde(default = "one")]
     pub processes: usize,
+    /// The SIMD level of the CPU that wrote the checkpoint ([`crate::run::simd_level`]);
+    /// `None` in checkpoints written before it was recorded.
+    #[serde(default)]
+    pub simd: Option<String>,
     pub config: C,
     pub files: Vec<FileEntry>,
 }
@@ -419,6 +423,7 @@ impl<C: RunConfig> RunMeta<C> {
             wall_seconds: 0.0,
             expert_fingerprint: expert_fingerprint(expert),
             processes: crate::parallel::process_count(),
+            simd: Some(crate::run::simd_level().to_string()),
             config: cfg.clone(),
             files: Vec::new(),
         }
@@ -775,8 +780,15 @@ where
     if cfg.interactions() != before && crate::parallel::process_rank() == 0 {
         rebudget(run_dir, &cfg, before)?;
     }
+    if let Some(note) = simd_change(meta.simd.as_deref(), crate::run::simd_level())
+        && crate::parallel::process_rank() == 0
+    {
+        eprintln!("warning: {}: {note}", run_dir.display());
+        append_resume_log(run_dir, &[note])?;
+    }
     let mut continued = meta.clone();
     continued.config = cfg.clone();
+    continued.simd = Some(crate::run::simd_level().to_string());
     Ok(Opened {
         resume: Some(Resume { dir, meta }),
         meta: continued,
@@ -934,6 +946,19 @@ fn newest_intact<C: RunConfig>(run_dir: &Path) -> Result<Option<(PathBuf, RunMet
     ))
 }
 
+/// What to note when a checkpoint written at SIMD level `then` is resumed at level `now`:
+/// nothing on the same level (or for a checkpoint that did not record its level).
+fn simd_change(then: Option<&str>, now: &str) -> Option<String> {
+    match then {
+        Some(then) if then != now => Some(format!(
+            "the checkpoint was written on a CPU whose kernels run at {then} and this one runs \
+             them at {now}: the run goes on, but from here it is not bit-identical to an \
+             uninterrupted run on either CPU (floating-point sums round differently)"
+        )),
+        _ => None,
+    }
+}
+
 /// Appends `lines` to `run_dir/resume.log`, each stamped with the Unix time.
 fn append_resume_log(run_dir: &Path, lines: &[String]) -> Result<(), AlgoError> {
     use std::io::Write;
@@ -1004,6 +1029,22 @@ pub fn latest_checkpoint(run_dir: &Path) -> Result<Option<usize>, AlgoError> {
 mod tests {
     use super::*;
     use crate::parallel::ThreadGroup;
+
+    #[test]
+    fn a_resume_on_another_simd_level_is_noted_and_the_same_level_is_not() {
+        assert_eq!(simd_change(Some("x86-64-v3"), "x86-64-v3"), None);
+        assert_eq!(
+            simd_change(None, "x86-64-v4"),
+            None,
+            "checkpoint without a level"
+        );
+        let note = simd_change(Some("x86-64-v3"), "x86-64-v4").unwrap();
+        assert!(
+            note.contains("at x86-64-v3 and this one runs them at x86-64-v4")
+                && note.contains("not bit-identical"),
+            "{note}"
+        );
+    }
 
     #[test]
     fn every_member_learns_which_member_failed_and_why() {

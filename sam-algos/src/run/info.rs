@@ -43,6 +43,90 @@ pub struct RunInfo {
     pub random_return: Option<f64>,
     /// The `sam` version that wrote the run.
     pub version: String,
+    /// The SIMD level the tensor kernels ran at when the run started ([`simd_level`]), e.g.
+    /// `x86-64-v4`: a run reproduces bit for bit from its seed only on a CPU of the same level
+    /// (and the same build). `None` in runs written before it was recorded. A resume on
+    /// another level is noted in the run's `resume.log`.
+    #[serde(default)]
+    pub simd: Option<String>,
+}
+
+/// The SIMD level burn's CPU kernels dispatch to on this machine, as a name of the x86-64
+/// micro-architecture levels (`x86-64`, `x86-64-v2`, `x86-64-v3`: AVX2 and FMA, `x86-64-v4`:
+/// AVX-512) or `aarch64-neon`, `scalar` elsewhere.
+///
+/// burn's element-wise kernels (the `macerator` crate) pick their instruction set at run time,
+/// AVX-512 where the CPU has it, and vectors of another width sum in another order: the same
+/// build and seed give the same run on every CPU of one level, and a different (equally good)
+/// run on a CPU of another. This names the level by the same feature tests as that dispatch.
+///
+/// ```
+/// let level = sam_algos::run::simd_level();
+/// assert!(["x86-64", "x86-64-v2", "x86-64-v3", "x86-64-v4", "aarch64-neon", "scalar"]
+///     .contains(&level));
+/// ```
+pub fn simd_level() -> &'static str {
+    #[cfg(target_arch = "x86_64")]
+    {
+        x86_level(x86_has)
+    }
+    #[cfg(target_arch = "aarch64")]
+    {
+        "aarch64-neon"
+    }
+    #[cfg(not(any(target_arch = "x86_64", target_arch = "aarch64")))]
+    {
+        "scalar"
+    }
+}
+
+/// The CPU features of x86-64-v2, and those v3 and v4 add, as `macerator` 0.3 tests them.
+const X86_V2: [&str; 8] = [
+    "sse", "sse2", "fxsr", "sse3", "ssse3", "sse4.1", "sse4.2", "popcnt",
+];
+const X86_V3: [&str; 7] = ["avx", "avx2", "bmi1", "bmi2", "fma", "lzcnt", "f16c"];
+const X86_V4: [&str; 5] = ["avx512f", "avx512bw", "avx512cd", "avx512dq", "avx512vl"];
+
+/// The x86-64 level of a CPU with the features `has` says it has.
+fn x86_level(has: impl Fn(&str) -> bool) -> &'static str {
+    let all = |features: &[&str]| features.iter().all(|f| has(f));
+    if !all(&X86_V2) {
+        "x86-64"
+    } else if !all(&X86_V3) {
+        "x86-64-v2"
+    } else if !all(&X86_V4) {
+        "x86-64-v3"
+    } else {
+        "x86-64-v4"
+    }
+}
+
+/// Run-time detection of one of the features [`x86_level`] asks about.
+#[cfg(target_arch = "x86_64")]
+fn x86_has(feature: &str) -> bool {
+    match feature {
+        "sse" => std::is_x86_feature_detected!("sse"),
+        "sse2" => std::is_x86_feature_detected!("sse2"),
+        "fxsr" => std::is_x86_feature_detected!("fxsr"),
+        "sse3" => std::is_x86_feature_detected!("sse3"),
+        "ssse3" => std::is_x86_feature_detected!("ssse3"),
+        "sse4.1" => std::is_x86_feature_detected!("sse4.1"),
+        "sse4.2" => std::is_x86_feature_detected!("sse4.2"),
+        "popcnt" => std::is_x86_feature_detected!("popcnt"),
+        "avx" => std::is_x86_feature_detected!("avx"),
+        "avx2" => std::is_x86_feature_detected!("avx2"),
+        "bmi1" => std::is_x86_feature_detected!("bmi1"),
+        "bmi2" => std::is_x86_feature_detected!("bmi2"),
+        "fma" => std::is_x86_feature_detected!("fma"),
+        "lzcnt" => std::is_x86_feature_detected!("lzcnt"),
+        "f16c" => std::is_x86_feature_detected!("f16c"),
+        "avx512f" => std::is_x86_feature_detected!("avx512f"),
+        "avx512bw" => std::is_x86_feature_detected!("avx512bw"),
+        "avx512cd" => std::is_x86_feature_detected!("avx512cd"),
+        "avx512dq" => std::is_x86_feature_detected!("avx512dq"),
+        "avx512vl" => std::is_x86_feature_detected!("avx512vl"),
+        _ => false,
+    }
 }
 
 impl RunInfo {
@@ -80,6 +164,7 @@ impl RunInfo {
             expert,
             random_return: None,
             version: env!("CARGO_PKG_VERSION").to_string(),
+            simd: Some(simd_level().to_string()),
         })
     }
 
@@ -129,6 +214,33 @@ impl RunInfo {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_x86_level_is_the_highest_whose_every_feature_is_present() {
+        let cpu = |features: &[&[&str]]| {
+            let set: Vec<&str> = features.iter().flat_map(|f| f.iter().copied()).collect();
+            x86_level(move |f| set.contains(&f))
+        };
+        assert_eq!(cpu(&[]), "x86-64");
+        assert_eq!(cpu(&[&X86_V2[..7]]), "x86-64", "popcnt missing");
+        assert_eq!(cpu(&[&X86_V2]), "x86-64-v2");
+        assert_eq!(cpu(&[&X86_V2, &X86_V3[..6]]), "x86-64-v2", "f16c missing");
+        assert_eq!(cpu(&[&X86_V2, &X86_V3]), "x86-64-v3");
+        // AVX-512 foundation alone is not v4: the dispatch needs BW, CD, DQ and VL too.
+        assert_eq!(cpu(&[&X86_V2, &X86_V3, &["avx512f"]]), "x86-64-v3");
+        assert_eq!(cpu(&[&X86_V2, &X86_V3, &X86_V4]), "x86-64-v4");
+        assert_eq!(cpu(&[&X86_V3, &X86_V4]), "x86-64", "no v2 base");
+    }
+
+    #[test]
+    fn a_new_run_info_records_this_machines_simd_level_and_old_files_still_load() {
+        let info = RunInfo::new("bc", "InvertedPendulum-v5", 0, 1, 0, None).unwrap();
+        assert_eq!(info.simd.as_deref(), Some(simd_level()));
+        let old = r#"{"algorithm":"sam","env":"Hopper-v5","seed":1,"workers":4,
+            "interactions":200000,"expert":null,"version":"0.1.0"}"#;
+        let old: RunInfo = serde_json::from_str(old).unwrap();
+        assert_eq!((old.simd, old.random_return), (None, None));
+    }
 
     #[test]
     fn a_folder_without_run_json_is_named_as_not_a_run_directory() {
