@@ -95,7 +95,10 @@ def main(argv):
             if not points:
                 continue
             found = True
-            print(line(name, log, stats(points), points))
+            # The CPU's SIMD level (run.json's `simd`, recorded since 2026-12-21): runs of
+            # one seed reproduce bit for bit only at the same level.
+            simd = info.get("simd") or "simd ?"
+            print(line(name, log, stats(points), points) + f" [{simd}]")
         if not found:
             print(f"{run}: no evaluations in {' or '.join(LOGS)}", file=sys.stderr)
             status = 1
