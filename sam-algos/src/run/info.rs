@@ -68,7 +68,7 @@ pub struct RunInfo {
 pub fn simd_level() -> &'static str {
     #[cfg(target_arch = "x86_64")]
     {
-        x86_level(x86_has)
+        x86_level(|f| x86_has(f).unwrap_or(false))
     }
     #[cfg(target_arch = "aarch64")]
     {
@@ -101,10 +101,11 @@ fn x86_level(has: impl Fn(&str) -> bool) -> &'static str {
     }
 }
 
-/// Run-time detection of one of the features [`x86_level`] asks about.
+/// Run-time detection of one of the features [`x86_level`] asks about (`None` for a name this
+/// table does not know: a test checks that every name of the level lists is known here).
 #[cfg(target_arch = "x86_64")]
-fn x86_has(feature: &str) -> bool {
-    match feature {
+fn x86_has(feature: &str) -> Option<bool> {
+    Some(match feature {
         "sse" => std::is_x86_feature_detected!("sse"),
         "sse2" => std::is_x86_feature_detected!("sse2"),
         "fxsr" => std::is_x86_feature_detected!("fxsr"),
@@ -125,8 +126,8 @@ fn x86_has(feature: &str) -> bool {
         "avx512cd" => std::is_x86_feature_detected!("avx512cd"),
         "avx512dq" => std::is_x86_feature_detected!("avx512dq"),
         "avx512vl" => std::is_x86_feature_detected!("avx512vl"),
-        _ => false,
-    }
+        _ => return None,
+    })
 }
 
 impl RunInfo {
@@ -230,6 +231,17 @@ mod tests {
         assert_eq!(cpu(&[&X86_V2, &X86_V3, &["avx512f"]]), "x86-64-v3");
         assert_eq!(cpu(&[&X86_V2, &X86_V3, &X86_V4]), "x86-64-v4");
         assert_eq!(cpu(&[&X86_V3, &X86_V4]), "x86-64", "no v2 base");
+    }
+
+    /// The level lists and the detection table name the same features, so no feature of a
+    /// level is silently taken as missing.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn every_feature_of_the_level_lists_is_detected_at_run_time() {
+        for f in X86_V2.iter().chain(&X86_V3).chain(&X86_V4) {
+            assert!(x86_has(f).is_some(), "{f} has no run-time test");
+        }
+        assert_eq!(x86_has("avx512fp16"), None);
     }
 
     #[test]
