@@ -295,6 +295,57 @@ pub fn in_pool<T: Send>(
 #[cfg(feature = "mpi")]
 pub mod mpi;
 
+/// The environment variable that overrides [`launched_by_mpi`]: `1` initialises MPI in any
+/// case (a singleton world of one without a launcher), `0` never.
+pub const SAM_MPI: &str = "SAM_MPI";
+
+/// Variables one of which every common MPI launcher sets in the processes it starts: Open MPI's
+/// `mpirun` (`OMPI_COMM_WORLD_SIZE`), PMIx launchers such as `prterun` and `srun --mpi=pmix`
+/// (`PMIX_RANK`), MPICH's and Intel MPI's Hydra, MVAPICH and `srun --mpi=pmi2` (`PMI_RANK`,
+/// `PMI_SIZE`, `PMI_FD`, `MV2_COMM_WORLD_SIZE`).
+pub const LAUNCHER_VARIABLES: [&str; 6] = [
+    "OMPI_COMM_WORLD_SIZE",
+    "PMIX_RANK",
+    "PMI_RANK",
+    "PMI_SIZE",
+    "PMI_FD",
+    "MV2_COMM_WORLD_SIZE",
+];
+
+/// Whether this process should initialise MPI (in a build with the feature `mpi`; see
+/// `parallel::mpi::init`), read from its environment through `var`
+/// (`|name| std::env::var(name).ok()` for the real one): [`SAM_MPI`] if set, otherwise whether
+/// any of [`LAUNCHER_VARIABLES`] is set.
+///
+/// # Errors
+/// [`crate::AlgoError::Config`] if `SAM_MPI` is set to anything but `0` or `1`.
+///
+/// # Example
+/// ```
+/// use sam_algos::parallel::launched_by_mpi;
+/// let env = |vars: &'static [(&'static str, &'static str)]| {
+///     move |name: &str| vars.iter().find(|(k, _)| *k == name).map(|(_, v)| v.to_string())
+/// };
+/// assert!(!launched_by_mpi(env(&[])).unwrap());
+/// assert!(launched_by_mpi(env(&[("OMPI_COMM_WORLD_SIZE", "2")])).unwrap());
+/// assert!(!launched_by_mpi(env(&[("PMI_RANK", "0"), ("SAM_MPI", "0")])).unwrap());
+/// assert!(launched_by_mpi(env(&[("SAM_MPI", "1")])).unwrap());
+/// assert!(launched_by_mpi(env(&[("SAM_MPI", "yes")])).is_err());
+/// ```
+pub fn launched_by_mpi(var: impl Fn(&str) -> Option<String>) -> Result<bool, crate::AlgoError> {
+    match var(SAM_MPI).as_deref() {
+        Some("1") => Ok(true),
+        Some("0") => Ok(false),
+        Some(other) => Err(crate::AlgoError::Config {
+            field: "SAM_MPI",
+            value: other.to_string(),
+            expected: "1 (initialise MPI), 0 (do not) or unset (initialise it when an MPI \
+                       launcher started the process)",
+        }),
+        None => Ok(LAUNCHER_VARIABLES.iter().any(|name| var(name).is_some())),
+    }
+}
+
 /// This process's rank among the processes of the run (MPI's world rank with the `mpi` feature
 /// under `mpirun`; 0 otherwise): only rank 0 writes a run directory's shared files.
 pub fn process_rank() -> usize {
@@ -317,6 +368,26 @@ pub fn process_count() -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn launched_by_mpi_reads_every_launcher_variable_and_the_override() {
+        for name in LAUNCHER_VARIABLES {
+            let var = move |n: &str| (n == name).then(|| "0".to_string());
+            assert!(
+                launched_by_mpi(var).unwrap(),
+                "{name} alone means a launcher"
+            );
+        }
+        assert!(!launched_by_mpi(|_| None).unwrap());
+        assert!(!launched_by_mpi(|n| (n == "SLURM_PROCID").then(|| "0".into())).unwrap());
+        // SAM_MPI=0 wins over every launcher variable, SAM_MPI=1 needs none.
+        let all_but =
+            |v: &'static str| move |n: &str| Some(if n == SAM_MPI { v } else { "1" }.into());
+        assert!(!launched_by_mpi(all_but("0")).unwrap());
+        assert!(launched_by_mpi(|n| (n == SAM_MPI).then(|| "1".into())).unwrap());
+        let e = launched_by_mpi(all_but("true")).unwrap_err().to_string();
+        assert!(e.contains("SAM_MPI") && e.contains("true"), "{e}");
+    }
 
     #[test]
     fn thread_group_means_and_gathers_in_rank_order() {

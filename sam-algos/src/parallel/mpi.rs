@@ -8,7 +8,9 @@
 //!
 //! MPI is initialised by the program ([`init`], which the examples call first) with the
 //! `Serialized` threading level: collectives are made by one thread at a time (the learner's),
-//! which may be a rayon pool thread rather than the main one.
+//! which may be a rayon pool thread rather than the main one. A process that no MPI launcher
+//! started is not initialised at all ([`super::launched_by_mpi`]): it runs as the one-process engine,
+//! without Open MPI's singleton start-up (which forks a daemon and is a known place to hang).
 
 use super::AllReduce;
 use crate::AlgoError;
@@ -19,7 +21,7 @@ use mpi::traits::{Communicator, CommunicatorCollectives, Root};
 
 /// MPI for the lifetime of the program: finalised when dropped. Hold it in `main`.
 pub struct MpiSession {
-    _universe: mpi::environment::Universe,
+    _universe: Option<mpi::environment::Universe>,
 }
 
 impl std::fmt::Debug for MpiSession {
@@ -28,12 +30,19 @@ impl std::fmt::Debug for MpiSession {
     }
 }
 
-/// Initialises MPI (threading level `Serialized`). Without `mpirun` this is a world of one
-/// process and runs behave as without MPI.
+/// Initialises MPI (threading level `Serialized`) if an MPI launcher started this process
+/// ([`super::launched_by_mpi`]); otherwise MPI is left alone and runs behave as without the
+/// feature (one process). Set `SAM_MPI=1` for a launcher that sets none of
+/// [`super::LAUNCHER_VARIABLES`]: without MPI, every process it starts would run a whole run of
+/// its own.
 ///
 /// # Errors
-/// [`AlgoError::Config`] if MPI was already initialised or does not offer the threading level.
+/// [`AlgoError::Config`] if `SAM_MPI` has another value than `0` or `1`, MPI was already
+/// initialised, or it does not offer the threading level.
 pub fn init() -> Result<MpiSession, AlgoError> {
+    if !super::launched_by_mpi(|name| std::env::var(name).ok())? {
+        return Ok(MpiSession { _universe: None });
+    }
     let (universe, level) =
         mpi::initialize_with_threading(Threading::Serialized).ok_or(AlgoError::Config {
             field: "mpi",
@@ -48,7 +57,7 @@ pub fn init() -> Result<MpiSession, AlgoError> {
         });
     }
     Ok(MpiSession {
-        _universe: universe,
+        _universe: Some(universe),
     })
 }
 
