@@ -33,14 +33,15 @@ tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 
 # watched LOG CMD...: runs CMD (output to LOG) and returns its status, or 124 after $limit
-# seconds, when the backtraces of the job's processes are printed and the job is killed.
+# seconds, when the backtraces of the job's processes are printed and the job is killed. While
+# it runs, the command named by $on_tick (if set) runs every 0.1 s.
 watched() {
-  local log=$1 pid waited=0 p
+  local log=$1 pid ticks=0 p
   shift
   "$@" > "$log" 2>&1 &
   pid=$!
   while kill -0 "$pid" 2> /dev/null; do
-    if [ "$waited" -ge "$limit" ]; then
+    if [ "$ticks" -ge $((limit * 10)) ]; then
       echo "HANG: no end after ${limit} s: $*"
       for p in $(pgrep -f "mpirun|orted|$bin|$gail" || true); do
         echo "--- pid $p: $(tr '\0' ' ' < "/proc/$p/cmdline" 2> /dev/null | cut -c1-160)"
@@ -56,8 +57,9 @@ watched() {
       wait "$pid" 2> /dev/null || true
       return 124
     fi
-    sleep 1
-    waited=$((waited + 1))
+    if [ -n "${on_tick:-}" ]; then "$on_tick"; fi
+    sleep 0.1
+    ticks=$((ticks + 1))
   done
   wait "$pid"
 }
@@ -85,39 +87,36 @@ same() { # eval.csv equal and metrics.csv equal without the wall-clock columns
     && cmp <(cut -d, -f1,2,4-12 "$1/metrics.csv") <(cut -d, -f1,2,4-12 "$2/metrics.csv")
 }
 
-# singleton_seen ENV...: runs a short SAM run alone with ENV set; prints whether an Open MPI
-# singleton daemon appeared at any time while it ran.
-singleton_seen() {
-  local pid seen=no
-  rm -rf "$tmp/alone"
-  env "$@" "$bin" --env InvertedPendulum-v5 --interactions 320 --seed 0 --out "$tmp/alone" \
-    > "$tmp/alone.txt" 2>&1 &
-  pid=$!
-  while kill -0 "$pid" 2> /dev/null; do
-    if pgrep -f -- "--singleton-died-pipe" > /dev/null; then seen=yes; fi
-    sleep 0.1
-  done
-  wait "$pid" || return
-  echo "$seen"
+# run_alone ENV...: a short SAM run alone (watched) with ENV set; $tmp/singleton exists after it
+# if an Open MPI singleton daemon appeared at any time while it ran.
+note_singleton() {
+  if pgrep -f -- "--singleton-died-pipe" > /dev/null; then touch "$tmp/singleton"; fi
+}
+run_alone() {
+  rm -rf "$tmp/alone" "$tmp/singleton"
+  on_tick=note_singleton watched "$tmp/alone.txt" env "$@" "$bin" --env InvertedPendulum-v5 \
+    --interactions 320 --seed 0 --out "$tmp/alone"
 }
 
 alone_without_mpi() {
-  local seen
-  seen=$(singleton_seen SAM_MPI=1) || return
-  if [ "$seen" != yes ]; then
+  local rc=0
+  run_alone SAM_MPI=1 || return
+  if [ ! -f "$tmp/singleton" ]; then
     echo "0. FAILED: SAM_MPI=1 started no singleton daemon (the check cannot see one)"
     return 1
   fi
-  seen=$(singleton_seen) || return
-  if [ "$seen" != no ]; then
+  run_alone || return
+  if [ -f "$tmp/singleton" ]; then
     echo "0. FAILED: a process without a launcher initialised MPI"
     return 1
   fi
-  if SAM_MPI=yes "$bin" --env InvertedPendulum-v5 --interactions 16 --out "$tmp/bad" \
-    > "$tmp/bad.txt" 2>&1; then
+  watched "$tmp/bad.txt" env SAM_MPI=yes "$bin" --env InvertedPendulum-v5 --interactions 16 \
+    --out "$tmp/bad" || rc=$?
+  if [ "$rc" -eq 0 ]; then
     echo "0. FAILED: SAM_MPI=yes was accepted"
     return 1
   fi
+  if [ "$rc" -eq 124 ]; then return 124; fi
   grep -q "SAM_MPI" "$tmp/bad.txt" || { cat "$tmp/bad.txt"; return 1; }
   echo "0. alone, the MPI build does not initialise MPI (SAM_MPI=1 does; SAM_MPI=yes refused)"
 }

@@ -337,7 +337,7 @@ pub fn launched_by_mpi(var: impl Fn(&str) -> Option<String>) -> Result<bool, cra
         Some("1") => Ok(true),
         Some("0") => Ok(false),
         Some(other) => Err(crate::AlgoError::Config {
-            field: "SAM_MPI",
+            field: SAM_MPI,
             value: other.to_string(),
             expected: "1 (initialise MPI), 0 (do not) or unset (initialise it when an MPI \
                        launcher started the process)",

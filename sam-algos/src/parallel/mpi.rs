@@ -9,8 +9,9 @@
 //! MPI is initialised by the program ([`init`], which the examples call first) with the
 //! `Serialized` threading level: collectives are made by one thread at a time (the learner's),
 //! which may be a rayon pool thread rather than the main one. A process that no MPI launcher
-//! started is not initialised at all ([`super::launched_by_mpi`]): it runs as the one-process engine,
-//! without Open MPI's singleton start-up (which forks a daemon and is a known place to hang).
+//! started is not initialised at all ([`super::launched_by_mpi`]): it runs as the one-process
+//! engine, without Open MPI's singleton start-up (which forks a daemon and is a known place to
+//! hang).
 
 use super::AllReduce;
 use crate::AlgoError;
