@@ -11,6 +11,9 @@
 #  4. GAIL: `mpirun -np 2` with 2 workers equals one process with 2 worker threads.
 #  5. One rank failing (rank 1 cannot write its checkpoint files) ends the whole job, no hang,
 #     with that rank's message.
+#  6. Rank 0 refusing to start (its run directory holds a run) ends the whole job with its
+#     message, and `--overwrite` replaces the run: rank 0 alone removes it, and the new run
+#     equals step 1's.
 #
 # Hangs: every job runs under a watchdog (LIMIT seconds, default 300; each job takes 2-10 s
 # here). CI once spent its last 30 minutes inside step 1 without a word (the job neither ended
@@ -186,9 +189,32 @@ failing_rank_ends_job() {
     | grep -m1 -o 'Error on MPI rank [01] of 2: .*c2-state.msgpack.*')"
 }
 
+refusal_ends_job() {
+  local rc=0
+  watched "$tmp/exists.txt" "${mpi[@]}" "$bin" "${args[@]}" --config "$tmp/mpi.toml" \
+    --out "$tmp/mpi" || rc=$?
+  if [ "$rc" -eq 0 ]; then
+    echo "6. FAILED: a second run into a run directory was accepted"
+    return 1
+  fi
+  if [ "$rc" -eq 124 ]; then return 124; fi
+  if ! grep -q "Error on MPI rank 0 of 2: .*already holds a run" "$tmp/exists.txt"; then
+    echo "6. FAILED: rank 0's refusal was not reported:"
+    cat "$tmp/exists.txt"
+    return 1
+  fi
+  rm -rf "$tmp/again"
+  cp -r "$tmp/mpi" "$tmp/again"
+  watched "$tmp/again.txt" "${mpi[@]}" "$bin" "${args[@]}" --config "$tmp/mpi.toml" \
+    --out "$tmp/again" --overwrite || return
+  same "$tmp/mpi" "$tmp/again" || return
+  echo "6. rank 0's refusal ends the job with its message; --overwrite under mpirun == step 1"
+}
+
 step alone_without_mpi
 step threads_equal_mpi
 step resume_equal
 step other_count_refused
 step gail_equal
 step failing_rank_ends_job
+step refusal_ends_job

@@ -290,9 +290,12 @@ impl CommonArgs {
                 demos.trajectories.len()
             )
         })?;
-        if self.overwrite {
+        // Under MPI only rank 0 looks at the run directory: the others would race with its
+        // removal (`--overwrite`) or with the new run's first files. Its refusal ends the job.
+        let lead = sam::algos::parallel::process_rank() == 0;
+        if lead && self.overwrite {
             sam::algos::run::remove_run(out)?;
-        } else {
+        } else if lead {
             sam::algos::run::ensure_no_run(out)?;
         }
         Ok(used.stats()?)
@@ -304,6 +307,27 @@ impl CommonArgs {
             .clone()
             .unwrap_or_else(|| PathBuf::from(format!("runs/{algo}/{env_id}-s{seed}")))
     }
+}
+
+/// Runs `train` as the program's one use of MPI (feature `mpi`; without it, just `train()`):
+/// MPI is initialised first (only under a launcher), and an error on one of several processes
+/// ends the whole job ([`sam::algos::parallel::mpi::MpiSession::finish`]), since the others may
+/// be waiting for this one in a collective.
+#[cfg(feature = "mpi")]
+#[allow(dead_code)] // not every example uses it
+pub fn with_mpi(
+    train: impl FnOnce() -> Result<(), Box<dyn std::error::Error>>,
+) -> Result<(), Box<dyn std::error::Error>> {
+    sam::algos::parallel::mpi::init()?.finish(train())
+}
+
+/// Runs `train` (without the feature `mpi` there is nothing to set up).
+#[cfg(not(feature = "mpi"))]
+#[allow(dead_code)] // not every example uses it
+pub fn with_mpi(
+    train: impl FnOnce() -> Result<(), Box<dyn std::error::Error>>,
+) -> Result<(), Box<dyn std::error::Error>> {
+    train()
 }
 
 /// A factory of `env_id` environments for the trainers.

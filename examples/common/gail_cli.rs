@@ -2,6 +2,7 @@
 
 use crate::cli::{
     CommonArgs, env_factory, parse_with_defaults, print_outputs, progress_printer, resume_run,
+    with_mpi,
 };
 use clap::Parser;
 use sam::algos::gail::PolicyOptimizer;
@@ -38,14 +39,22 @@ pub fn run(
     default_env: &str,
     default_interactions: usize,
 ) -> Result<(), Box<dyn std::error::Error>> {
+    let args = parse_with_defaults::<Args>(&defaults(default_env, default_interactions));
+    // Under `mpirun` (feature `mpi`) every process runs one worker; rank 0 writes and prints.
+    with_mpi(|| train(args, default_env, default_interactions))
+}
+
+/// Trains as the flags say.
+fn train(
+    args: Args,
+    default_env: &str,
+    default_interactions: usize,
+) -> Result<(), Box<dyn std::error::Error>> {
     let Args {
         common: args,
         optimizer,
         resume,
-    } = parse_with_defaults::<Args>(&defaults(default_env, default_interactions));
-    // Under `mpirun` (feature `mpi`) every process runs one worker; rank 0 writes and prints.
-    #[cfg(feature = "mpi")]
-    let _mpi = sam::algos::parallel::mpi::init()?;
+    } = args;
     let lead = sam::algos::parallel::process_rank() == 0;
     if let Some(dir) = resume {
         return resume_run(&args, &dir, |env_id, demos, interactions| {

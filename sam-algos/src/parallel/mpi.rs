@@ -20,7 +20,8 @@ use mpi::datatype::PartitionMut;
 use mpi::topology::SimpleCommunicator;
 use mpi::traits::{Communicator, CommunicatorCollectives, Root};
 
-/// MPI for the lifetime of the program: finalised when dropped. Hold it in `main`.
+/// MPI for the lifetime of the program: finalised when dropped. Hold it in `main`, and end it
+/// with [`MpiSession::finish`], which ends the whole job when this process fails.
 pub struct MpiSession {
     _universe: Option<mpi::environment::Universe>,
 }
@@ -28,6 +29,35 @@ pub struct MpiSession {
 impl std::fmt::Debug for MpiSession {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str("MpiSession")
+    }
+}
+
+impl MpiSession {
+    /// Ends the program's use of MPI with its outcome. On success, or in a world of one
+    /// process, MPI is finalised and `result` returned. An error in a world of several
+    /// processes is printed (`Error on MPI rank R of P: ...`) and ends the whole job
+    /// (`MPI_Abort`) instead: the other processes may be waiting for this one in a collective,
+    /// and finalising would wait for them forever. Hold the session for the whole program and
+    /// pass `main`'s outcome through this:
+    ///
+    /// ```no_run
+    /// # fn train() -> Result<(), sam_algos::AlgoError> { Ok(()) }
+    /// fn main() -> Result<(), sam_algos::AlgoError> {
+    ///     let mpi = sam_algos::parallel::mpi::init()?;
+    ///     mpi.finish(train())
+    /// }
+    /// ```
+    pub fn finish<T, E: std::fmt::Display>(self, result: Result<T, E>) -> Result<T, E> {
+        if let (Err(e), Some(group)) = (&result, MpiGroup::world()) {
+            eprintln!(
+                "Error on MPI rank {} of {}: {e}",
+                group.rank(),
+                group.size()
+            );
+            group.abort(1);
+        }
+        drop(self);
+        result
     }
 }
 

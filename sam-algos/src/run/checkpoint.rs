@@ -520,26 +520,124 @@ pub(crate) fn write_collective<G: AllReduce + ?Sized, C: Serialize + Clone>(
 
 /// The first member whose `result` is an error, with that error's message: every member learns
 /// why another one failed, so the one whose report reaches the user first (under MPI, the first
-/// to abort the job) names the real cause. Messages travel as one byte per value (at most 1 KiB).
+/// to abort the job) names the real cause.
 fn first_failure<G: AllReduce + ?Sized, T>(
     group: &G,
     result: &Result<T, AlgoError>,
 ) -> Option<(usize, String)> {
-    let msg: Vec<f32> = match result {
-        Ok(_) => vec![1.0],
-        Err(e) => std::iter::once(0.0)
-            .chain(e.to_string().bytes().take(1024).map(f32::from))
-            .collect(),
+    let mine = match result {
+        Ok(_) => Ok(String::new()),
+        Err(e) => Err(e.to_string()),
     };
+    exchange(group, mine)
+        .into_iter()
+        .enumerate()
+        .find_map(|(k, r)| r.err().map(|why| (k, why)))
+}
+
+/// Every member's outcome, `Ok(text)` or `Err(message)`, in rank order, as every member learns
+/// them (a collective: every member calls it). Texts travel as one value per byte, at most
+/// 1 KiB each.
+fn exchange<G: AllReduce + ?Sized>(
+    group: &G,
+    mine: Result<String, String>,
+) -> Vec<Result<String, String>> {
+    let (tag, text) = match &mine {
+        Ok(t) => (1.0, t),
+        Err(t) => (0.0, t),
+    };
+    let msg: Vec<f32> = std::iter::once(tag)
+        .chain(text.bytes().take(1024).map(f32::from))
+        .collect();
     group
         .gather(&msg)
         .into_iter()
-        .enumerate()
-        .find(|(_, m)| m.first() != Some(&1.0))
-        .map(|(k, m)| {
+        .map(|m| {
             let bytes: Vec<u8> = m.iter().skip(1).map(|&b| b as u8).collect();
-            (k, String::from_utf8_lossy(&bytes).into_owned())
+            let text = String::from_utf8_lossy(&bytes).into_owned();
+            if m.first() == Some(&1.0) {
+                Ok(text)
+            } else {
+                Err(text)
+            }
         })
+        .collect()
+}
+
+/// Opens a run on every member of `group` in turn: member 0 (the one that writes the run's
+/// shared files and holds its lock) first, the others once it has finished, so that none of
+/// them reads the run directory while member 0 changes it (a new run's `config.json`, a
+/// resume's cut logs, a damaged checkpoint set aside). Every member returns the same outcome:
+/// an error if any member's `open` failed (the first one's message, naming its rank), or if
+/// two members opened different things (`fingerprint`: where the run starts and its budget),
+/// and otherwise what it opened. A collective: every member calls it, before any other.
+#[cfg_attr(not(feature = "mpi"), allow(dead_code))]
+pub(crate) fn open_in_turn<G: AllReduce + ?Sized, T>(
+    group: &G,
+    run_dir: &Path,
+    open: impl FnOnce() -> Result<T, AlgoError>,
+    fingerprint: impl Fn(&T) -> String,
+) -> Result<T, AlgoError> {
+    let other = |k: usize, why: &str| AlgoError::Io {
+        path: run_dir.display().to_string(),
+        message: format!("rank {k} could not open the run: {why}"),
+    };
+    let mut open = Some(open);
+    let lead = group.rank() == 0;
+    // Member 0 opens; the others wait for its outcome.
+    let first = if lead { open.take().map(|f| f()) } else { None };
+    let status = match &first {
+        Some(Err(e)) => Err(e.to_string()),
+        _ => Ok(String::new()),
+    };
+    if let Some(Err(why)) = exchange(group, status).into_iter().next() {
+        return match first {
+            Some(Err(e)) => Err(e),
+            _ => Err(other(0, &why)),
+        };
+    }
+    // Then every other member opens what member 0 left.
+    let opened = match first.or_else(|| open.take().map(|f| f())) {
+        Some(r) => r,
+        None => return Err(other(group.rank(), "opened twice")),
+    };
+    let mine = opened.as_ref().map(&fingerprint).map_err(|e| e.to_string());
+    let all = exchange(group, mine);
+    if let Some((k, why)) = all
+        .iter()
+        .enumerate()
+        .find_map(|(k, r)| r.as_ref().err().map(|why| (k, why)))
+    {
+        return match opened {
+            Err(e) if k == group.rank() => Err(e),
+            _ => Err(other(k, why)),
+        };
+    }
+    if let Some((k, Ok(theirs))) = all.iter().enumerate().find(|(_, r)| *r != &all[0]) {
+        let ours = all[0].as_ref().map_or("", |s| s.as_str());
+        return Err(ckpt_err(
+            run_dir,
+            format!(
+                "rank {k} opened {theirs} where rank 0 opened {ours}: the directory changed \
+                 while the run was being opened (another program writing in it?); start again"
+            ),
+        ));
+    }
+    opened
+}
+
+/// [`open_in_turn`] over the MPI world when this process is one of several (feature `mpi`);
+/// otherwise just `open()`.
+#[cfg_attr(not(feature = "mpi"), allow(unused_variables))]
+pub(crate) fn open_everywhere<C: RunConfig>(
+    run_dir: &Path,
+    open: impl FnOnce() -> Result<Opened<C>, AlgoError>,
+) -> Result<Opened<C>, AlgoError> {
+    #[cfg(feature = "mpi")]
+    if let Some(group) = crate::parallel::mpi::MpiGroup::world() {
+        return open_in_turn(&group, run_dir, open, Opened::fingerprint);
+    }
+    open()
 }
 
 fn commit<C: Serialize + Clone>(
@@ -596,6 +694,18 @@ pub(crate) struct Opened<C> {
     pub expert: Option<Demonstrations>,
     /// The run directory's lock, held until the run ends (the writing process only).
     pub _lock: Option<crate::run::RunLock>,
+}
+
+impl<C: RunConfig> Opened<C> {
+    /// What members of a group must agree on having opened: where the run starts and its budget.
+    #[cfg_attr(not(feature = "mpi"), allow(dead_code))]
+    fn fingerprint(&self) -> String {
+        format!(
+            "iteration {} of a {}-interaction run",
+            self.resume.as_ref().map_or(0, |r| r.meta.iteration),
+            self.cfg.interactions()
+        )
+    }
 }
 
 /// Starts a new run in `run_dir`: checks `cfg`, probes `make_env(0)`, checks and cuts the
@@ -1044,6 +1154,115 @@ mod tests {
                 && note.contains("not bit-identical"),
             "{note}"
         );
+    }
+
+    /// Runs `open_in_turn` on a group of three threads, member `k` opening with `open(k)`
+    /// (value `k`'s fingerprint is the value itself); returns each member's outcome as text.
+    fn open_three(
+        open: impl Fn(usize) -> Result<String, AlgoError> + Sync,
+    ) -> Vec<Result<String, String>> {
+        std::thread::scope(|s| {
+            let open = &open;
+            let handles: Vec<_> = ThreadGroup::new(3)
+                .into_iter()
+                .map(|g| {
+                    s.spawn(move || {
+                        let k = g.rank();
+                        open_in_turn(&g, Path::new("run"), || open(k), Clone::clone)
+                            .map_err(|e| e.to_string())
+                    })
+                })
+                .collect();
+            handles.into_iter().map(|h| h.join().unwrap()).collect()
+        })
+    }
+
+    #[test]
+    fn members_open_after_member_0_and_agree() {
+        use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+        let done = AtomicBool::new(false);
+        let early = AtomicUsize::new(0);
+        let out = open_three(|k| {
+            if k == 0 {
+                std::thread::sleep(std::time::Duration::from_millis(50));
+                done.store(true, Ordering::SeqCst);
+            } else if !done.load(Ordering::SeqCst) {
+                early.fetch_add(1, Ordering::SeqCst);
+            }
+            Ok("iteration 20".to_string())
+        });
+        assert_eq!(
+            early.load(Ordering::SeqCst),
+            0,
+            "a member opened before member 0"
+        );
+        assert_eq!(out, vec![Ok("iteration 20".to_string()); 3]);
+    }
+
+    #[test]
+    fn a_failure_of_member_0_stops_every_member_before_it_opens() {
+        use std::sync::atomic::{AtomicUsize, Ordering};
+        let opened = AtomicUsize::new(0);
+        let out = open_three(|k| {
+            opened.fetch_add(1, Ordering::SeqCst);
+            if k == 0 {
+                Err(ckpt_err(Path::new("run"), "it already holds a run"))
+            } else {
+                Ok(String::new())
+            }
+        });
+        assert_eq!(opened.load(Ordering::SeqCst), 1, "only member 0 opened");
+        assert_eq!(
+            out[0],
+            Err("checkpoint run does not fit: it already holds a run".into())
+        );
+        for r in &out[1..] {
+            assert_eq!(
+                r,
+                &Err(
+                    "run: rank 0 could not open the run: checkpoint run does not fit: it \
+                      already holds a run"
+                        .into()
+                )
+            );
+        }
+    }
+
+    #[test]
+    fn a_failure_of_another_member_fails_every_member_with_its_message() {
+        let out = open_three(|k| {
+            if k == 2 {
+                Err(ckpt_err(Path::new("run"), "disk gone"))
+            } else {
+                Ok("iteration 0".into())
+            }
+        });
+        let own = "checkpoint run does not fit: disk gone";
+        assert_eq!(out[2], Err(own.into()));
+        for r in &out[..2] {
+            assert_eq!(
+                r,
+                &Err(format!("run: rank 2 could not open the run: {own}"))
+            );
+        }
+    }
+
+    #[test]
+    fn members_that_opened_different_things_all_fail() {
+        let out = open_three(|k| {
+            Ok(if k == 1 {
+                "iteration 40".into()
+            } else {
+                "iteration 20".into()
+            })
+        });
+        for r in &out {
+            let why = r.as_ref().expect_err("a mismatch is an error");
+            assert!(
+                why.contains("rank 1 opened iteration 40 where rank 0 opened iteration 20"),
+                "{why}"
+            );
+        }
     }
 
     #[test]

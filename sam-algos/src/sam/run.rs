@@ -48,7 +48,9 @@ where
     B: AutodiffBackend,
     F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
 {
-    let run = crate::run::checkpoint::open_new(&make_env, demos, cfg, run_dir)?;
+    let run = crate::run::checkpoint::open_everywhere(run_dir, || {
+        crate::run::checkpoint::open_new(&make_env, demos, cfg, run_dir)
+    })?;
     launch::<B, F>(make_env, &run, run_dir, device, progress)
 }
 
@@ -89,7 +91,9 @@ where
     B: AutodiffBackend,
     F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
 {
-    let run = crate::run::checkpoint::open_latest(&make_env, demos, run_dir, interactions)?;
+    let run = crate::run::checkpoint::open_everywhere(run_dir, || {
+        crate::run::checkpoint::open_latest(&make_env, demos, run_dir, interactions)
+    })?;
     launch::<B, F>(make_env, &run, run_dir, device, progress)
 }
 
