@@ -67,6 +67,19 @@ watched() {
   wait "$pid"
 }
 
+# fails MESSAGE LOG CMD...: runs CMD watched, expecting it to fail: returns 0 if it failed, 124
+# if it hung, and 1 after printing MESSAGE if it succeeded.
+fails() {
+  local what=$1 rc=0
+  shift
+  watched "$@" || rc=$?
+  if [ "$rc" -eq 0 ]; then
+    echo "$what"
+    return 1
+  fi
+  if [ "$rc" -eq 124 ]; then return 124; fi
+}
+
 # step NAME: runs the function NAME; after a hang (124) once more, from scratch.
 step() {
   local rc=0
@@ -102,7 +115,6 @@ run_alone() {
 }
 
 alone_without_mpi() {
-  local rc=0
   run_alone SAM_MPI=1 || return
   if [ ! -f "$tmp/singleton" ]; then
     echo "0. FAILED: SAM_MPI=1 started no singleton daemon (the check cannot see one)"
@@ -113,13 +125,8 @@ alone_without_mpi() {
     echo "0. FAILED: a process without a launcher initialised MPI"
     return 1
   fi
-  watched "$tmp/bad.txt" env SAM_MPI=yes "$bin" --env InvertedPendulum-v5 --interactions 16 \
-    --out "$tmp/bad" || rc=$?
-  if [ "$rc" -eq 0 ]; then
-    echo "0. FAILED: SAM_MPI=yes was accepted"
-    return 1
-  fi
-  if [ "$rc" -eq 124 ]; then return 124; fi
+  fails "0. FAILED: SAM_MPI=yes was accepted" "$tmp/bad.txt" env SAM_MPI=yes "$bin" \
+    --env InvertedPendulum-v5 --interactions 16 --out "$tmp/bad" || return
   grep -q "SAM_MPI" "$tmp/bad.txt" || { cat "$tmp/bad.txt"; return 1; }
   echo "0. alone, the MPI build does not initialise MPI (SAM_MPI=1 does; SAM_MPI=yes refused)"
 }
@@ -144,13 +151,8 @@ resume_equal() {
 }
 
 other_count_refused() {
-  local rc=0
-  watched "$tmp/refused.txt" "$bin" --resume "$tmp/resumed" || rc=$?
-  if [ "$rc" -eq 0 ]; then
-    echo "3. FAILED: a 2-process checkpoint resumed in 1 process"
-    return 1
-  fi
-  if [ "$rc" -eq 124 ]; then return 124; fi
+  fails "3. FAILED: a 2-process checkpoint resumed in 1 process" "$tmp/refused.txt" \
+    "$bin" --resume "$tmp/resumed" || return
   grep -q "written by 2 process" "$tmp/refused.txt" || return
   echo "3. other process count refused"
 }
@@ -167,16 +169,10 @@ gail_equal() {
 }
 
 failing_rank_ends_job() {
-  local rc=0
   rm -rf "$tmp/fail"
   mkdir -p "$tmp/fail/checkpoints/.iter-000000020.tmp/c2-state.msgpack"
-  watched "$tmp/fail.txt" "${mpi[@]}" "$bin" "${args[@]}" --config "$tmp/mpi.toml" \
-    --out "$tmp/fail" || rc=$?
-  if [ "$rc" -eq 0 ]; then
-    echo "5. FAILED: the job succeeded although rank 1 could not write"
-    return 1
-  fi
-  if [ "$rc" -eq 124 ]; then return 124; fi
+  fails "5. FAILED: the job succeeded although rank 1 could not write" "$tmp/fail.txt" \
+    "${mpi[@]}" "$bin" "${args[@]}" --config "$tmp/mpi.toml" --out "$tmp/fail" || return
   # The first rank to abort wins the race to the terminal: rank 1 with its own error, or rank 0
   # with rank 1's error carried in the checkpoint's status exchange. Either names the file.
   if ! grep -q "Error on MPI rank [01] of 2: .*c2-state.msgpack: Is a directory" "$tmp/fail.txt"
@@ -190,14 +186,8 @@ failing_rank_ends_job() {
 }
 
 refusal_ends_job() {
-  local rc=0
-  watched "$tmp/exists.txt" "${mpi[@]}" "$bin" "${args[@]}" --config "$tmp/mpi.toml" \
-    --out "$tmp/mpi" || rc=$?
-  if [ "$rc" -eq 0 ]; then
-    echo "6. FAILED: a second run into a run directory was accepted"
-    return 1
-  fi
-  if [ "$rc" -eq 124 ]; then return 124; fi
+  fails "6. FAILED: a second run into a run directory was accepted" "$tmp/exists.txt" \
+    "${mpi[@]}" "$bin" "${args[@]}" --config "$tmp/mpi.toml" --out "$tmp/mpi" || return
   if ! grep -q "Error on MPI rank 0 of 2: .*already holds a run" "$tmp/exists.txt"; then
     echo "6. FAILED: rank 0's refusal was not reported:"
     cat "$tmp/exists.txt"

@@ -582,24 +582,20 @@ pub(crate) fn open_in_turn<G: AllReduce + ?Sized, T>(
         path: run_dir.display().to_string(),
         message: format!("rank {k} could not open the run: {why}"),
     };
-    let mut open = Some(open);
-    let lead = group.rank() == 0;
-    // Member 0 opens; the others wait for its outcome.
-    let first = if lead { open.take().map(|f| f()) } else { None };
-    let status = match &first {
-        Some(Err(e)) => Err(e.to_string()),
-        _ => Ok(String::new()),
-    };
-    if let Some(Err(why)) = exchange(group, status).into_iter().next() {
-        return match first {
-            Some(Err(e)) => Err(e),
-            _ => Err(other(0, &why)),
-        };
-    }
-    // Then every other member opens what member 0 left.
-    let opened = match first.or_else(|| open.take().map(|f| f())) {
-        Some(r) => r,
-        None => return Err(other(group.rank(), "opened twice")),
+    // Member 0 opens; the others wait for its outcome, then open what it left.
+    let opened = if group.rank() == 0 {
+        let r = open();
+        exchange(
+            group,
+            r.as_ref().map(|_| String::new()).map_err(|e| e.to_string()),
+        );
+        // Member 0's failure ends its opening here, after the others learned it.
+        Ok(r?)
+    } else {
+        if let Some(Err(why)) = exchange(group, Ok(String::new())).into_iter().next() {
+            return Err(other(0, &why));
+        }
+        open()
     };
     let mine = opened.as_ref().map(&fingerprint).map_err(|e| e.to_string());
     let all = exchange(group, mine);
