@@ -23,6 +23,9 @@ use serde::{Deserialize, Serialize};
 /// let ent = SamPreset::Entropy.config_with(SamConfig::preset(SamPreset::Dac));
 /// assert!(ent.disc_entropy_coef == 1.0 && !ent.absorbing_states);
 /// assert_eq!(SamPreset::Paper.config_with(ent), SamConfig::default());
+/// let loco = SamConfig::preset(SamPreset::Locomotion);
+/// assert_eq!(loco, SamConfig { policy_average: 1e-4, ..SamConfig::preset(SamPreset::Td3) });
+/// assert_eq!(SamPreset::Td3.config_with(loco), SamConfig::preset(SamPreset::Td3));
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -48,21 +51,30 @@ pub enum SamPreset {
     /// from certainty on the rows it tells apart, so the reward stays larger and flatter on the
     /// policy's rows.
     Entropy,
+    /// The best configuration measured for Hopper and Walker2d (`docs/RESULTS.md`, "TD3's
+    /// actor-critic on Hopper / on Walker2d"): the [`SamPreset::Td3`] changes plus a slow
+    /// average of the actor as the run's policy (`policy_average = 1e-4`). On seeds 0-2 it lifts
+    /// the last ten evaluations over `paper` on both tasks (Hopper 0.81 -> 0.88, Walker2d
+    /// 0.51 -> 0.73, the average's), but it is slower on InvertedPendulum and worse on
+    /// InvertedDoublePendulum within 50 000 interactions, so it is not the default.
+    Locomotion,
 }
 
 impl SamPreset {
     /// Every preset, in the order `--help` lists them.
-    pub const ALL: [SamPreset; 5] = [
+    pub const ALL: [SamPreset; 6] = [
         SamPreset::Paper,
         SamPreset::Rescore,
         SamPreset::Td3,
         SamPreset::Dac,
         SamPreset::Entropy,
+        SamPreset::Locomotion,
     ];
 
     /// `base` with the fields that distinguish the presets (`rescore_rewards`, `twin_critic`,
     /// `target_noise`, `target_noise_clip`, `actor_delay`, `absorbing_states`, `reward`,
-    /// `disc_entropy_coef`) set to this preset's values; every other field is kept.
+    /// `disc_entropy_coef`, `policy_average`) set to this preset's values; every other field is
+    /// kept.
     pub fn config_with(self, base: SamConfig) -> SamConfig {
         let paper = SamConfig::default();
         let base = SamConfig {
@@ -74,6 +86,7 @@ impl SamPreset {
             absorbing_states: paper.absorbing_states,
             reward: paper.reward,
             disc_entropy_coef: paper.disc_entropy_coef,
+            policy_average: paper.policy_average,
             ..base
         };
         match self {
@@ -88,6 +101,10 @@ impl SamPreset {
                 target_noise_clip: 0.5,
                 actor_delay: 2,
                 ..base
+            },
+            Self::Locomotion => SamConfig {
+                policy_average: 1e-4,
+                ..Self::Td3.config_with(base)
             },
             Self::Dac => SamConfig {
                 absorbing_states: true,
@@ -109,6 +126,7 @@ impl SamPreset {
             Self::Td3 => "td3",
             Self::Dac => "dac",
             Self::Entropy => "entropy",
+            Self::Locomotion => "locomotion",
         }
     }
 }
@@ -128,7 +146,7 @@ impl std::str::FromStr for SamPreset {
             .ok_or_else(|| AlgoError::Config {
                 field: "preset",
                 value: s.to_string(),
-                expected: "one of: paper, rescore, td3, dac, entropy",
+                expected: "one of: paper, rescore, td3, dac, entropy, locomotion",
             })
     }
 }
