@@ -23,7 +23,7 @@ use serde::{Deserialize, Serialize};
 /// let ent = SamPreset::Entropy.config_with(SamConfig::preset(SamPreset::Dac));
 /// assert!(ent.disc_entropy_coef == 1.0 && !ent.absorbing_states);
 /// assert_eq!(SamPreset::Paper.config_with(ent), SamConfig::default());
-/// let loco = SamConfig::preset(SamPreset::Locomotion);
+/// let loco = SamConfig::preset("locomotion".parse().unwrap());
 /// assert_eq!(loco, SamConfig { policy_average: 1e-4, ..SamConfig::preset(SamPreset::Td3) });
 /// assert_eq!(SamPreset::Td3.config_with(loco), SamConfig::preset(SamPreset::Td3));
 /// ```
