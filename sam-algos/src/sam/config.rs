@@ -53,10 +53,11 @@ pub enum SamPreset {
     Entropy,
     /// The best configuration measured for Hopper and Walker2d (`docs/RESULTS.md`, "TD3's
     /// actor-critic on Hopper / on Walker2d"): the [`SamPreset::Td3`] changes plus a slow
-    /// average of the actor as the run's policy (`policy_average = 1e-4`). On seeds 0-2 it lifts
-    /// the last ten evaluations over `paper` on both tasks (Hopper 0.81 -> 0.88, Walker2d
-    /// 0.51 -> 0.73, the average's), but it is slower on InvertedPendulum and worse on
-    /// InvertedDoublePendulum within 50 000 interactions, so it is not the default.
+    /// average of the actor as the run's policy (`policy_average = 1e-4`). Over seeds 0-4 it
+    /// lifts the mean of the last ten evaluations over `paper` on both tasks (the average's:
+    /// Hopper 0.83 -> 0.89, Walker2d 0.49 -> 0.64), but it reaches the expert later on Hopper,
+    /// is slower on InvertedPendulum and worse on InvertedDoublePendulum within 50 000
+    /// interactions, so it is not the default.
     Locomotion,
 }
 
