@@ -14,7 +14,11 @@ use serde::{Deserialize, Serialize};
 /// let p: SamPreset = "rescore".parse().unwrap();
 /// assert!(SamConfig::preset(p).rescore_rewards);
 /// assert_eq!(SamConfig::preset(SamPreset::Paper), SamConfig::default());
-/// assert!("fast".parse::<SamPreset>().unwrap_err().to_string().contains("paper"));
+/// // The error names every preset (its list is written out beside `ALL`).
+/// let err = "fast".parse::<SamPreset>().unwrap_err().to_string();
+/// for p in SamPreset::ALL {
+///     assert!(err.contains(p.name()) && p.name().parse::<SamPreset>().ok() == Some(p));
+/// }
 /// // A preset sets only its own fields, and resets those another preset set.
 /// let dac = SamPreset::Dac.config_with(SamConfig { seed: 7, ..SamConfig::preset(SamPreset::Td3) });
 /// assert!(dac.absorbing_states && !dac.twin_critic && dac.seed == 7);
