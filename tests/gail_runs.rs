@@ -265,6 +265,8 @@ fn resumed_gail_runs_equal_uninterrupted_ones() {
         eval_episodes: 2,
         checkpoint_every: 2,
         bc_epochs: 1,
+        // The discriminator's action statistics travel in the state file too.
+        disc_normalize_actions: true,
         ..GailConfig::default()
     };
     let (a, b) = (tmp("resume-a"), tmp("resume-b"));

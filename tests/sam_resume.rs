@@ -74,8 +74,9 @@ fn resuming_a_two_thread_run_equals_an_uninterrupted_one() {
     resume_equals_uninterrupted(2, SamPreset::Rescore, false, 0.0, LrSchedule::Constant);
 }
 
-/// DAC's absorbing states with the logit reward: the absorbing transitions are in the saved
-/// replay memories, the normalisers' layout in the state file.
+/// DAC's absorbing states with the logit reward (and the discriminator's action
+/// normalisation): the absorbing transitions are in the saved replay memories, the
+/// normalisers' layout and the discriminator's action statistics in the state file.
 #[test]
 fn resuming_an_absorbing_states_run_equals_an_uninterrupted_run() {
     resume_equals_uninterrupted(1, SamPreset::Paper, true, 0.0, LrSchedule::Constant);
@@ -195,6 +196,7 @@ fn resume_equals_uninterrupted(
     let cfg = || SamConfig {
         threads,
         absorbing_states: absorbing,
+        disc_normalize_actions: absorbing,
         policy_average,
         noise_schedule,
         reward: if absorbing {

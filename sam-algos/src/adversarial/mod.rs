@@ -163,6 +163,9 @@ pub struct Discriminator<B: AutodiffBackend> {
     pub net: Mlp<B>,
     /// Its own observation statistics.
     pub obs_norm: ObsNormalizer,
+    /// Its action statistics when it normalises actions too
+    /// ([`Discriminator::with_action_normalization`]); `None` feeds raw actions (the paper's).
+    pub act_norm: Option<ObsNormalizer>,
     opt: OptimizerAdaptor<Adam, Mlp<B>, B>,
     obs_dim: usize,
     act_dim: usize,
@@ -202,6 +205,7 @@ impl<B: AutodiffBackend> Discriminator<B> {
         Self {
             net,
             obs_norm: ObsNormalizer::new(obs_dim),
+            act_norm: None,
             opt: adam(),
             obs_dim,
             act_dim,
@@ -220,9 +224,29 @@ impl<B: AutodiffBackend> Discriminator<B> {
         self
     }
 
+    /// With `on`, actions are normalised like observations before they enter the network:
+    /// `clip((a - mean) / std, -5, 5)` with running statistics of the policy and expert actions
+    /// of every update (variance floor 1e-2), updated in [`Discriminator::step`] beside the
+    /// observations'. Without it (the paper's and the authors' code) raw actions in `[-1, 1]`
+    /// meet observations in units of their standard deviation, and the gradient penalty, which
+    /// bounds the logit's slope in input units, lets the logit change far less across the range
+    /// the expert's actions span than across an observation's: where the expert acts gently
+    /// (Reacher's, `|a|` about 0.05), an imitator's saturated actions cost it little reward.
+    pub fn with_action_normalization(mut self, on: bool) -> Self {
+        self.act_norm = on.then(|| ObsNormalizer::new(self.act_dim));
+        self
+    }
+
     fn inputs(&self, obs: &[f32], act: &[f32]) -> Vec<f32> {
         let norm = self.normalize_obs.then_some(&self.obs_norm);
-        disc_inputs(norm, obs, act, self.obs_dim, self.act_dim)
+        disc_inputs(
+            norm,
+            self.act_norm.as_ref(),
+            obs,
+            act,
+            self.obs_dim,
+            self.act_dim,
+        )
     }
 
     /// Writes the network and its Adam state into a checkpoint staging directory as
@@ -267,6 +291,7 @@ impl<B: AutodiffBackend> Discriminator<B> {
         RewardScorer {
             net: self.net.valid(),
             obs_norm: self.normalize_obs.then(|| self.obs_norm.clone()),
+            act_norm: self.act_norm.clone(),
             obs_dim: self.obs_dim,
             act_dim: self.act_dim,
             kind: self.kind,
@@ -274,8 +299,8 @@ impl<B: AutodiffBackend> Discriminator<B> {
     }
 
     /// The discriminator step SAM and GAIL share: merge each part's policy and expert
-    /// observations into the discriminator's statistics (in part order, over `group` in rank
-    /// order), then one update on all parts stacked (see [`Discriminator::update`]), then the
+    /// observations (and, with [`Discriminator::with_action_normalization`], actions) into the
+    /// discriminator's statistics (in part order, over `group` in rank order), then one update on all parts stacked (see [`Discriminator::update`]), then the
     /// non-finite check. `update_index` only labels the error.
     ///
     /// # Errors
@@ -295,6 +320,15 @@ impl<B: AutodiffBackend> Discriminator<B> {
                 .collect();
             for rows in crate::parallel::gather_parts(group, &chunks) {
                 self.obs_norm.update(&rows);
+            }
+        }
+        if let Some(act_norm) = &mut self.act_norm {
+            let chunks: Vec<Vec<f32>> = parts
+                .iter()
+                .map(|p| [p.policy_act, p.expert_act].concat())
+                .collect();
+            for rows in crate::parallel::gather_parts(group, &chunks) {
+                act_norm.update(&rows);
             }
         }
         let stats = self.update(parts, cfg, group, device);
@@ -405,6 +439,7 @@ impl<B: AutodiffBackend> Discriminator<B> {
 pub struct RewardScorer<B: burn::tensor::backend::Backend> {
     net: Mlp<B>,
     obs_norm: Option<ObsNormalizer>,
+    act_norm: Option<ObsNormalizer>,
     obs_dim: usize,
     act_dim: usize,
     kind: RewardKind,
@@ -413,7 +448,14 @@ pub struct RewardScorer<B: burn::tensor::backend::Backend> {
 impl<B: burn::tensor::backend::Backend> RewardScorer<B> {
     /// Rewards for flat `(obs, act)` rows.
     pub fn rewards(&self, obs: &[f32], act: &[f32], device: &B::Device) -> Vec<f32> {
-        let x = disc_inputs(self.obs_norm.as_ref(), obs, act, self.obs_dim, self.act_dim);
+        let x = disc_inputs(
+            self.obs_norm.as_ref(),
+            self.act_norm.as_ref(),
+            obs,
+            act,
+            self.obs_dim,
+            self.act_dim,
+        );
         let logits = self
             .net
             .forward(tensor2(&x, self.obs_dim + self.act_dim, device));
@@ -570,8 +612,8 @@ impl<B: AutodiffBackend> StandardReward<B> {
 /// [`StandardReward`]'s scorer.
 #[derive(Debug, Clone)]
 pub enum StandardScorer<B: burn::tensor::backend::Backend> {
-    /// The discriminator's snapshot.
-    Discriminator(RewardScorer<B>),
+    /// The discriminator's snapshot (boxed, as [`StandardReward`]'s discriminator).
+    Discriminator(Box<RewardScorer<B>>),
     /// The environment's reward.
     Environment,
 }
@@ -590,7 +632,7 @@ impl<B: AutodiffBackend> RewardLearner<B> for StandardReward<B> {
 
     fn scorer(&self) -> Self::Scorer {
         match self {
-            Self::Discriminator(d) => StandardScorer::Discriminator(d.scorer()),
+            Self::Discriminator(d) => StandardScorer::Discriminator(Box::new(d.scorer())),
             Self::Environment => StandardScorer::Environment,
         }
     }
@@ -696,9 +738,11 @@ fn add_instance_noise<R: Rng + ?Sized>(
     }
 }
 
-/// The discriminator's input rows `[normalised obs, action]` from flat observations and actions.
+/// The discriminator's input rows `[normalised obs, action]` from flat observations and actions
+/// (the actions normalised too with `act_norm`).
 fn disc_inputs(
     norm: Option<&ObsNormalizer>,
+    act_norm: Option<&ObsNormalizer>,
     obs: &[f32],
     act: &[f32],
     obs_dim: usize,
@@ -707,6 +751,14 @@ fn disc_inputs(
     let obs = match norm {
         Some(n) => n.normalized(obs),
         None => obs.to_vec(),
+    };
+    let normalized_act;
+    let act = match act_norm {
+        Some(n) => {
+            normalized_act = n.normalized(act);
+            normalized_act.as_slice()
+        }
+        None => act,
     };
     let mut x = Vec::with_capacity(obs.len() + act.len());
     for (o, a) in obs.chunks_exact(obs_dim).zip(act.chunks_exact(act_dim)) {
@@ -848,6 +900,53 @@ mod tests {
             let r = absorbing_logits(seed);
             assert!(r[0] < r[1] && r[0] < r[2], "seed {seed}: {r:?}");
             assert!(r[0] < -2.5, "seed {seed}: {r:?}");
+        }
+    }
+
+    /// With action normalisation the network sees each action as `(a - mean) / std` over the
+    /// policy and expert actions of the steps so far, beside the normalised observation, and the
+    /// scorer the same rows; without it the raw action. Hand-computed: observations {0, 2, 1,
+    /// 1} (mean 1, variance 0.5), actions {1, -1, 0.2, 0.2} (mean 0.1, variance 0.51), so the
+    /// row (2, 0.6) enters as (1 / sqrt(0.5), 0.5 / sqrt(0.51)).
+    #[test]
+    fn action_normalisation_feeds_standardised_actions_to_the_network_and_the_scorer() {
+        let dev = Default::default();
+        let training = DiscTraining {
+            lr: 1e-3,
+            label_smoothing: false,
+            gp_coef: 10.0,
+            entropy_coef: 0.0,
+            input_noise: 0.0,
+            gp_norm: GpNorm::PerSample,
+            clip_norm: 5.0,
+        };
+        for on in [false, true] {
+            let net = MlpConfig::new(2, vec![8], 1)
+                .init_with_rng(&dev, &mut rand::rngs::StdRng::seed_from_u64(1));
+            let mut d = Discriminator::<CpuAutodiff>::from_net(net, 1, 1, RewardKind::Logit, true)
+                .with_action_normalization(on);
+            let mut rng = rand::rngs::StdRng::seed_from_u64(0);
+            let policy: (&[f32], &[f32]) = (&[0.0, 2.0], &[1.0, -1.0]);
+            let expert: (&[f32], &[f32]) = (&[1.0, 1.0], &[0.2, 0.2]);
+            step_one_part(&mut d, &training, 0, policy, expert, &mut rng);
+            let x = d.inputs(&[2.0], &[0.6]);
+            let want_act = if on {
+                (0.5 / 0.51f64.sqrt()) as f32
+            } else {
+                0.6
+            };
+            assert!((x[0] - 0.5f32.sqrt().recip()).abs() < 1e-6, "{on}: {x:?}");
+            assert!((x[1] - want_act).abs() < 1e-6, "{on}: {x:?}");
+            if on {
+                let stats = &d.act_norm.as_ref().unwrap().stats;
+                assert_eq!(stats.count(), 4.0);
+                assert!((stats.mean()[0] - 0.1).abs() < 1e-7);
+                assert!((stats.var()[0] - 0.51).abs() < 1e-7);
+            } else {
+                assert!(d.act_norm.is_none());
+            }
+            let logit = values(d.net.valid().forward(tensor2(&x, 2, &dev)));
+            assert_eq!(d.rewards(&[2.0], &[0.6], &dev), logit, "{on}");
         }
     }
 

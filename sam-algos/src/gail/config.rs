@@ -132,6 +132,13 @@ pub struct GailConfig {
     /// discriminator statistics (`d_expert`, `d_policy`, accuracies) are those of the noisy
     /// rows the update trains on.
     pub disc_input_noise: f64,
+    /// Normalise the discriminator's action inputs like its observations (false, the paper's):
+    /// running mean and standard deviation of the policy and expert actions of every update,
+    /// `clip((a - mean) / std, -5, 5)` ([`Discriminator::with_action_normalization`](crate::adversarial::Discriminator::with_action_normalization)). Raw
+    /// actions let the gradient-penalised logit barely tell an expert's gentle actions from
+    /// saturated ones, so an imitator may reach the expert's states with far costlier actions
+    /// (Reacher, docs/RESULTS.md).
+    pub disc_normalize_actions: bool,
     /// Gradient norm of the penalty (per sample).
     pub gp_norm: GpNorm,
     /// One-sided label smoothing (true).
@@ -214,6 +221,7 @@ impl Default for GailConfig {
             gp_coef: 10.0,
             disc_entropy_coef: 0.0,
             disc_input_noise: 0.0,
+            disc_normalize_actions: false,
             gp_norm: GpNorm::PerSample,
             label_smoothing: true,
             reward: RewardKind::Saturating,

@@ -33,6 +33,10 @@ pub(crate) struct GailState {
     rng: crate::run::checkpoint::RngState,
     updates: usize,
     last: GailStats,
+    /// The discriminator's action statistics (`disc_normalize_actions`; absent in
+    /// checkpoints written before the option).
+    #[serde(default)]
+    disc_act_norm: Option<ObsNormalizer>,
 }
 
 /// One sampled action.
@@ -134,7 +138,8 @@ impl<B: AutodiffBackend> GailParts<B, ValueNet<B>, StandardReward<B>> {
                         cfg.reward,
                         cfg.normalize_obs,
                     )
-                    .with_absorbing_states(cfg.absorbing_states),
+                    .with_absorbing_states(cfg.absorbing_states)
+                    .with_action_normalization(cfg.disc_normalize_actions),
                 ))
             }
             RewardSource::Environment => StandardReward::Environment,
@@ -919,6 +924,7 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run::RunWorker for GailWorker<B, G
             rng: crate::run::checkpoint::RngState::of(&self.rng),
             updates: self.updates,
             last: self.last,
+            disc_act_norm: self.reward.discriminator().and_then(|d| d.act_norm.clone()),
         };
         write_file(dir, &format!("w{r}-state.msgpack"), &to_msgpack(&state)?)?;
         write_file(
@@ -983,6 +989,9 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run::RunWorker for GailWorker<B, G
             disc.load_files(dir, &format!("w{r}-"), files, &d)?;
             if let Some(n) = state.disc_obs_norm {
                 disc.obs_norm = n;
+            }
+            if let (Some(norm), Some(saved)) = (disc.act_norm.as_mut(), state.disc_act_norm) {
+                *norm = saved;
             }
         }
         self.acting = self.policy.valid();

@@ -30,6 +30,10 @@ use serde::{Deserialize, Serialize};
 /// let loco = SamConfig::preset("locomotion".parse().unwrap());
 /// assert_eq!(loco, SamConfig { policy_average: 1e-4, ..SamConfig::preset(SamPreset::Td3) });
 /// assert_eq!(SamPreset::Td3.config_with(loco), SamConfig::preset(SamPreset::Td3));
+/// let reach = SamConfig::preset("reaching".parse().unwrap());
+/// let dac = SamConfig::preset(SamPreset::Dac);
+/// assert_eq!(reach, SamConfig { policy_average: 1e-4, disc_normalize_actions: true, ..dac.clone() });
+/// assert_eq!(SamPreset::Dac.config_with(reach), dac);
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -63,23 +67,35 @@ pub enum SamPreset {
     /// is slower on InvertedPendulum and worse on InvertedDoublePendulum within 50 000
     /// interactions, so it is not the default.
     Locomotion,
+    /// The best configuration measured for Reacher (`docs/RESULTS.md`, "Reacher: where the
+    /// return is lost"): the [`SamPreset::Dac`] reward (the logit; Reacher never terminates,
+    /// so its absorbing states never occur there) with the discriminator's actions normalised
+    /// like its observations (`disc_normalize_actions = true`) and the slow average of the
+    /// actor (`policy_average = 1e-4`). On Reacher's seeds 0-4 it reaches 0.9 of the expert on
+    /// every seed (online median 22 400 interactions) and lifts the mean of the last ten
+    /// evaluations from `paper`'s 0.62 to 0.889 (averaged 0.895; 2 of 5 seeds at 0.9); its
+    /// policies' summed squared actions per episode are 1.4-2.8, the other presets' 2-21 (the
+    /// expert's 0.8). Not the default: the action normalisation slows `paper` down on the
+    /// pendulums, and `dac` was better on two Hopper seeds of three, worse on one.
+    Reaching,
 }
 
 impl SamPreset {
     /// Every preset, in the order `--help` lists them.
-    pub const ALL: [SamPreset; 6] = [
+    pub const ALL: [SamPreset; 7] = [
         SamPreset::Paper,
         SamPreset::Rescore,
         SamPreset::Td3,
         SamPreset::Dac,
         SamPreset::Entropy,
         SamPreset::Locomotion,
+        SamPreset::Reaching,
     ];
 
     /// `base` with the fields that distinguish the presets (`rescore_rewards`, `twin_critic`,
     /// `target_noise`, `target_noise_clip`, `actor_delay`, `absorbing_states`, `reward`,
-    /// `disc_entropy_coef`, `policy_average`) set to this preset's values; every other field is
-    /// kept.
+    /// `disc_entropy_coef`, `policy_average`, `disc_normalize_actions`) set to this preset's
+    /// values; every other field is kept.
     pub fn config_with(self, base: SamConfig) -> SamConfig {
         let paper = SamConfig::default();
         let base = SamConfig {
@@ -92,6 +108,7 @@ impl SamPreset {
             reward: paper.reward,
             disc_entropy_coef: paper.disc_entropy_coef,
             policy_average: paper.policy_average,
+            disc_normalize_actions: paper.disc_normalize_actions,
             ..base
         };
         match self {
@@ -120,6 +137,11 @@ impl SamPreset {
                 disc_entropy_coef: 1.0,
                 ..base
             },
+            Self::Reaching => SamConfig {
+                policy_average: 1e-4,
+                disc_normalize_actions: true,
+                ..Self::Dac.config_with(base)
+            },
         }
     }
 
@@ -132,6 +154,7 @@ impl SamPreset {
             Self::Dac => "dac",
             Self::Entropy => "entropy",
             Self::Locomotion => "locomotion",
+            Self::Reaching => "reaching",
         }
     }
 }
@@ -151,7 +174,7 @@ impl std::str::FromStr for SamPreset {
             .ok_or_else(|| AlgoError::Config {
                 field: "preset",
                 value: s.to_string(),
-                expected: "one of: paper, rescore, td3, dac, entropy, locomotion",
+                expected: "one of: paper, rescore, td3, dac, entropy, locomotion, reaching",
             })
     }
 }
@@ -302,6 +325,13 @@ pub struct SamConfig {
     /// discriminator statistics (`d_expert`, `d_policy`, accuracies) are those of the noisy
     /// rows the update trains on.
     pub disc_input_noise: f64,
+    /// Normalise the discriminator's action inputs like its observations (false, the paper's):
+    /// running mean and standard deviation of the policy and expert actions of every update,
+    /// `clip((a - mean) / std, -5, 5)` ([`Discriminator::with_action_normalization`](crate::adversarial::Discriminator::with_action_normalization)). Raw
+    /// actions let the gradient-penalised logit barely tell an expert's gentle actions from
+    /// saturated ones, so an imitator may reach the expert's states with far costlier actions
+    /// (Reacher, docs/RESULTS.md).
+    pub disc_normalize_actions: bool,
     /// Gradient norm of the penalty (per sample; `Batch` reproduces the original).
     pub gp_norm: GpNorm,
     /// One-sided label smoothing: expert labels drawn from `U(0.7, 1.2)` (true).
@@ -409,6 +439,7 @@ impl Default for SamConfig {
             gp_coef: 10.0,
             disc_entropy_coef: 0.0,
             disc_input_noise: 0.0,
+            disc_normalize_actions: false,
             gp_norm: GpNorm::PerSample,
             label_smoothing: true,
             reward: RewardKind::Saturating,

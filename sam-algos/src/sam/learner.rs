@@ -167,7 +167,8 @@ impl<B: AutodiffBackend> SamNetworks<B> {
                     cfg.reward,
                     cfg.normalize_obs,
                 )
-                .with_absorbing_states(cfg.absorbing_states),
+                .with_absorbing_states(cfg.absorbing_states)
+                .with_action_normalization(cfg.disc_normalize_actions),
             )),
             RewardSource::Environment => StandardReward::Environment,
         };

@@ -47,6 +47,10 @@ pub(crate) struct LearnerState {
     param_noise: AdaptiveParamNoise,
     train_steps: usize,
     last: SamStats,
+    /// The discriminator's action statistics (`disc_normalize_actions`; absent in checkpoints
+    /// written before the option).
+    #[serde(default)]
+    disc_act_norm: Option<ObsNormalizer>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -129,6 +133,7 @@ impl<B: AutodiffBackend, G: AllReduce, C: SamCritic<B>> crate::run::RunWorker
                 param_noise: l.param_noise.clone(),
                 train_steps: l.train_steps,
                 last: l.last,
+                disc_act_norm: l.reward.discriminator().and_then(|d| d.act_norm.clone()),
             };
             write_file(dir, "learner-state.msgpack", &to_msgpack(&state)?)?;
             write_file(dir, "learner-actor.mpk", &module_bytes(&l.ac.actor)?)?;
@@ -231,6 +236,9 @@ impl<B: AutodiffBackend, G: AllReduce, C: SamCritic<B>> crate::run::RunWorker
         if let Some(disc) = l.reward.discriminator_mut() {
             disc.load_files(dir, "learner-", files, &d)?;
             disc.obs_norm = state.disc_obs_norm;
+            if let (Some(norm), Some(saved)) = (disc.act_norm.as_mut(), state.disc_act_norm) {
+                *norm = saved;
+            }
         }
         l.ac.acting = burn::module::AutodiffModule::valid(&l.ac.actor);
         l.obs_norm = state.obs_norm;
