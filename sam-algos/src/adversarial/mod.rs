@@ -300,8 +300,9 @@ impl<B: AutodiffBackend> Discriminator<B> {
 
     /// The discriminator step SAM and GAIL share: merge each part's policy and expert
     /// observations (and, with [`Discriminator::with_action_normalization`], actions) into the
-    /// discriminator's statistics (in part order, over `group` in rank order), then one update on all parts stacked (see [`Discriminator::update`]), then the
-    /// non-finite check. `update_index` only labels the error.
+    /// discriminator's statistics (in part order, over `group` in rank order), then one update
+    /// on all parts stacked (see [`Discriminator::update`]), then the non-finite check.
+    /// `update_index` only labels the error.
     ///
     /// # Errors
     /// [`AlgoError::NonFinite`] when the loss or the penalty is not finite.
@@ -314,22 +315,14 @@ impl<B: AutodiffBackend> Discriminator<B> {
         device: &B::Device,
     ) -> Result<DiscStats, AlgoError> {
         if self.normalize_obs {
-            let chunks: Vec<Vec<f32>> = parts
-                .iter()
-                .map(|p| [p.policy_obs, p.expert_obs].concat())
-                .collect();
-            for rows in crate::parallel::gather_parts(group, &chunks) {
-                self.obs_norm.update(&rows);
-            }
+            merge_part_rows(&mut self.obs_norm, parts, group, |p| {
+                [p.policy_obs, p.expert_obs].concat()
+            });
         }
         if let Some(act_norm) = &mut self.act_norm {
-            let chunks: Vec<Vec<f32>> = parts
-                .iter()
-                .map(|p| [p.policy_act, p.expert_act].concat())
-                .collect();
-            for rows in crate::parallel::gather_parts(group, &chunks) {
-                act_norm.update(&rows);
-            }
+            merge_part_rows(act_norm, parts, group, |p| {
+                [p.policy_act, p.expert_act].concat()
+            });
         }
         let stats = self.update(parts, cfg, group, device);
         if !(stats.loss.is_finite() && stats.penalty.is_finite()) {
@@ -735,6 +728,20 @@ fn add_instance_noise<R: Rng + ?Sized>(
                 *v += (z * sd) as f32;
             }
         }
+    }
+}
+
+/// Merges into `norm` the rows `rows(part)` of every part, in part order, over `group` in rank
+/// order (so every worker and rank ends with the same statistics).
+fn merge_part_rows<G: AllReduce + ?Sized, R: Rng + ?Sized>(
+    norm: &mut ObsNormalizer,
+    parts: &[DiscPart<'_, R>],
+    group: &G,
+    rows: impl Fn(&DiscPart<'_, R>) -> Vec<f32>,
+) {
+    let chunks: Vec<Vec<f32>> = parts.iter().map(rows).collect();
+    for merged in crate::parallel::gather_parts(group, &chunks) {
+        norm.update(&merged);
     }
 }
 

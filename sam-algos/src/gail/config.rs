@@ -134,10 +134,11 @@ pub struct GailConfig {
     pub disc_input_noise: f64,
     /// Normalise the discriminator's action inputs like its observations (false, the paper's):
     /// running mean and standard deviation of the policy and expert actions of every update,
-    /// `clip((a - mean) / std, -5, 5)` ([`Discriminator::with_action_normalization`](crate::adversarial::Discriminator::with_action_normalization)). Raw
-    /// actions let the gradient-penalised logit barely tell an expert's gentle actions from
-    /// saturated ones, so an imitator may reach the expert's states with far costlier actions
-    /// (Reacher, docs/RESULTS.md).
+    /// `clip((a - mean) / std, -5, 5)`
+    /// ([`with_action_normalization`](crate::adversarial::Discriminator::with_action_normalization)).
+    /// Raw actions let the gradient-penalised logit barely tell an expert's gentle actions
+    /// from saturated ones, so an imitator may reach the expert's states with far costlier
+    /// actions (Reacher, docs/RESULTS.md).
     pub disc_normalize_actions: bool,
     /// Gradient norm of the penalty (per sample).
     pub gp_norm: GpNorm,

@@ -32,7 +32,8 @@ use serde::{Deserialize, Serialize};
 /// assert_eq!(SamPreset::Td3.config_with(loco), SamConfig::preset(SamPreset::Td3));
 /// let reach = SamConfig::preset("reaching".parse().unwrap());
 /// let dac = SamConfig::preset(SamPreset::Dac);
-/// assert_eq!(reach, SamConfig { policy_average: 1e-4, disc_normalize_actions: true, ..dac.clone() });
+/// let dac_plus = SamConfig { policy_average: 1e-4, disc_normalize_actions: true, ..dac.clone() };
+/// assert_eq!(reach, dac_plus);
 /// assert_eq!(SamPreset::Dac.config_with(reach), dac);
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -327,10 +328,11 @@ pub struct SamConfig {
     pub disc_input_noise: f64,
     /// Normalise the discriminator's action inputs like its observations (false, the paper's):
     /// running mean and standard deviation of the policy and expert actions of every update,
-    /// `clip((a - mean) / std, -5, 5)` ([`Discriminator::with_action_normalization`](crate::adversarial::Discriminator::with_action_normalization)). Raw
-    /// actions let the gradient-penalised logit barely tell an expert's gentle actions from
-    /// saturated ones, so an imitator may reach the expert's states with far costlier actions
-    /// (Reacher, docs/RESULTS.md).
+    /// `clip((a - mean) / std, -5, 5)`
+    /// ([`with_action_normalization`](crate::adversarial::Discriminator::with_action_normalization)).
+    /// Raw actions let the gradient-penalised logit barely tell an expert's gentle actions
+    /// from saturated ones, so an imitator may reach the expert's states with far costlier
+    /// actions (Reacher, docs/RESULTS.md).
     pub disc_normalize_actions: bool,
     /// Gradient norm of the penalty (per sample; `Batch` reproduces the original).
     pub gp_norm: GpNorm,
