@@ -265,7 +265,7 @@ fn resumed_gail_runs_equal_uninterrupted_ones() {
         eval_episodes: 2,
         checkpoint_every: 2,
         bc_epochs: 1,
-        // The discriminator's action statistics travel in the state file too.
+        // The discriminator's action statistics travel in its checkpoint files too.
         disc_normalize_actions: true,
         ..GailConfig::default()
     };

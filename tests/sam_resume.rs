@@ -419,27 +419,35 @@ fn damaged_or_mismatched_checkpoints_are_refused_clearly() {
     damage(&newest, "learner-actor.mpk");
     std::fs::remove_dir_all(ckpts.join("iter-000000004")).unwrap();
     // A checkpoint of an earlier layout (format 3: one generator per collector) is refused
-    // clearly.
+    // clearly, and so is one of a later version.
     let meta = newest.join("meta.json");
     let text = std::fs::read_to_string(&meta).unwrap();
-    assert!(text.contains("\"format\": 4"), "{text}");
-    std::fs::write(&meta, text.replace("\"format\": 4", "\"format\": 3")).unwrap();
-    match resume_sam::<CpuAutodiff, _>(
-        env_maker("InvertedPendulum-v5"),
-        Some(&d),
-        &dir,
-        Some(96),
-        &dev,
-        &|_| {},
-    ) {
-        Err(e @ AlgoError::Checkpoint { .. }) => {
-            let m = e.to_string();
-            assert!(
-                m.contains("format 3") && m.contains("start the run again"),
-                "{m}"
-            )
+    assert!(text.contains("\"format\": 5"), "{text}");
+    for (format, says) in [
+        (3, "start the run again"),
+        (6, "is newer than this version"),
+    ] {
+        let changed = text.replace("\"format\": 5", &format!("\"format\": {format}"));
+        std::fs::write(&meta, changed).unwrap();
+        match resume_sam::<CpuAutodiff, _>(
+            env_maker("InvertedPendulum-v5"),
+            Some(&d),
+            &dir,
+            Some(96),
+            &dev,
+            &|_| {},
+        ) {
+            Err(e @ AlgoError::Checkpoint { .. }) => {
+                let m = e.to_string();
+                assert!(
+                    m.contains(&format!("format {format}"))
+                        && m.contains("formats 4 to 5")
+                        && m.contains(says),
+                    "{m}"
+                )
+            }
+            other => panic!("{other:?}"),
         }
-        other => panic!("{other:?}"),
     }
     std::fs::remove_dir_all(dir).ok();
 }

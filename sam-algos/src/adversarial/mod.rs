@@ -173,6 +173,18 @@ pub struct Discriminator<B: AutodiffBackend> {
     normalize_obs: bool,
 }
 
+/// Name of the discriminator's statistics file in a checkpoint (after the owner's prefix).
+const NORMS_FILE: &str = "disc_norms.msgpack";
+
+/// A [`Discriminator`]'s input statistics as its checkpoint file holds them.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub(crate) struct DiscNorms {
+    /// [`Discriminator::obs_norm`].
+    pub obs: ObsNormalizer,
+    /// [`Discriminator::act_norm`].
+    pub act: Option<ObsNormalizer>,
+}
+
 impl<B: AutodiffBackend> Discriminator<B> {
     /// A discriminator for these dimensions.
     #[allow(clippy::too_many_arguments)]
@@ -249,27 +261,44 @@ impl<B: AutodiffBackend> Discriminator<B> {
         )
     }
 
-    /// Writes the network and its Adam state into a checkpoint staging directory as
-    /// `{prefix}disc.mpk` and `{prefix}disc_opt.mpk` (its observation statistics travel in the
-    /// learner's state file).
+    /// Writes the discriminator's whole trainable state into a checkpoint staging directory:
+    /// the network as `{prefix}disc.mpk`, its Adam state as `{prefix}disc_opt.mpk` and its
+    /// input statistics ([`DiscNorms`]: observations, and actions with
+    /// [`Discriminator::with_action_normalization`]) as `{prefix}disc_norms.msgpack`.
     pub(crate) fn save_files(&self, dir: &Path, prefix: &str) -> Result<(), AlgoError> {
-        use crate::run::checkpoint::{module_bytes, optim_bytes, write_file};
+        use crate::run::checkpoint::{module_bytes, optim_bytes, to_msgpack, write_file};
         write_file(dir, &format!("{prefix}disc.mpk"), &module_bytes(&self.net)?)?;
         let opt = optim_bytes::<B, Mlp<B>, _>(&self.opt)?;
         write_file(dir, &format!("{prefix}disc_opt.mpk"), &opt)?;
+        let norms = DiscNorms {
+            obs: self.obs_norm.clone(),
+            act: self.act_norm.clone(),
+        };
+        write_file(dir, &format!("{prefix}{NORMS_FILE}"), &to_msgpack(&norms)?)?;
         Ok(())
     }
 
     /// Restores what [`Discriminator::save_files`] wrote, each file checked against its
-    /// checksum in `files`.
+    /// checksum in `files`. A checkpoint written before the statistics had their own file
+    /// (SAM's format 4, GAIL's format 1) kept them in the learner's state file: the caller
+    /// passes them as `legacy`, used only when `files` lists no `{prefix}disc_norms.msgpack`.
+    ///
+    /// # Errors
+    ///
+    /// [`AlgoError::Checkpoint`] when a file is missing, damaged or unreadable, when the
+    /// statistics have other dimensions than this discriminator, or when neither the file
+    /// nor `legacy` holds them.
     pub(crate) fn load_files(
         &mut self,
         dir: &Path,
         prefix: &str,
         files: &[FileEntry],
+        legacy: Option<DiscNorms>,
         device: &B::Device,
     ) -> Result<(), AlgoError> {
-        use crate::run::checkpoint::{module_from_bytes, optim_from_bytes, read_file};
+        use crate::run::checkpoint::{
+            from_msgpack, module_from_bytes, optim_from_bytes, read_file,
+        };
         let name = format!("{prefix}disc.mpk");
         let bytes = read_file(dir, &name, files)?;
         self.net = module_from_bytes(self.net.clone(), bytes, &dir.join(&name), device)?;
@@ -277,6 +306,45 @@ impl<B: AutodiffBackend> Discriminator<B> {
         let bytes = read_file(dir, &name, files)?;
         self.opt =
             optim_from_bytes::<B, Mlp<B>, _>(self.opt.clone(), bytes, &dir.join(&name), device)?;
+        let name = format!("{prefix}{NORMS_FILE}");
+        let path = dir.join(&name);
+        let norms = if files.iter().any(|f| f.name == name) {
+            from_msgpack::<DiscNorms>(&read_file(dir, &name, files)?, &path)?
+        } else {
+            legacy.ok_or_else(|| AlgoError::Checkpoint {
+                path: path.display().to_string(),
+                detail: "the discriminator's input statistics are neither in this file nor \
+                         in the learner's state file; the checkpoint is incomplete, resume \
+                         from an earlier one or start the run again"
+                    .into(),
+            })?
+        };
+        let dims = |n: &ObsNormalizer| n.stats.dim();
+        let act_mismatch =
+            matches!((&self.act_norm, &norms.act), (Some(a), Some(b)) if dims(a) != dims(b));
+        if dims(&norms.obs) != dims(&self.obs_norm) || act_mismatch {
+            return Err(AlgoError::Checkpoint {
+                path: path.display().to_string(),
+                detail: format!(
+                    "discriminator statistics of {} observation dimensions{}, expected {}{}",
+                    dims(&norms.obs),
+                    norms.act.as_ref().map_or(String::new(), |a| format!(
+                        " and {} action dimensions",
+                        dims(a)
+                    )),
+                    dims(&self.obs_norm),
+                    self.act_norm
+                        .as_ref()
+                        .map_or(String::new(), |a| format!(" and {}", dims(a))),
+                ),
+            });
+        }
+        self.obs_norm = norms.obs;
+        // Action statistics only where this discriminator normalises actions (a checkpoint
+        // written before `disc_normalize_actions` existed has none: they start afresh).
+        if let (Some(norm), Some(saved)) = (self.act_norm.as_mut(), norms.act) {
+            *norm = saved;
+        }
         Ok(())
     }
 
@@ -908,6 +976,91 @@ mod tests {
             assert!(r[0] < r[1] && r[0] < r[2], "seed {seed}: {r:?}");
             assert!(r[0] < -2.5, "seed {seed}: {r:?}");
         }
+    }
+
+    /// The discriminator's checkpoint files hold its input statistics: a fresh discriminator
+    /// loading them gets both normalisers back exactly; without the statistics file (a
+    /// checkpoint of the format before it) the caller's `legacy` statistics are used, and
+    /// with neither, or with statistics of other dimensions, loading fails with a message.
+    #[test]
+    fn checkpoint_files_restore_the_statistics_or_fall_back_to_the_state_files() {
+        use crate::run::checkpoint::{FileEntry, fnv1a};
+        let dev = Default::default();
+        let dir = std::env::temp_dir().join(format!("sam-disc-files-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let make = || {
+            Discriminator::<CpuAutodiff>::new(
+                3,
+                2,
+                &[8],
+                0.1,
+                true,
+                RewardKind::Saturating,
+                true,
+                &dev,
+            )
+            .with_action_normalization(true)
+        };
+        let mut d = make();
+        d.obs_norm.update(&[1.0, 2.0, 3.0, -1.0, 0.5, 7.0]);
+        d.act_norm
+            .as_mut()
+            .unwrap()
+            .update(&[0.25, -0.5, 0.75, 1.0]);
+        d.save_files(&dir, "x-").unwrap();
+        let entry = |name: &str| {
+            let bytes = std::fs::read(dir.join(name)).unwrap();
+            FileEntry {
+                name: name.into(),
+                bytes: bytes.len() as u64,
+                fnv1a: fnv1a(&bytes),
+            }
+        };
+        let all: Vec<FileEntry> = ["x-disc.mpk", "x-disc_opt.mpk", "x-disc_norms.msgpack"]
+            .iter()
+            .map(|n| entry(n))
+            .collect();
+        let mut e = make();
+        e.load_files(&dir, "x-", &all, None, &dev).unwrap();
+        assert_eq!(e.obs_norm, d.obs_norm);
+        assert_eq!(e.act_norm, d.act_norm);
+        assert_eq!(e.obs_norm.stats.count(), 2.0);
+        // The statistics file wins over legacy statistics when both exist.
+        let mut other = ObsNormalizer::new(3);
+        other.update(&[9.0, 9.0, 9.0]);
+        let legacy = || DiscNorms {
+            obs: other.clone(),
+            act: None,
+        };
+        let mut e = make();
+        e.load_files(&dir, "x-", &all, Some(legacy()), &dev)
+            .unwrap();
+        assert_eq!(e.obs_norm, d.obs_norm);
+        // An older checkpoint: no statistics file, the state file's statistics instead (no
+        // action statistics in it: they start afresh).
+        let old = &all[..2];
+        let mut e = make();
+        e.load_files(&dir, "x-", old, Some(legacy()), &dev).unwrap();
+        assert_eq!(e.obs_norm, other);
+        assert_eq!(e.act_norm, Some(ObsNormalizer::new(2)));
+        let err = make().load_files(&dir, "x-", old, None, &dev).unwrap_err();
+        assert!(
+            err.to_string().contains("neither in this file nor"),
+            "{err}"
+        );
+        let wide = DiscNorms {
+            obs: ObsNormalizer::new(4),
+            act: None,
+        };
+        let err = make()
+            .load_files(&dir, "x-", old, Some(wide), &dev)
+            .unwrap_err();
+        assert!(
+            err.to_string()
+                .contains("of 4 observation dimensions, expected 3 and 2"),
+            "{err}"
+        );
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     /// With action normalisation the network sees each action as `(a - mean) / std` over the

@@ -261,8 +261,11 @@ use crate::run::checkpoint::run_config_fields;
 
 impl RunConfig for GailConfig {
     run_config_fields!();
-    const FORMAT: u32 = 1;
-    const FORMAT_CHANGE: &'static str = "the first format";
+    /// Format 2 moved the discriminator's statistics from each worker's state file into its
+    /// own `w{rank}-disc_norms.msgpack`; format 1 is still read.
+    const FORMAT: u32 = 2;
+    const OLDEST_FORMAT: u32 = 1;
+    const FORMAT_CHANGE: &'static str = "format 1 was the first";
     fn algorithm(&self) -> &'static str {
         use super::PolicyOptimizer as O;
         use crate::adversarial::RewardSource as R;

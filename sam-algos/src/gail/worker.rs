@@ -29,12 +29,14 @@ use serde::{Deserialize, Serialize};
 pub(crate) struct GailState {
     rank: usize,
     obs_norm: ObsNormalizer,
+    /// The discriminator's observation statistics in format 1; `None` from format 2 on, where
+    /// the discriminator writes its own `w{rank}-disc_norms.msgpack`.
     disc_obs_norm: Option<ObsNormalizer>,
     rng: crate::run::checkpoint::RngState,
     updates: usize,
     last: GailStats,
-    /// The discriminator's action statistics (`disc_normalize_actions`; absent in
-    /// checkpoints written before the option).
+    /// The discriminator's action statistics in format 1 (`disc_normalize_actions`; absent in
+    /// checkpoints written before the option); `None` from format 2 on.
     #[serde(default)]
     disc_act_norm: Option<ObsNormalizer>,
 }
@@ -920,11 +922,11 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run::RunWorker for GailWorker<B, G
         let state = GailState {
             rank: r,
             obs_norm: self.obs_norm.clone(),
-            disc_obs_norm: self.reward.discriminator().map(|d| d.obs_norm.clone()),
+            disc_obs_norm: None,
             rng: crate::run::checkpoint::RngState::of(&self.rng),
             updates: self.updates,
             last: self.last,
-            disc_act_norm: self.reward.discriminator().and_then(|d| d.act_norm.clone()),
+            disc_act_norm: None,
         };
         write_file(dir, &format!("w{r}-state.msgpack"), &to_msgpack(&state)?)?;
         write_file(
@@ -986,13 +988,13 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run::RunWorker for GailWorker<B, G
         let (b, p) = file("value_opt.mpk")?;
         self.v_opt = optim_from_bytes::<B, ValueNet<B>, _>(self.v_opt.clone(), b, &p, &d)?;
         if let Some(disc) = self.reward.discriminator_mut() {
-            disc.load_files(dir, &format!("w{r}-"), files, &d)?;
-            if let Some(n) = state.disc_obs_norm {
-                disc.obs_norm = n;
-            }
-            if let (Some(norm), Some(saved)) = (disc.act_norm.as_mut(), state.disc_act_norm) {
-                *norm = saved;
-            }
+            let legacy = state
+                .disc_obs_norm
+                .map(|obs| crate::adversarial::DiscNorms {
+                    obs,
+                    act: state.disc_act_norm,
+                });
+            disc.load_files(dir, &format!("w{r}-"), files, legacy, &d)?;
         }
         self.acting = self.policy.valid();
         self.value_acting = self.value.valid();
@@ -1043,6 +1045,65 @@ mod tests {
     use crate::adversarial::RewardKind;
     use crate::parallel::Single;
     use sam_core::testing::Countdown;
+
+    /// A checkpoint of format 1, where each worker's state file held its discriminator's
+    /// statistics and no `w{rank}-disc_norms.msgpack` existed, resumes into the same run as an
+    /// uninterrupted one.
+    #[test]
+    fn a_format_1_checkpoint_resumes_to_the_uninterrupted_run() {
+        use crate::{resume_gail, train_gail};
+        let demos = sam_data::Demonstrations::load(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../data/demos/InvertedPendulum-v5.npz"
+        ))
+        .unwrap();
+        let cfg = GailConfig {
+            workers: 2,
+            seed: 3,
+            rollout_steps: 128,
+            g_steps: 2,
+            interactions: 4 * 2 * 128 * 2, // 4 iterations
+            eval_episodes: 2,
+            checkpoint_every: 2,
+            bc_epochs: 1,
+            disc_normalize_actions: true,
+            ..GailConfig::default()
+        };
+        let env = |_| -> Result<Box<dyn Env>, AlgoError> {
+            Ok(Box::new(sam_envs::make("InvertedPendulum-v5").unwrap()))
+        };
+        let dev = Default::default();
+        let tmp = |x: &str| {
+            std::env::temp_dir().join(format!("sam-gail-format1-{x}-{}", std::process::id()))
+        };
+        let (a, b) = (tmp("a"), tmp("b"));
+        for d in [&a, &b] {
+            train_gail::<CpuAutodiff, _>(env, Some(&demos), cfg.clone(), d, &dev, &|_| {}).unwrap();
+        }
+        let ck = b.join("checkpoints");
+        std::fs::remove_dir_all(ck.join("iter-000000004")).unwrap();
+        crate::run::checkpoint::downgrade_disc_norms(
+            &ck.join("iter-000000002"),
+            &[("w0-state.msgpack", "w0-"), ("w1-state.msgpack", "w1-")],
+            1,
+            |s: &mut GailState, n: crate::adversarial::DiscNorms| {
+                assert!(n.act.is_some());
+                s.disc_obs_norm = Some(n.obs);
+                s.disc_act_norm = n.act;
+            },
+        );
+        resume_gail::<CpuAutodiff, _>(env, Some(&demos), &b, None, &dev, &|_| {}).unwrap();
+        let read = |d: &std::path::Path| std::fs::read(d.join("eval.csv")).unwrap();
+        assert_eq!(read(&a), read(&b));
+        let policy = |d: &std::path::Path| {
+            let (p, _) = crate::nn::load_policy::<crate::Cpu>(&d.join("policy"), &dev).unwrap();
+            crate::optim::flat_params(&p)
+        };
+        assert!(policy(&a) == policy(&b), "final policies identical");
+        for d in [a, b] {
+            std::fs::remove_dir_all(d).ok();
+        }
+    }
 
     /// `(terminations, returns, rewards, absorbing value)` of one rollout of 6 steps of
     /// 2-step episodes.

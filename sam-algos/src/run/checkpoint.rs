@@ -329,9 +329,14 @@ pub(crate) trait RunConfig: Serialize + serde::de::DeserializeOwned + Clone {
     fn schedule(&self) -> Schedule;
     /// Field checks.
     fn check(&self) -> Result<(), AlgoError>;
-    /// Version of this learner's checkpoint layout; bumped on incompatible changes.
+    /// Version of this learner's checkpoint layout, the one it writes; bumped on every change
+    /// of the layout.
     const FORMAT: u32;
-    /// What changed at the current format, for the message refusing an older checkpoint.
+    /// The oldest format this version still reads (`OLDEST_FORMAT..=FORMAT`); older ones, and
+    /// newer ones, are refused.
+    const OLDEST_FORMAT: u32 = Self::FORMAT;
+    /// What changed at the formats no longer read, for the message refusing an older
+    /// checkpoint.
     const FORMAT_CHANGE: &'static str;
 }
 
@@ -974,12 +979,25 @@ fn verify<C: RunConfig>(dir: &Path) -> Result<RunMeta<C>, Unusable> {
         format: u32,
     }
     let format: Format = serde_json::from_str(&text).map_err(unreadable)?;
-    if format.format != C::FORMAT {
+    if format.format > C::FORMAT {
         return Err(Unusable::Refused(ckpt_err(
             dir,
             format!(
-                "checkpoint format {} but this version reads format {}: {}",
+                "checkpoint format {} is newer than this version reads (formats {} to {}); \
+                 resume it with the version that wrote it",
                 format.format,
+                C::OLDEST_FORMAT,
+                C::FORMAT
+            ),
+        )));
+    }
+    if format.format < C::OLDEST_FORMAT {
+        return Err(Unusable::Refused(ckpt_err(
+            dir,
+            format!(
+                "checkpoint format {} but this version reads formats {} to {}: {}",
+                format.format,
+                C::OLDEST_FORMAT,
                 C::FORMAT,
                 C::FORMAT_CHANGE
             ),
@@ -1129,6 +1147,41 @@ where
 /// [`AlgoError::Io`] when the checkpoint directory cannot be listed.
 pub fn latest_checkpoint(run_dir: &Path) -> Result<Option<usize>, AlgoError> {
     Ok(CheckpointDir::new(run_dir).latest()?.map(|(it, _)| it))
+}
+
+/// Test support: rewrites the complete checkpoint `dir` the way the format before the
+/// discriminator's statistics file wrote it. For each `(state file, prefix)`, the statistics
+/// of `{prefix}disc_norms.msgpack` go into the state file (`T`) through `put`, the statistics
+/// file is removed, and `meta.json` lists the changed files under format `format`.
+#[cfg(test)]
+pub(crate) fn downgrade_disc_norms<T: Serialize + serde::de::DeserializeOwned>(
+    dir: &Path,
+    files: &[(&str, &str)],
+    format: u32,
+    put: impl Fn(&mut T, crate::adversarial::DiscNorms),
+) {
+    let meta_path = dir.join("meta.json");
+    let mut meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&meta_path).unwrap()).unwrap();
+    let mut entries: Vec<FileEntry> = serde_json::from_value(meta["files"].clone()).unwrap();
+    for (state_file, prefix) in files {
+        let norms_file = format!("{prefix}disc_norms.msgpack");
+        let norms = from_msgpack(&read_file(dir, &norms_file, &entries).unwrap(), dir).unwrap();
+        let mut state: T =
+            from_msgpack(&read_file(dir, state_file, &entries).unwrap(), dir).unwrap();
+        put(&mut state, norms);
+        let entry = write_file(dir, state_file, &to_msgpack(&state).unwrap()).unwrap();
+        std::fs::remove_file(dir.join(&norms_file)).unwrap();
+        entries.retain(|e| e.name != norms_file);
+        for e in &mut entries {
+            if e.name == *state_file {
+                *e = entry.clone();
+            }
+        }
+    }
+    meta["format"] = format.into();
+    meta["files"] = serde_json::to_value(&entries).unwrap();
+    std::fs::write(&meta_path, serde_json::to_string_pretty(&meta).unwrap()).unwrap();
 }
 
 #[cfg(test)]

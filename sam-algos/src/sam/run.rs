@@ -300,7 +300,10 @@ use crate::run::checkpoint::run_config_fields;
 
 impl RunConfig for super::SamConfig {
     run_config_fields!();
-    const FORMAT: u32 = 4;
+    /// Format 5 moved the discriminator's statistics from the learner's state file into
+    /// its own `learner-disc_norms.msgpack`; format 4 is still read.
+    const FORMAT: u32 = 5;
+    const OLDEST_FORMAT: u32 = 4;
     const FORMAT_CHANGE: &'static str = "format 4 keeps each collector's discriminator \
         generator apart from its actor-critic one (formats 1-3 had one generator and are no \
         longer read); start the run again, or finish it with the version that wrote it";

@@ -1,11 +1,13 @@
 //! A SAM run's trainable state as the run loop sees it: the learner and the collectors it
 //! owns, with their checkpoint files.
 //!
-//! Checkpoint layout (format 4): the learner's files once, written by learner thread 0
+//! Checkpoint layout (format 5): the learner's files once, written by learner thread 0
 //! (`learner-*.mpk` for the online and target networks and the three Adam states, and
 //! `learner-actor_average.mpk` for the evaluated average with `policy_average > 0`,
 //! `learner-state.msgpack` for normalisers, Pop-Art statistics, parameter noise and counters;
-//! `learner-disc*.mpk` only with the adversarial reward),
+//! `learner-disc.mpk`, `learner-disc_opt.mpk` and `learner-disc_norms.msgpack` only with the
+//! adversarial reward, written by the discriminator itself; format 4 kept the
+//! discriminator's statistics in the state file and is still read),
 //! and per collector `k` (global rank) `c{k}-state.msgpack` (replay memory with priorities, OU
 //! state, the exact positions of its two generators, the env snapshot and the observation to act on) and
 //! `c{k}-perturbed.mpk`.
@@ -15,6 +17,7 @@ use super::collector::Collector;
 use super::learner::SamCritic;
 use super::learner::SamLearner;
 use crate::AlgoError;
+use crate::adversarial::DiscNorms;
 use crate::nn::{DeterministicActor, QNetwork};
 use crate::noise::{AdaptiveParamNoise, OuNoise};
 use crate::normalize::{ObsNormalizer, PopArt};
@@ -42,13 +45,15 @@ pub(crate) struct LearnerState {
     workers: usize,
     obs_dim: usize,
     obs_norm: ObsNormalizer,
-    disc_obs_norm: ObsNormalizer,
+    /// The discriminator's observation statistics in format 4; `None` from format 5 on, where
+    /// the discriminator writes its own `learner-disc_norms.msgpack`.
+    disc_obs_norm: Option<ObsNormalizer>,
     popart: PopArt,
     param_noise: AdaptiveParamNoise,
     train_steps: usize,
     last: SamStats,
-    /// The discriminator's action statistics (`disc_normalize_actions`; absent in checkpoints
-    /// written before the option).
+    /// The discriminator's action statistics in format 4 (`disc_normalize_actions`; absent
+    /// in checkpoints written before the option); `None` from format 5 on.
     #[serde(default)]
     disc_act_norm: Option<ObsNormalizer>,
 }
@@ -125,15 +130,12 @@ impl<B: AutodiffBackend, G: AllReduce, C: SamCritic<B>> crate::run::RunWorker
                 workers: l.cfg.workers,
                 obs_dim: l.obs_norm.stats.dim(),
                 obs_norm: l.obs_norm.clone(),
-                disc_obs_norm: l.reward.discriminator().map_or_else(
-                    || ObsNormalizer::new(l.obs_norm.stats.dim()),
-                    |d| d.obs_norm.clone(),
-                ),
+                disc_obs_norm: None,
                 popart: l.ac.popart.clone(),
                 param_noise: l.param_noise.clone(),
                 train_steps: l.train_steps,
                 last: l.last,
-                disc_act_norm: l.reward.discriminator().and_then(|d| d.act_norm.clone()),
+                disc_act_norm: None,
             };
             write_file(dir, "learner-state.msgpack", &to_msgpack(&state)?)?;
             write_file(dir, "learner-actor.mpk", &module_bytes(&l.ac.actor)?)?;
@@ -234,11 +236,11 @@ impl<B: AutodiffBackend, G: AllReduce, C: SamCritic<B>> crate::run::RunWorker
         let (b, p) = file("learner-critic_opt.mpk".into())?;
         l.ac.critic_opt = optim_from_bytes::<B, C, _>(l.ac.critic_opt.clone(), b, &p, &d)?;
         if let Some(disc) = l.reward.discriminator_mut() {
-            disc.load_files(dir, "learner-", files, &d)?;
-            disc.obs_norm = state.disc_obs_norm;
-            if let (Some(norm), Some(saved)) = (disc.act_norm.as_mut(), state.disc_act_norm) {
-                *norm = saved;
-            }
+            let legacy = state.disc_obs_norm.map(|obs| DiscNorms {
+                obs,
+                act: state.disc_act_norm,
+            });
+            disc.load_files(dir, "learner-", files, legacy, &d)?;
         }
         l.ac.acting = burn::module::AutodiffModule::valid(&l.ac.actor);
         l.obs_norm = state.obs_norm;
@@ -283,5 +285,79 @@ impl<B: AutodiffBackend, G: AllReduce, C: SamCritic<B>> crate::run::RunWorker
             c.perturbed = module_from_bytes(c.perturbed.clone(), b, &p, &d)?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{CpuAutodiff, SamConfig, resume_sam, train_sam};
+    use sam_data::Demonstrations;
+
+    /// A checkpoint of format 4, where the learner's state file held the discriminator's
+    /// statistics (observations and, with `disc_normalize_actions`, actions) and no
+    /// `learner-disc_norms.msgpack` existed, resumes into the same run as an uninterrupted one:
+    /// the statistics are taken from the state file.
+    #[test]
+    fn a_format_4_checkpoint_resumes_to_the_uninterrupted_run() {
+        let demos = Demonstrations::load(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../data/demos/InvertedPendulum-v5.npz"
+        ))
+        .unwrap();
+        let cfg = SamConfig {
+            workers: 2,
+            seed: 7,
+            interactions: 2 * 4 * 8, // 8 iterations
+            train_steps: 2,
+            buffer_size: 500,
+            nstep: 5,
+            eval_every: 3,
+            eval_episodes: 2,
+            param_noise_adapt_every: 3,
+            checkpoint_every: 4,
+            keep_checkpoints: 2,
+            disc_normalize_actions: true,
+            ..SamConfig::default()
+        };
+        let env = |_| -> Result<Box<dyn sam_core::Env>, AlgoError> {
+            Ok(Box::new(sam_envs::make("InvertedPendulum-v5").unwrap()))
+        };
+        let dev = Default::default();
+        let tmp =
+            |x: &str| std::env::temp_dir().join(format!("sam-format4-{x}-{}", std::process::id()));
+        let (a, b) = (tmp("a"), tmp("b"));
+        for d in [&a, &b] {
+            train_sam::<CpuAutodiff, _>(env, Some(&demos), cfg.clone(), d, &dev, &|_| {}).unwrap();
+        }
+        let ck = b.join("checkpoints");
+        std::fs::remove_dir_all(ck.join("iter-000000008")).unwrap();
+        std::fs::remove_file(b.join("actor.mpk")).unwrap();
+        let old = ck.join("iter-000000004");
+        crate::run::checkpoint::downgrade_disc_norms(
+            &old,
+            &[("learner-state.msgpack", "learner-")],
+            4,
+            |s: &mut LearnerState, n: DiscNorms| {
+                assert!(n.act.is_some() && n.obs.stats.count() > 0.0);
+                s.disc_obs_norm = Some(n.obs);
+                s.disc_act_norm = n.act;
+            },
+        );
+        assert!(!old.join("learner-disc_norms.msgpack").exists());
+        resume_sam::<CpuAutodiff, _>(env, Some(&demos), &b, None, &dev, &|_| {}).unwrap();
+        let read = |d: &Path, f: &str| std::fs::read(d.join(f)).unwrap();
+        assert_eq!(read(&a, "eval.csv"), read(&b, "eval.csv"));
+        let actor = |d: &Path| {
+            let (actor, _) = crate::nn::load_actor::<crate::Cpu>(&d.join("actor"), &dev).unwrap();
+            crate::optim::flat_params(&actor)
+        };
+        assert!(actor(&a) == actor(&b), "final actor identical");
+        let meta = std::fs::read_to_string(ck.join("iter-000000008").join("meta.json")).unwrap();
+        let meta: serde_json::Value = serde_json::from_str(&meta).unwrap();
+        assert_eq!(meta["format"], 5, "a resumed run writes the current format");
+        for d in [a, b] {
+            std::fs::remove_dir_all(d).ok();
+        }
     }
 }
