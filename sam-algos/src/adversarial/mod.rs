@@ -174,7 +174,7 @@ pub struct Discriminator<B: AutodiffBackend> {
 }
 
 /// Name of the discriminator's statistics file in a checkpoint (after the owner's prefix).
-const NORMS_FILE: &str = "disc_norms.msgpack";
+pub(crate) const NORMS_FILE: &str = "disc_norms.msgpack";
 
 /// A [`Discriminator`]'s input statistics as its checkpoint file holds them.
 #[derive(Debug, Clone, Serialize, Deserialize)]

@@ -897,8 +897,11 @@ where
         eprintln!("warning: {}: {note}", run_dir.display());
         append_resume_log(run_dir, &[note])?;
     }
+    // The continued run's checkpoints say what writes them: this version's format (a
+    // checkpoint of an older one that it reads is continued in its own) and this CPU.
     let mut continued = meta.clone();
     continued.config = cfg.clone();
+    continued.format = C::FORMAT;
     continued.simd = Some(crate::run::simd_level().to_string());
     Ok(Opened {
         resume: Some(Resume { dir, meta }),
@@ -979,27 +982,20 @@ fn verify<C: RunConfig>(dir: &Path) -> Result<RunMeta<C>, Unusable> {
         format: u32,
     }
     let format: Format = serde_json::from_str(&text).map_err(unreadable)?;
-    if format.format > C::FORMAT {
+    if !(C::OLDEST_FORMAT..=C::FORMAT).contains(&format.format) {
+        let (age, what_to_do) = if format.format > C::FORMAT {
+            ("newer", "resume it with the version that wrote it")
+        } else {
+            ("older", C::FORMAT_CHANGE)
+        };
         return Err(Unusable::Refused(ckpt_err(
             dir,
             format!(
-                "checkpoint format {} is newer than this version reads (formats {} to {}); \
-                 resume it with the version that wrote it",
+                "checkpoint format {} is {age} than this version reads (formats {} to {}): \
+                 {what_to_do}",
                 format.format,
                 C::OLDEST_FORMAT,
                 C::FORMAT
-            ),
-        )));
-    }
-    if format.format < C::OLDEST_FORMAT {
-        return Err(Unusable::Refused(ckpt_err(
-            dir,
-            format!(
-                "checkpoint format {} but this version reads formats {} to {}: {}",
-                format.format,
-                C::OLDEST_FORMAT,
-                C::FORMAT,
-                C::FORMAT_CHANGE
             ),
         )));
     }
@@ -1165,7 +1161,7 @@ pub(crate) fn downgrade_disc_norms<T: Serialize + serde::de::DeserializeOwned>(
         serde_json::from_str(&std::fs::read_to_string(&meta_path).unwrap()).unwrap();
     let mut entries: Vec<FileEntry> = serde_json::from_value(meta["files"].clone()).unwrap();
     for (state_file, prefix) in files {
-        let norms_file = format!("{prefix}disc_norms.msgpack");
+        let norms_file = format!("{prefix}{}", crate::adversarial::NORMS_FILE);
         let norms = from_msgpack(&read_file(dir, &norms_file, &entries).unwrap(), dir).unwrap();
         let mut state: T =
             from_msgpack(&read_file(dir, state_file, &entries).unwrap(), dir).unwrap();

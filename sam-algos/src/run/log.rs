@@ -422,16 +422,12 @@ impl<'a, C: RunConfig> RunLog<'a, C> {
         }
         self.last_checkpoint = Instant::now();
         self.flush()?;
-        // A resumed run's metadata came from its checkpoint; what this writer is (the format
-        // it writes, the CPU it runs on) is said afresh.
         let meta = RunMeta {
-            format: C::FORMAT,
             iteration: it,
             interactions,
             eval_round: self.eval_round,
             evaluations: self.evaluations.clone(),
             wall_seconds: self.wall(),
-            simd: Some(crate::run::simd_level().to_string()),
             ..self.meta.clone()
         };
         crate::run::checkpoint::write_collective(worker.group(), self.run_dir, &meta, keep, |dir| {
