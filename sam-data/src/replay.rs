@@ -417,6 +417,49 @@ impl ReplayBuffer {
             .collect())
     }
 
+    /// Draws `batch_size` indices uniformly with replacement among the `window` newest
+    /// transitions (all of them while fewer are stored; a `window` of 0 or at least
+    /// [`len`](Self::len) is the whole buffer and draws exactly as
+    /// [`sample_indices`](Self::sample_indices)).
+    ///
+    /// ```
+    /// use sam_data::{ReplayBuffer, Transition};
+    /// use rand::{SeedableRng, rngs::StdRng};
+    /// let mut buf = ReplayBuffer::new(4, 1, 1)?;
+    /// for i in 0..6 {
+    ///     let o = [i as f32];
+    ///     buf.push(Transition { obs: &o, action: &[0.0], reward: 0.0, next_obs: &o,
+    ///                           terminated: false, truncated: false })?;
+    /// }
+    /// // The ring holds steps 2..6 in slots 2, 3, 0, 1; the two newest are in slots 0 and 1.
+    /// let mut rng = StdRng::seed_from_u64(0);
+    /// let idx = buf.sample_recent_indices(64, 2, &mut rng)?;
+    /// assert!(idx.iter().all(|&i| i < 2) && idx.contains(&0) && idx.contains(&1));
+    /// # Ok::<(), sam_data::DataError>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`DataError::Empty`].
+    pub fn sample_recent_indices<R: Rng + ?Sized>(
+        &self,
+        batch_size: usize,
+        window: usize,
+        rng: &mut R,
+    ) -> Result<Vec<usize>, DataError> {
+        if window == 0 || window >= self.len {
+            return self.sample_indices(batch_size, rng);
+        }
+        // The newest transition is at `head - 1` (mod capacity); the window's k-th newest at
+        // `head - 1 - k`. While the ring fills, `head == len > window`, so this never reaches
+        // an unwritten slot.
+        Ok((0..batch_size)
+            .map(|_| {
+                let back = rng.random_range(0..window);
+                (self.head + self.capacity - 1 - back) % self.capacity
+            })
+            .collect())
+    }
+
     /// A uniform batch, with n-step targets when `nstep` is given.
     ///
     /// # Errors

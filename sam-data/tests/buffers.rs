@@ -435,3 +435,56 @@ fn rollout_validation() {
     buf.push(step(0.0, 0.0, false, false, None)).unwrap();
     assert!(buf.compute_gae(0.0, 1.5, 0.95).is_err());
 }
+
+/// The recent window draws every one of the `w` newest transitions and nothing older, both
+/// while the ring fills and after it wrapped; a window of 0 or of the whole buffer draws the
+/// same indices as the uniform sampler from the same generator.
+#[test]
+fn recent_window_draws_exactly_the_newest_transitions() {
+    let mut buf = ReplayBuffer::new(8, 1, 1).unwrap();
+    let stored = |buf: &ReplayBuffer, i: usize| buf.get(i).unwrap().obs[0] as usize;
+    let counts = |buf: &ReplayBuffer, w: usize, seed: u64| {
+        let mut rng = StdRng::seed_from_u64(seed);
+        let mut n = std::collections::BTreeMap::new();
+        for i in buf.sample_recent_indices(4000, w, &mut rng).unwrap() {
+            *n.entry(stored(buf, i)).or_insert(0usize) += 1;
+        }
+        n
+    };
+    assert!(matches!(
+        buf.sample_recent_indices(4, 3, &mut StdRng::seed_from_u64(0)),
+        Err(DataError::Empty)
+    ));
+    // Filling: steps 0..5 in slots 0..5; the 3 newest are steps 2, 3, 4.
+    for t in 0..5 {
+        push(&mut buf, t as f32, 0.0, false, false);
+    }
+    let n = counts(&buf, 3, 1);
+    assert_eq!(n.keys().copied().collect::<Vec<_>>(), vec![2, 3, 4]);
+    // Uniform: each of 3 about 4000 / 3 (a binomial sd of about 30).
+    assert!(n.values().all(|&c| (1150..1520).contains(&c)), "{n:?}");
+    // Wrapped: 13 pushes through 8 slots hold steps 5..=12 (step t in slot t % 8); the 5
+    // newest, 8..=12, are in slots 0..5, the 7 newest reach back to slot 6.
+    for t in 5..13 {
+        push(&mut buf, t as f32, 0.0, false, false);
+    }
+    let n = counts(&buf, 5, 2);
+    assert_eq!(
+        n.keys().copied().collect::<Vec<_>>(),
+        vec![8, 9, 10, 11, 12]
+    );
+    let n = counts(&buf, 7, 3);
+    assert_eq!(
+        n.keys().copied().collect::<Vec<_>>(),
+        (6..13).collect::<Vec<_>>()
+    );
+    for w in [0, 8, 100] {
+        let a = buf
+            .sample_recent_indices(50, w, &mut StdRng::seed_from_u64(4))
+            .unwrap();
+        let b = buf
+            .sample_indices(50, &mut StdRng::seed_from_u64(4))
+            .unwrap();
+        assert_eq!(a, b, "window {w}");
+    }
+}

@@ -180,6 +180,20 @@ impl std::str::FromStr for SamPreset {
     }
 }
 
+/// How a discriminator window ([`SamConfig::disc_policy_window`]) enters the reward updates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DiscWindowRows {
+    /// Every reward update draws its policy rows from the window instead of the whole replay:
+    /// `d_steps` updates per training step, all against the recent policy.
+    #[default]
+    Replace,
+    /// As the authors' `--window` (`sam.py`): each of the `d_steps` updates on rows of the whole
+    /// replay is preceded by one on rows of the window, so a training step makes `2 * d_steps`
+    /// reward updates, half of them against the recent policy.
+    Extra,
+}
+
 /// SAM hyperparameters. `Default` is the paper's setting (the [`SamPreset::Paper`] preset).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -334,6 +348,20 @@ pub struct SamConfig {
     /// from saturated ones, so an imitator may reach the expert's states with far costlier
     /// actions (Reacher, docs/RESULTS.md).
     pub disc_normalize_actions: bool,
+    /// A window of the `disc_policy_window` newest transitions of each worker's replay that
+    /// discriminator updates draw their policy rows from, uniformly, as `disc_window_rows`
+    /// says (0, the paper's: no window, every update draws from the whole replay). The expert
+    /// rows and the actor-critic's batches are unchanged. With rewards stored at collection,
+    /// a discriminator that contrasts the expert with the whole history of the run is mostly
+    /// taught what the early policies did wrong, and scores a policy that is close to the
+    /// expert about as highly as the expert; against the latest policy's rows it learns what
+    /// still tells the current policy apart (on Hopper, a slower hop: docs/RESULTS.md). The
+    /// authors' code has it as `--window` (off in their launchers). At most `buffer_size`;
+    /// with `workers` collectors the window spans `workers * disc_policy_window` interactions.
+    pub disc_policy_window: usize,
+    /// How the window's rows enter the reward updates when `disc_policy_window > 0`
+    /// (`Replace`: they replace the whole replay's; `Extra`: the authors' `--window`).
+    pub disc_window_rows: DiscWindowRows,
     /// Gradient norm of the penalty (per sample; `Batch` reproduces the original).
     pub gp_norm: GpNorm,
     /// One-sided label smoothing: expert labels drawn from `U(0.7, 1.2)` (true).
@@ -442,6 +470,8 @@ impl Default for SamConfig {
             disc_entropy_coef: 0.0,
             disc_input_noise: 0.0,
             disc_normalize_actions: false,
+            disc_policy_window: 0,
+            disc_window_rows: DiscWindowRows::Replace,
             gp_norm: GpNorm::PerSample,
             label_smoothing: true,
             reward: RewardKind::Saturating,
@@ -641,6 +671,16 @@ impl SamConfig {
                 "a positive scale",
             );
         }
+        if self.disc_policy_window > self.buffer_size {
+            return bad(
+                "disc_policy_window",
+                format!(
+                    "{} with buffer_size {}",
+                    self.disc_policy_window, self.buffer_size
+                ),
+                "0 (the whole replay) or at most buffer_size transitions",
+            );
+        }
         if self.td1_weight == 0.0 && self.tdn_weight == 0.0 {
             return bad(
                 "td1_weight",
@@ -655,6 +695,27 @@ impl SamConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The discriminator's policy window is at most the replay: a larger one is refused with
+    /// the field named, the largest and 0 (the whole replay) pass.
+    #[test]
+    fn the_discriminator_window_is_at_most_the_replay() {
+        let with = |w| SamConfig {
+            disc_policy_window: w,
+            buffer_size: 1000,
+            ..SamConfig::default()
+        };
+        assert!(with(0).validate().is_ok() && with(1000).validate().is_ok());
+        match with(1001).validate() {
+            Err(AlgoError::Config { field, value, .. }) => {
+                assert_eq!(
+                    (field, value.as_str()),
+                    ("disc_policy_window", "1001 with buffer_size 1000")
+                );
+            }
+            other => panic!("{other:?}"),
+        }
+    }
 
     /// The discriminator's two regularisers (entropy bonus, instance noise) are checked and
     /// reach [`DiscTraining`](crate::adversarial::DiscTraining); both are off by default.

@@ -10,8 +10,8 @@
 //! averaged and statistics gathered in collector order, so a run depends on the total number of
 //! collectors and the seed, not on how they are split.
 
-use super::SamConfig;
 use super::collector::{Collector, STORED_REWARD};
+use super::{DiscWindowRows, SamConfig};
 use crate::AlgoError;
 use crate::absorbing::is_absorbing;
 use crate::adversarial::{
@@ -602,8 +602,8 @@ where
         // The reward updates' batches, from each collector's discriminator generator.
         let mut drawn = Vec::new();
         if learned {
-            for _ in 0..self.cfg.d_steps {
-                drawn.push(self.draw_disc_batches(collectors)?);
+            for window in reward_update_windows(&self.cfg) {
+                drawn.push(self.draw_disc_batches(collectors, window)?);
             }
         }
         let mut rngs: Vec<ChaCha12Rng> = collectors
@@ -677,17 +677,21 @@ where
         Ok(())
     }
 
-    /// One reward update's batches: each collector's uniform policy batch from its replay and
-    /// as many uniformly drawn expert rows, from its discriminator generator.
+    /// One reward update's batches: each collector's uniform policy batch from its replay (its
+    /// `window` newest transitions; 0: all of them) and as many uniformly drawn expert rows,
+    /// from its discriminator generator.
     fn draw_disc_batches(
         &self,
         collectors: &mut [Collector<B::InnerBackend, A::InnerModule>],
+        window: usize,
     ) -> Result<Vec<DiscBatch>, AlgoError> {
         let n = self.cfg.batch_size;
         collectors
             .iter_mut()
             .map(|c| {
-                let batch = c.replay.buffer().sample(n, None, &mut c.disc_rng)?;
+                let replay = c.replay.buffer();
+                let rows = replay.sample_recent_indices(n, window, &mut c.disc_rng)?;
+                let batch = replay.gather(&rows, None)?;
                 let (expert_obs, expert_act) = self.expert.sample(n, &mut c.disc_rng);
                 Ok(DiscBatch {
                     batch,
@@ -722,6 +726,18 @@ where
         self.param_noise
             .adapt(f64::from(sum / all.len().max(1) as f32));
         Ok(())
+    }
+}
+
+/// The policy-row window of each reward update of one training step, in order (0: the whole
+/// replay): `d_steps` updates on `disc_policy_window` (`Replace`), or each of them preceded by
+/// one on the window (`Extra`, the authors' `--window`).
+fn reward_update_windows(cfg: &SamConfig) -> Vec<usize> {
+    let window = cfg.disc_policy_window;
+    match cfg.disc_window_rows {
+        DiscWindowRows::Replace => vec![window; cfg.d_steps],
+        DiscWindowRows::Extra if window > 0 => [window, 0].repeat(cfg.d_steps),
+        DiscWindowRows::Extra => vec![0; cfg.d_steps],
     }
 }
 
@@ -1525,6 +1541,30 @@ mod tests {
         )
     }
 
+    /// The collectors of the tests' learners.
+    type TestCollector = Collector<
+        <B as AutodiffBackend>::InnerBackend,
+        <DeterministicActor<B> as AutodiffModule<B>>::InnerModule,
+    >;
+
+    /// A one-thread learner of config `c` and its two collectors, started (nothing collected).
+    fn started(c: &SamConfig) -> (SamLearner<B, Single>, Vec<TestCollector>) {
+        let dev = Default::default();
+        let space = sam_core::Env::action_space(&PointEnv::new()).clone();
+        let nets = SamNetworks::<B>::new(2, &space, c, &dev);
+        let demos = expert();
+        let learner =
+            SamLearner::<B, Single>::new(nets, 2, &space, Some(&demos), c.clone(), Single, &dev)
+                .unwrap();
+        let mut collectors: Vec<_> = (0..2)
+            .map(|k| {
+                Collector::new(k, Box::new(PointEnv::new()), &learner.ac.acting, c, &dev).unwrap()
+            })
+            .collect();
+        learner.start(&mut collectors).unwrap();
+        (learner, collectors)
+    }
+
     /// DAC: bootstrap values at the absorbing state are its exact value `r(s_a, 0) / (1 - gamma)`
     /// under the current reward; the others are the target networks'.
     #[test]
@@ -1608,33 +1648,12 @@ mod tests {
     #[test]
     fn reward_updates_alongside_the_actor_critic_equal_them_in_turn() {
         let run = |overlap: bool| {
-            let dev = Default::default();
-            let c = SamConfig {
+            let (mut learner, mut collectors) = started(&SamConfig {
                 rescore_rewards: false,
                 ..cfg()
-            };
-            let space = sam_core::Env::action_space(&PointEnv::new()).clone();
-            let nets = SamNetworks::<B>::new(2, &space, &c, &dev);
-            let demos = expert();
-            let mut learner = SamLearner::<B, Single>::new(
-                nets,
-                2,
-                &space,
-                Some(&demos),
-                c.clone(),
-                Single,
-                &dev,
-            )
-            .unwrap();
+            });
             assert!(learner.overlap);
             learner.overlap = overlap;
-            let mut collectors: Vec<_> = (0..2)
-                .map(|k| {
-                    Collector::new(k, Box::new(PointEnv::new()), &learner.ac.acting, &c, &dev)
-                        .unwrap()
-                })
-                .collect();
-            learner.start(&mut collectors).unwrap();
             for _ in 0..3 {
                 learner.collect(&mut collectors).unwrap();
                 for _ in 0..4 {
@@ -1656,6 +1675,103 @@ mod tests {
             assert_eq!(a.3, b.3);
         })
         .unwrap();
+    }
+
+    /// A reward update's window draws each collector's policy rows from its newest
+    /// transitions only (the whole replay with 0), and the expert rows as before.
+    #[test]
+    fn the_discriminator_window_draws_the_newest_policy_rows() {
+        let draw = |window: usize| {
+            // The window is the caller's (a training step's updates may differ), not the
+            // config's.
+            let (mut learner, mut collectors) = started(&SamConfig {
+                batch_size: 64,
+                ..cfg()
+            });
+            for _ in 0..3 {
+                learner.collect(&mut collectors).unwrap();
+            }
+            let drawn = learner.draw_disc_batches(&mut collectors, window).unwrap();
+            (drawn, collectors)
+        };
+        let (drawn, collectors) = draw(5);
+        for (d, c) in drawn.iter().zip(&collectors) {
+            let buf = c.replay.buffer();
+            assert!(buf.len() > 20, "{} rows", buf.len());
+            let newest = buf.newest().unwrap();
+            let recent: Vec<usize> = (0..5).map(|k| newest - k).collect();
+            let mut seen = d.batch.indices.clone();
+            seen.sort_unstable();
+            seen.dedup();
+            let mut want = recent.clone();
+            want.sort_unstable();
+            assert_eq!(seen, want);
+            for (r, &i) in d.batch.indices.iter().enumerate() {
+                assert_eq!(&d.batch.obs[r * 2..r * 2 + 2], buf.get(i).unwrap().obs);
+            }
+            assert_eq!(d.expert_obs.len(), 64 * 2);
+        }
+        let (drawn, collectors) = draw(0);
+        for (d, c) in drawn.iter().zip(&collectors) {
+            let oldest_recent = c.replay.buffer().newest().unwrap() - 4;
+            assert!(d.batch.indices.iter().any(|&i| i < oldest_recent));
+        }
+    }
+
+    /// The reward updates of a training step and their windows, for both ways of using one.
+    #[test]
+    fn each_reward_update_draws_from_its_window() {
+        let with = |disc_policy_window, disc_window_rows| SamConfig {
+            d_steps: 2,
+            disc_policy_window,
+            disc_window_rows,
+            ..SamConfig::default()
+        };
+        use DiscWindowRows::{Extra, Replace};
+        assert_eq!(reward_update_windows(&with(0, Replace)), vec![0, 0]);
+        assert_eq!(reward_update_windows(&with(0, Extra)), vec![0, 0]);
+        assert_eq!(reward_update_windows(&with(50, Replace)), vec![50, 50]);
+        assert_eq!(reward_update_windows(&with(50, Extra)), vec![50, 0, 50, 0]);
+    }
+
+    /// A window as large as the replay draws as the whole replay: `Replace` trains as the
+    /// paper's sampler and `Extra` as twice its reward updates, parameter for parameter; a
+    /// small window changes the run.
+    #[test]
+    fn a_window_of_the_whole_replay_trains_as_the_uniform_sampler() {
+        let params = |c: SamConfig| {
+            let l = learner_after(&c, 3, 0.0);
+            let disc = flat_params(&l.reward.discriminator().unwrap().net);
+            (flat_params(&l.ac.actor), flat_params(&l.ac.critic), disc)
+        };
+        // Re-scored rewards: the discriminator's updates reach the critic within the test.
+        let base = SamConfig {
+            rescore_rewards: true,
+            ..cfg()
+        };
+        let whole = base.buffer_size;
+        let paper = params(base.clone());
+        let replace = params(SamConfig {
+            disc_policy_window: whole,
+            ..base.clone()
+        });
+        assert_eq!(paper, replace);
+        let twice = params(SamConfig {
+            d_steps: 2,
+            ..base.clone()
+        });
+        let extra = params(SamConfig {
+            disc_policy_window: whole,
+            disc_window_rows: DiscWindowRows::Extra,
+            ..base.clone()
+        });
+        assert_eq!(twice, extra);
+        assert_ne!(paper, twice);
+        let small = params(SamConfig {
+            disc_policy_window: 3,
+            ..base
+        });
+        assert_ne!(paper, small);
     }
 
     /// Actor and critic parameters after `steps` training steps of a one-collector learner
@@ -1907,19 +2023,7 @@ mod tests {
             rescore_rewards: false,
             ..cfg()
         };
-        let env = PointEnv::new();
-        let space = sam_core::Env::action_space(&env).clone();
-        let nets = SamNetworks::<B>::new(2, &space, &c, &dev);
-        let demos = expert();
-        let mut learner =
-            SamLearner::<B, Single>::new(nets, 2, &space, Some(&demos), c.clone(), Single, &dev)
-                .unwrap();
-        let mut collectors: Vec<_> = (0..2)
-            .map(|k| {
-                Collector::new(k, Box::new(PointEnv::new()), &learner.ac.acting, &c, &dev).unwrap()
-            })
-            .collect();
-        learner.start(&mut collectors).unwrap();
+        let (mut learner, mut collectors) = started(&c);
         learner.collect(&mut collectors).unwrap();
         // What the discriminator of collection time gives the stored rows.
         let score_now = |l: &SamLearner<B, Single>, col: &Collector<_, _>| {

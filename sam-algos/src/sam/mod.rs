@@ -18,6 +18,6 @@ pub mod run;
 pub(crate) mod state;
 
 pub use collector::Collector;
-pub use config::{SamConfig, SamPreset};
+pub use config::{DiscWindowRows, SamConfig, SamPreset};
 pub use learner::{SamActor, SamCritic, SamLearner, SamNetworks, SamParts, SamStats};
 pub use run::{SamReport, resume_sam, train_sam};
