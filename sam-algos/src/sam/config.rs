@@ -355,9 +355,10 @@ pub struct SamConfig {
     /// a discriminator that contrasts the expert with the whole history of the run is mostly
     /// taught what the early policies did wrong, and scores a policy that is close to the
     /// expert about as highly as the expert; against the latest policy's rows it learns what
-    /// still tells the current policy apart (on Hopper, a slower hop: docs/RESULTS.md). The
-    /// authors' code has it as `--window` (off in their launchers). At most `buffer_size`;
-    /// with `workers` collectors the window spans `workers * disc_policy_window` interactions.
+    /// still tells the current policy apart. The authors' code has it as `--window` (off in
+    /// their launchers). Measured on Hopper (`Replace`, 2 500): no gain (docs/RESULTS.md). At
+    /// most `buffer_size`; with `workers` collectors the window spans
+    /// `workers * disc_policy_window` interactions.
     pub disc_policy_window: usize,
     /// How the window's rows enter the reward updates when `disc_policy_window > 0`
     /// (`Replace`: they replace the whole replay's; `Extra`: the authors' `--window`).
