@@ -446,17 +446,14 @@ impl ReplayBuffer {
         window: usize,
         rng: &mut R,
     ) -> Result<Vec<usize>, DataError> {
-        if window == 0 || window >= self.len {
-            return self.sample_indices(batch_size, rng);
-        }
-        // The newest transition is at `head - 1` (mod capacity); the window's k-th newest at
-        // `head - 1 - k`. While the ring fills, `head == len > window`, so this never reaches
-        // an unwritten slot.
+        let newest = match self.newest() {
+            Some(newest) if window > 0 && window < self.len => newest,
+            _ => return self.sample_indices(batch_size, rng),
+        };
+        // The window's k-th newest is `k` slots before the newest (mod capacity). While the
+        // ring fills, `newest == len - 1 >= window`, so this never reaches an unwritten slot.
         Ok((0..batch_size)
-            .map(|_| {
-                let back = rng.random_range(0..window);
-                (self.head + self.capacity - 1 - back) % self.capacity
-            })
+            .map(|_| (newest + self.capacity - rng.random_range(0..window)) % self.capacity)
             .collect())
     }
 

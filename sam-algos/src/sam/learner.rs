@@ -1699,11 +1699,10 @@ mod tests {
             let buf = c.replay.buffer();
             assert!(buf.len() > 20, "{} rows", buf.len());
             let newest = buf.newest().unwrap();
-            let recent: Vec<usize> = (0..5).map(|k| newest - k).collect();
             let mut seen = d.batch.indices.clone();
             seen.sort_unstable();
             seen.dedup();
-            let mut want = recent.clone();
+            let mut want: Vec<usize> = (0..5).map(|k| newest - k).collect();
             want.sort_unstable();
             assert_eq!(seen, want);
             for (r, &i) in d.batch.indices.iter().enumerate() {
