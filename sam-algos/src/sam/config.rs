@@ -356,7 +356,8 @@ pub struct SamConfig {
     /// taught what the early policies did wrong, and scores a policy that is close to the
     /// expert about as highly as the expert; against the latest policy's rows it learns what
     /// still tells the current policy apart. The authors' code has it as `--window` (off in
-    /// their launchers). Measured on Hopper (`Replace`, 2 500): no gain (docs/RESULTS.md). At
+    /// their launchers). Measured on Hopper (2 500, both forms, two seeds): no gain, each form
+    /// lowers at least one seed (docs/RESULTS.md). At
     /// most `buffer_size`; with `workers` collectors the window spans
     /// `workers * disc_policy_window` interactions.
     pub disc_policy_window: usize,
