@@ -357,9 +357,8 @@ pub struct SamConfig {
     /// expert about as highly as the expert; against the latest policy's rows it learns what
     /// still tells the current policy apart. The authors' code has it as `--window` (off in
     /// their launchers). Measured on Hopper (2 500, both forms, two seeds): no gain, each form
-    /// lowers at least one seed (docs/RESULTS.md). At
-    /// most `buffer_size`; with `workers` collectors the window spans
-    /// `workers * disc_policy_window` interactions.
+    /// lowers at least one seed (docs/RESULTS.md). At most `buffer_size`; with `workers`
+    /// collectors the window spans `workers * disc_policy_window` interactions.
     pub disc_policy_window: usize,
     /// How the window's rows enter the reward updates when `disc_policy_window > 0`
     /// (`Replace`: they replace the whole replay's; `Extra`: the authors' `--window`).
