@@ -292,6 +292,11 @@ pub struct SamConfig {
     /// The actor and the target networks update at every `actor_delay`-th actor-critic update,
     /// the critic at every one (1: the paper; TD3: 2).
     pub actor_delay: usize,
+    /// Actor-critic updates before the actor's first (0, the paper's): until then only the
+    /// critic learns (its targets still move at every `actor_delay`-th update), so that it
+    /// knows the initial or cloned actor's values before its gradient moves the actor. DAC's
+    /// `policy_updates_delay` (1 000 critic updates).
+    pub actor_warmup: usize,
     /// Global gradient-norm clip after averaging over workers (5).
     pub clip_norm: f64,
     /// Normalise returns: critic targets are standardised with running statistics (true).
@@ -300,6 +305,13 @@ pub struct SamConfig {
     pub popart: bool,
     /// Normalise observations with running statistics shared across workers, clipped to +-5.
     pub normalize_obs: bool,
+    /// The observation statistics of the actor and the critic are the demonstrations' alone,
+    /// fixed for the run (false: running statistics of every observation acted on, the
+    /// authors'; ValueDICE normalises with the expert's statistics in the same way). States
+    /// far from the expert's then normalise to large values (clipped at +-5) instead of
+    /// widening the statistics every later input is scaled by. Needs `normalize_obs` and
+    /// demonstrations. The discriminator keeps its own running statistics.
+    pub obs_stats_from_demos: bool,
     /// Reward scaling factor (1).
     pub reward_scale: f32,
     /// Prioritised replay (true, as the original launcher).
@@ -391,7 +403,11 @@ pub struct SamConfig {
     /// with the adversarial reward.
     pub rescore_rewards: bool,
     /// Behavioural-cloning epochs of the actor over the demonstrations before training (0; the
-    /// seed found no consistent benefit for SAM).
+    /// seed found no consistent benefit for SAM). On Walker2d the clone is lost within a few
+    /// hundred interactions (docs/RESULTS.md, "A behavioural-cloning warm start"): the first
+    /// observations move the running statistics it was fitted under (`obs_stats_from_demos`
+    /// fixes them), then the first updates from a critic that has not learned its values drag
+    /// it off (`actor_warmup` delays them, which was not enough).
     pub bc_epochs: usize,
     /// Behavioural-cloning learning rate (1e-3).
     pub bc_lr: f64,
@@ -453,10 +469,12 @@ impl Default for SamConfig {
             target_noise: 0.0,
             target_noise_clip: 0.5,
             actor_delay: 1,
+            actor_warmup: 0,
             clip_norm: 5.0,
             normalize_returns: true,
             popart: true,
             normalize_obs: true,
+            obs_stats_from_demos: false,
             reward_scale: 1.0,
             prioritized_replay: true,
             per_alpha: 0.3,
@@ -558,6 +576,13 @@ impl SamConfig {
                 "truncation_as_terminal",
                 "true with absorbing_states".into(),
                 "false: absorbing states bootstrap through time limits (DAC)",
+            );
+        }
+        if self.obs_stats_from_demos && !self.normalize_obs {
+            return bad(
+                "obs_stats_from_demos",
+                "true".into(),
+                "false without normalize_obs (there are no statistics to fix)",
             );
         }
         if !(self.bc_lr.is_finite() && self.bc_lr > 0.0) {

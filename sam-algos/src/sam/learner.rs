@@ -353,6 +353,18 @@ where
             }
         };
         let net_obs_dim = cfg.net_obs_dim(obs_dim);
+        let mut obs_norm = ObsNormalizer::with_absorbing(obs_dim, cfg.absorbing_states);
+        if cfg.obs_stats_from_demos {
+            // Fixed from the start: every process holds the same demonstrations.
+            if expert_obs.is_empty() {
+                return Err(AlgoError::Config {
+                    field: "obs_stats_from_demos",
+                    value: "true".into(),
+                    expected: "demonstrations to take the statistics from (or false)",
+                });
+            }
+            obs_norm.update(&expert_obs);
+        }
         Ok(Self {
             nstep: NStep::new(cfg.nstep, cfg.gamma)?,
             obs_dim: net_obs_dim,
@@ -370,7 +382,7 @@ where
                 popart: PopArt::default(),
             },
             reward: parts.reward,
-            obs_norm: ObsNormalizer::with_absorbing(obs_dim, cfg.absorbing_states),
+            obs_norm,
             param_noise: AdaptiveParamNoise::new(cfg.param_noise_std, cfg.param_noise_std),
             expert: ExpertRows::new(expert_obs, expert_act, net_obs_dim, act_dim),
             train_steps: 0,
@@ -498,7 +510,7 @@ where
             self.store_fresh_rewards(collectors)?;
         }
         let new_obs: Vec<Vec<f32>> = collectors.iter_mut().map(|c| c.take_new_obs()).collect();
-        if self.cfg.normalize_obs {
+        if self.cfg.normalize_obs && !self.cfg.obs_stats_from_demos {
             for rows in gather_parts(&self.group, &new_obs) {
                 self.obs_norm.stats.update(&rows);
             }
@@ -552,7 +564,9 @@ where
     /// # Errors
     /// [`AlgoError::Config`] without demonstrations; [`AlgoError::NonFinite`] on divergence.
     pub fn behavioural_cloning(&mut self, epochs: usize) -> Result<Vec<f64>, AlgoError> {
-        let norm = self.cfg.normalize_obs.then_some(&mut self.obs_norm);
+        // With `obs_stats_from_demos` the statistics already are the demonstrations'.
+        let norm = (self.cfg.normalize_obs && !self.cfg.obs_stats_from_demos)
+            .then_some(&mut self.obs_norm);
         if !crate::bc::prepare_pretraining(
             epochs,
             &self.expert.obs,
@@ -819,7 +833,7 @@ where
     }
 
     /// The `g_steps` actor-critic updates of a training step, the actor's every
-    /// `actor_delay`-th.
+    /// `actor_delay`-th once `actor_warmup` updates have passed.
     fn updates<S: RewardModel<B::InnerBackend> + Sync>(
         &mut self,
         scorer: &S,
@@ -827,20 +841,22 @@ where
     ) -> Result<(), AlgoError> {
         let (g_steps, delay) = (self.cfg.g_steps, self.cfg.actor_delay);
         for g in 0..g_steps {
-            let due = (self.train_steps * g_steps + g).is_multiple_of(delay);
-            self.ac_update(scorer, collectors, due)?;
+            let index = self.train_steps * g_steps + g;
+            let due = index.is_multiple_of(delay);
+            self.ac_update(scorer, collectors, due, index >= self.cfg.actor_warmup)?;
         }
         Ok(())
     }
 
     /// One actor-critic update, the steps of the paper's figure 3 on the stacked sub-batches;
-    /// `actor_due`: whether the actor and the target networks update too (every
-    /// `actor_delay`-th update; always in the paper).
+    /// `actor_due`: whether the target networks update too (every `actor_delay`-th update;
+    /// always in the paper), and with `actor_on` (after `actor_warmup`) the actor.
     fn ac_update<S: RewardModel<B::InnerBackend> + Sync>(
         &mut self,
         scorer: &S,
         collectors: &mut [Collector<B::InnerBackend, A::InnerModule>],
         actor_due: bool,
+        actor_on: bool,
     ) -> Result<(), AlgoError> {
         // Each collector samples its batch (prioritised, with importance weights) and the
         // n-step windows that start at its rows.
@@ -874,7 +890,7 @@ where
         } else {
             rows.obs.as_slice().into()
         };
-        let actor_step = actor_due && !actor_obs.is_empty();
+        let actor_step = actor_due && actor_on && !actor_obs.is_empty();
         let mut actor_grads = None;
         let critic = rayon::in_place_scope(|s| {
             if actor_step {
@@ -906,8 +922,9 @@ where
         );
         self.update_priorities(collectors, &subs, &(critic.td_err_1, critic.td_err_n))?;
         let Some(actor_grads) = actor_grads else {
-            // A delayed update (`actor_delay`, TD3): the critic only; a due update whose rows
-            // are all absorbing still moves the targets (as DAC).
+            // A delayed update (`actor_delay`, TD3) or one within `actor_warmup`: the critic
+            // only; a due update whose rows are all absorbing, or within the warm-up, still
+            // moves the targets (as DAC).
             if actor_due {
                 self.update_targets();
             }
@@ -1922,6 +1939,81 @@ mod tests {
             2,
         );
         assert!(max_diff(&b1, &b2) > 0.0);
+    }
+
+    #[test]
+    fn the_actor_waits_for_actor_warmup_updates_while_the_critic_and_its_target_learn() {
+        let c = SamConfig {
+            workers: 1,
+            actor_warmup: 6,
+            ..cfg()
+        };
+        // 3 updates per training step: updates 0-5 (steps 1 and 2) leave the actor as it was
+        // built, update 6 (step 3) is its first.
+        let (a0, c0) = params_after(&c, 0);
+        let (a2, c2) = params_after(&c, 2);
+        let (a3, _) = params_after(&c, 3);
+        assert_eq!(a0, a2);
+        assert!(max_diff(&a2, &a3) > 0.0);
+        assert!(max_diff(&c0, &c2) > 0.0);
+        let target = |steps| flat_params(&learner_after(&c, steps, 0.0).ac.critic_target);
+        assert!(max_diff(&target(0), &target(2)) > 0.0);
+        // Without the warm-up the first training step moves the actor.
+        let (b1, _) = params_after(
+            &SamConfig {
+                actor_warmup: 0,
+                ..c
+            },
+            1,
+        );
+        assert!(max_diff(&a0, &b1) > 0.0);
+    }
+
+    #[test]
+    fn observation_statistics_from_the_demonstrations_stay_fixed() {
+        // The expert's observations: x = 0.0, 0.1, ..., 0.9 and y = -0.05.
+        let fixed = SamConfig {
+            workers: 1,
+            obs_stats_from_demos: true,
+            bc_epochs: 1,
+            ..cfg()
+        };
+        let mut learner = learner_after(&fixed, 2, 0.0);
+        learner.behavioural_cloning(1).unwrap();
+        let stats = &learner.obs_norm.stats;
+        assert_eq!(stats.count(), 10.0);
+        assert!((stats.mean()[0] - 0.45).abs() < 1e-6, "{:?}", stats.mean());
+        assert!((stats.mean()[1] + 0.05).abs() < 1e-6, "{:?}", stats.mean());
+        assert!((stats.var()[0] - 0.0825).abs() < 1e-6, "{:?}", stats.var());
+        // Running statistics count the collected observations too.
+        let running = learner_after(
+            &SamConfig {
+                obs_stats_from_demos: false,
+                ..fixed.clone()
+            },
+            2,
+            0.0,
+        );
+        assert_eq!(running.obs_norm.stats.count(), 12.0);
+        // It needs the normalisation it fixes, and demonstrations.
+        let err = SamConfig {
+            normalize_obs: false,
+            ..fixed.clone()
+        }
+        .validate()
+        .unwrap_err();
+        assert!(err.to_string().contains("obs_stats_from_demos"), "{err}");
+        let dev = Default::default();
+        let space = sam_core::Env::action_space(&PointEnv::new()).clone();
+        let env_reward = SamConfig {
+            reward_source: RewardSource::Environment,
+            ..fixed
+        };
+        let nets = SamNetworks::<B>::new(2, &space, &env_reward, &dev);
+        let err = SamLearner::<B, Single>::new(nets, 2, &space, None, env_reward, Single, &dev)
+            .err()
+            .unwrap();
+        assert!(err.to_string().contains("demonstrations"), "{err}");
     }
 
     #[test]
