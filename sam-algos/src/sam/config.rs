@@ -523,6 +523,13 @@ impl SamConfig {
         obs_dim + usize::from(self.absorbing_states)
     }
 
+    /// Whether observations merge into the actor-critic's statistics as they come (the
+    /// collected ones, and the demonstrations before cloning): `normalize_obs` without
+    /// `obs_stats_from_demos`, whose statistics are fixed at construction.
+    pub(crate) fn running_obs_stats(&self) -> bool {
+        self.normalize_obs && !self.obs_stats_from_demos
+    }
+
     /// Whether anything in a run depends on its total budget: a linear `lr_schedule` or
     /// `noise_schedule` runs on the fraction of `interactions` spent. Without one, a finished
     /// run extended to a longer budget ([`crate::resume_sam`] with `interactions`) is the run of

@@ -510,7 +510,7 @@ where
             self.store_fresh_rewards(collectors)?;
         }
         let new_obs: Vec<Vec<f32>> = collectors.iter_mut().map(|c| c.take_new_obs()).collect();
-        if self.cfg.normalize_obs && !self.cfg.obs_stats_from_demos {
+        if self.cfg.running_obs_stats() {
             for rows in gather_parts(&self.group, &new_obs) {
                 self.obs_norm.stats.update(&rows);
             }
@@ -565,8 +565,7 @@ where
     /// [`AlgoError::Config`] without demonstrations; [`AlgoError::NonFinite`] on divergence.
     pub fn behavioural_cloning(&mut self, epochs: usize) -> Result<Vec<f64>, AlgoError> {
         // With `obs_stats_from_demos` the statistics already are the demonstrations'.
-        let norm = (self.cfg.normalize_obs && !self.cfg.obs_stats_from_demos)
-            .then_some(&mut self.obs_norm);
+        let norm = self.cfg.running_obs_stats().then_some(&mut self.obs_norm);
         if !crate::bc::prepare_pretraining(
             epochs,
             &self.expert.obs,
