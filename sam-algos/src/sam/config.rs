@@ -297,6 +297,16 @@ pub struct SamConfig {
     /// knows the initial or cloned actor's values before its gradient moves the actor. DAC's
     /// `policy_updates_delay` (1 000 critic updates).
     pub actor_warmup: usize,
+    /// A behavioural-cloning term in the actor's loss, in TD3+BC's form (Fujimoto & Gu 2021) on
+    /// the demonstrations' rows (0, the paper's: no such term; TD3+BC: 2.5). The actor then
+    /// minimises `-lambda * mean Q(s, mu(s)) + mean (mu(s_E) - a_E)^2` with
+    /// `lambda = actor_bc_alpha / mean |Q(s, mu(s))|` (over the update's replay rows, in return
+    /// units, held constant), the squared error taken over `batch_size` expert rows per
+    /// collector drawn with its replay generator (absorbing rows left out): larger values
+    /// weigh the critic more. The Q term's scale does not depend on the reward's, so one value
+    /// carries across tasks. Needs demonstrations. Not in the paper: the way DAPG and Nair et
+    /// al. (2018) keep an actor near the demonstrations while it learns from a critic.
+    pub actor_bc_alpha: f64,
     /// Global gradient-norm clip after averaging over workers (5).
     pub clip_norm: f64,
     /// Normalise returns: critic targets are standardised with running statistics (true).
@@ -470,6 +480,7 @@ impl Default for SamConfig {
             target_noise_clip: 0.5,
             actor_delay: 1,
             actor_warmup: 0,
+            actor_bc_alpha: 0.0,
             clip_norm: 5.0,
             normalize_returns: true,
             popart: true,
@@ -590,6 +601,13 @@ impl SamConfig {
                 "obs_stats_from_demos",
                 "true".into(),
                 "false without normalize_obs (there are no statistics to fix)",
+            );
+        }
+        if !(self.actor_bc_alpha.is_finite() && self.actor_bc_alpha >= 0.0) {
+            return bad(
+                "actor_bc_alpha",
+                self.actor_bc_alpha.to_string(),
+                "a finite value >= 0 (0: no behavioural-cloning term)",
             );
         }
         if !(self.bc_lr.is_finite() && self.bc_lr > 0.0) {

@@ -96,6 +96,10 @@ pub struct SamStats {
     /// Pop-Art's running standard deviation of the targets (1 without `normalize_returns`).
     #[serde(default)]
     pub popart_std: f64,
+    /// The actor's last behavioural-cloning error (`actor_bc_alpha`; 0 without it): the mean
+    /// squared difference of its actions from the expert's on the drawn expert rows.
+    #[serde(default)]
+    pub bc_loss: f64,
 }
 
 /// Freshly initialised networks (from `cfg.seed`, with our own generator, so that every learner
@@ -220,6 +224,10 @@ struct SubBatch {
     /// Target policy smoothing (`target_noise > 0`): standard normal draws for the target
     /// actions at the 1-step then the n-step bootstrap observations (`2 * size * act_dim`).
     target_noise: Vec<f32>,
+    /// `actor_bc_alpha > 0`: the expert rows of the actor's behavioural-cloning term (raw
+    /// observations, actions; `batch_size` rows), else empty.
+    expert_obs: Vec<f32>,
+    expert_act: Vec<f32>,
 }
 
 /// Critic targets of the stacked sub-batches (see [`SamLearner::td_targets`]).
@@ -352,6 +360,13 @@ where
                 });
             }
         };
+        if cfg.actor_bc_alpha > 0.0 && expert_obs.is_empty() {
+            return Err(AlgoError::Config {
+                field: "actor_bc_alpha",
+                value: cfg.actor_bc_alpha.to_string(),
+                expected: "demonstrations to clone (or 0: no behavioural-cloning term)",
+            });
+        }
         let net_obs_dim = cfg.net_obs_dim(obs_dim);
         let mut obs_norm = ObsNormalizer::with_absorbing(obs_dim, cfg.absorbing_states);
         if cfg.obs_stats_from_demos {
@@ -638,6 +653,7 @@ where
             obs_dim: self.obs_dim,
             act_dim: self.act_dim,
             bounds: &self.bounds,
+            expert: &self.expert,
             train_steps: steps,
             lr_factor: self.cfg.lr_schedule.factor(self.progress),
             reward_version: self.reward_version,
@@ -813,6 +829,8 @@ struct AcStep<'a, B: AutodiffBackend, G, A: SamActor<B>, C: SamCritic<B>> {
     obs_dim: usize,
     act_dim: usize,
     bounds: &'a (Vec<f32>, Vec<f32>),
+    /// The demonstrations' rows (`actor_bc_alpha`'s term draws from them).
+    expert: &'a ExpertRows,
     train_steps: usize,
     /// The learning-rate schedule's factor for this training step (`lr_schedule`).
     lr_factor: f64,
@@ -875,6 +893,7 @@ where
                 1.0
             },
             device: self.device.clone(),
+            bc: self.bc_rows(&subs),
         };
         let obs_dim = self.obs_dim;
         // DAC: absorbing states do not enter the actor's loss (nothing to choose there).
@@ -929,8 +948,9 @@ where
             }
             return Ok(());
         };
-        // Actor: ascend Q(s, mu(s)).
+        // Actor: ascend Q(s, mu(s)) (with `actor_bc_alpha`, stay near the expert's actions).
         self.last.actor_loss = actor_grads.1;
+        self.last.bc_loss = actor_grads.2;
         self.ac.actor = apply_flat_averaged(
             &mut self.ac.actor_opt,
             self.cfg.actor_lr * self.lr_factor,
@@ -1017,6 +1037,30 @@ where
         Ok((grads, targets.r1))
     }
 
+    /// `actor_bc_alpha > 0`: the sub-batches' expert rows for the actor's behavioural-cloning
+    /// term, stacked, absorbing rows left out, observations normalised as the actor's inputs.
+    fn bc_rows(&self, subs: &[SubBatch]) -> Option<BcRows> {
+        if self.cfg.actor_bc_alpha <= 0.0 {
+            return None;
+        }
+        let (mut obs, mut act) = (Vec::new(), Vec::new());
+        for s in subs {
+            let rows = s.expert_obs.chunks_exact(self.obs_dim);
+            for (o, a) in rows.zip(s.expert_act.chunks_exact(self.act_dim)) {
+                if !(self.cfg.absorbing_states && is_absorbing(o)) {
+                    obs.extend_from_slice(o);
+                    act.extend_from_slice(a);
+                }
+            }
+        }
+        (!act.is_empty()).then(|| BcRows {
+            obs: self.norm_obs(&obs),
+            act,
+            act_dim: self.act_dim,
+            alpha: self.cfg.actor_bc_alpha,
+        })
+    }
+
     fn sample_windows(
         &self,
         collectors: &mut [Collector<B::InnerBackend, A::InnerModule>],
@@ -1039,11 +1083,18 @@ where
             } else {
                 Vec::new()
             };
+            let (expert_obs, expert_act) = if self.cfg.actor_bc_alpha > 0.0 {
+                self.expert.sample(n, &mut c.rng)
+            } else {
+                (Vec::new(), Vec::new())
+            };
             subs.push(SubBatch {
                 batch,
                 windows,
                 lasts,
                 target_noise,
+                expert_obs,
+                expert_act,
             });
         }
         Ok(subs)
@@ -1416,18 +1467,48 @@ struct ActorGradient<B: AutodiffBackend, A, C> {
     critic: C,
     q_scale: f32,
     device: B::Device,
+    /// `actor_bc_alpha`'s behavioural-cloning term, when on.
+    bc: Option<BcRows>,
+}
+
+/// The expert rows of the actor's behavioural-cloning term (`actor_bc_alpha`): normalised
+/// observations, actions.
+struct BcRows {
+    obs: Vec<f32>,
+    act: Vec<f32>,
+    act_dim: usize,
+    alpha: f64,
 }
 
 impl<B: AutodiffBackend, A: AutodiffModule<B> + Policy<B>, C: Critic<B>> ActorGradient<B, A, C> {
     /// The gradient of `-mean Q(s, mu(s))` (in return units) at the normalised observations
-    /// `obs`, flattened, and the loss.
-    fn run(self, obs: &[f32], obs_dim: usize) -> (FlatGrads, f64) {
+    /// `obs`, flattened, the loss and 0; with a behavioural-cloning term (TD3+BC's form), of
+    /// `-lambda * mean Q(s, mu(s)) + mean (mu(s_E) - a_E)^2` with `lambda = alpha / mean |Q|`
+    /// held constant, that loss and the squared error.
+    fn run(self, obs: &[f32], obs_dim: usize) -> (FlatGrads, f64, f64) {
         let o = tensor2::<B>(obs, obs_dim, &self.device);
-        let actor_loss =
-            -self.critic.actor_value(o.clone(), self.actor.act(o)).mean() * self.q_scale;
+        let q = self.critic.actor_value(o.clone(), self.actor.act(o));
+        let (actor_loss, bc_loss) = match &self.bc {
+            None => (-q.mean() * self.q_scale, 0.0),
+            Some(bc) => {
+                let q = q * self.q_scale;
+                let q_abs = f64::from(values(q.clone().abs().mean().inner())[0]);
+                let lambda = (bc.alpha / q_abs.max(f64::from(f32::MIN_POSITIVE))) as f32;
+                let pred = self.actor.act(tensor2::<B>(&bc.obs, obs_dim, &self.device));
+                let err = (pred - tensor2::<B>(&bc.act, bc.act_dim, &self.device))
+                    .powi_scalar(2)
+                    .mean();
+                let bc_loss = f64::from(values(err.clone().inner())[0]);
+                (-q.mean() * lambda + err, bc_loss)
+            }
+        };
         let loss = f64::from(values(actor_loss.clone().inner())[0]);
         let grads = GradientsParams::from_grads(actor_loss.backward(), &self.actor);
-        (FlatGrads::from_grads::<B, _>(&self.actor, &grads), loss)
+        (
+            FlatGrads::from_grads::<B, _>(&self.actor, &grads),
+            loss,
+            bc_loss,
+        )
     }
 }
 
@@ -1626,6 +1707,8 @@ mod tests {
             windows,
             lasts,
             target_noise: Vec::new(),
+            expert_obs: Vec::new(),
+            expert_act: Vec::new(),
         };
         let q: Vec<f32> = (1..=6).map(|k| k as f32).collect();
         let out = absorbing_bootstrap(&scorer, &[sub], q, &c, (3, 1), &dev).unwrap();
@@ -2048,18 +2131,157 @@ mod tests {
                 critic: QNetwork::from_inner(critic.valid()),
                 q_scale: sigma as f32,
                 device: dev,
+                bc: None,
             }
             .run(&obs, 2)
         };
-        let (before, loss_before) = grad(nets.critic.clone(), old.1);
-        let (after, loss_after) = grad(nets.critic.clone().rescale_output(old, new), new.1);
+        let (before, loss_before, _) = grad(nets.critic.clone(), old.1);
+        let (after, loss_after, _) = grad(nets.critic.clone().rescale_output(old, new), new.1);
         assert!(max_diff(&before.values, &after.values) < 1e-5);
         assert!(before.values.iter().any(|g| g.abs() > 1e-3));
         // The losses are `-mean(Q - mu)` in return units: they differ by the means' shift.
         assert!((loss_after - loss_before - (new.0 - old.0)).abs() < 1e-4);
         // Without the scale (the earlier build's normalised output) the gradients differ.
-        let (unscaled, _) = grad(nets.critic.clone().rescale_output(old, new), 1.0);
+        let (unscaled, ..) = grad(nets.critic.clone().rescale_output(old, new), 1.0);
         assert!(max_diff(&before.values, &unscaled.values) > 1e-3);
+    }
+
+    /// `actor_bc_alpha`'s loss is TD3+BC's: `-alpha * mean Q / mean |Q| + mean (mu(s_E) -
+    /// a_E)^2` (Q in return units), its gradient that of the critic's term scaled by
+    /// `alpha / mean |Q|` plus the squared error's, and the error is reported.
+    #[test]
+    fn the_behavioural_cloning_term_is_td3_plus_bc_s_loss() {
+        let dev = Default::default();
+        let space = sam_core::Env::action_space(&PointEnv::new()).clone();
+        let nets = SamNetworks::<B>::new(2, &space, &cfg(), &dev);
+        let obs = [0.3f32, -0.2, 1.1, 0.4, -0.7, 0.05, 0.0, 2.0];
+        let (e_obs, e_act) = (
+            vec![0.5f32, 0.5, -1.0, 0.2, 0.1, -0.3],
+            vec![0.4f32, -0.8, 0.0],
+        );
+        let scale = 2.5f32;
+        let grad = |alpha: Option<f64>| {
+            ActorGradient::<B, _, _> {
+                actor: nets.actor.clone(),
+                critic: QNetwork::from_inner(nets.critic.valid()),
+                q_scale: scale,
+                device: dev,
+                bc: alpha.map(|alpha| BcRows {
+                    obs: e_obs.clone(),
+                    act: e_act.clone(),
+                    act_dim: 1,
+                    alpha,
+                }),
+            }
+            .run(&obs, 2)
+        };
+        // By hand: Q(s, mu(s)) in return units on the four replay rows, the actor's error on
+        // the three expert rows.
+        let (actor, critic) = (nets.actor.valid(), nets.critic.valid());
+        let o = tensor2::<<B as AutodiffBackend>::InnerBackend>(&obs, 2, &dev);
+        let q: Vec<f32> = values(critic.actor_value(o.clone(), actor.act(o)))
+            .iter()
+            .map(|v| v * scale)
+            .collect();
+        let (q_mean, q_abs) = (
+            q.iter().sum::<f32>() / 4.0,
+            q.iter().map(|v| v.abs()).sum::<f32>() / 4.0,
+        );
+        let pred = values(actor.act(tensor2::<<B as AutodiffBackend>::InnerBackend>(
+            &e_obs, 2, &dev,
+        )));
+        let err = pred
+            .iter()
+            .zip(&e_act)
+            .map(|(p, a)| (p - a).powi(2))
+            .sum::<f32>()
+            / 3.0;
+        let (g_q, loss_q, bc_q) = grad(None);
+        assert!((loss_q + f64::from(q_mean)).abs() < 1e-5);
+        assert_eq!(bc_q, 0.0);
+        let alpha = 2.5;
+        let (g1, loss1, bc1) = grad(Some(alpha));
+        let (g0, loss0, bc0) = grad(Some(0.0));
+        assert!(
+            (bc1 - f64::from(err)).abs() < 1e-6 && bc1 > 1e-3,
+            "{bc1} {err}"
+        );
+        assert_eq!(bc0, bc1);
+        let want = -alpha * f64::from(q_mean / q_abs) + f64::from(err);
+        assert!((loss1 - want).abs() < 1e-5, "{loss1} {want}");
+        assert!((loss0 - f64::from(err)).abs() < 1e-6);
+        // The gradient: the squared error's (alpha = 0) plus the critic's scaled by
+        // alpha / mean |Q|.
+        let lambda = alpha as f32 / q_abs;
+        let want: Vec<f32> = g0
+            .values
+            .iter()
+            .zip(&g_q.values)
+            .map(|(b, q)| b + lambda * q)
+            .collect();
+        assert!(
+            max_diff(&g1.values, &want) < 1e-5,
+            "{}",
+            max_diff(&g1.values, &want)
+        );
+        assert!(max_diff(&g0.values, &g_q.values) > 1e-3);
+    }
+
+    /// With `actor_bc_alpha` the learner draws expert rows for the actor, whose actions on the
+    /// expert's observations then approach the expert's faster than the critic alone moves
+    /// them; the term needs demonstrations and a valid alpha.
+    #[test]
+    fn the_behavioural_cloning_term_pulls_the_actor_towards_the_expert() {
+        let c = SamConfig {
+            workers: 1,
+            actor_lr: 1e-2,
+            ..cfg()
+        };
+        let bc = SamConfig {
+            actor_bc_alpha: 0.1,
+            ..c.clone()
+        };
+        let demos = expert();
+        let (e_obs, e_act) = demos.flat_obs_actions();
+        let error = |l: &SamLearner<B, Single, DeterministicActor<B>, TwinQ<B>>| {
+            e_obs
+                .chunks_exact(2)
+                .zip(&e_act)
+                .map(|(o, a)| f64::from((l.act_online(o)[0] - a).powi(2)))
+                .sum::<f64>()
+                / e_act.len() as f64
+        };
+        let start = error(&learner_after(&c, 0, 0.0));
+        let plain = learner_after(&c, 8, 0.0);
+        let cloned = learner_after(&bc, 8, 0.0);
+        assert_eq!(plain.stats().bc_loss, 0.0);
+        assert!(cloned.stats().bc_loss > 0.0);
+        assert!(
+            error(&cloned) < 0.5 * start && error(&cloned) < 0.5 * error(&plain),
+            "start {start}, critic alone {}, with the term {}",
+            error(&plain),
+            error(&cloned)
+        );
+        let space = sam_core::Env::action_space(&PointEnv::new()).clone();
+        let env_reward = SamConfig {
+            reward_source: RewardSource::Environment,
+            ..bc.clone()
+        };
+        let dev = Default::default();
+        let nets = SamNetworks::<B>::new(2, &space, &env_reward, &dev);
+        let err = SamLearner::new(nets, 2, &space, None, env_reward, Single, &dev)
+            .err()
+            .expect("no demonstrations to clone");
+        assert!(err.to_string().contains("actor_bc_alpha"), "{err}");
+        for alpha in [-1.0, f64::NAN] {
+            let err = SamConfig {
+                actor_bc_alpha: alpha,
+                ..cfg()
+            }
+            .validate()
+            .unwrap_err();
+            assert!(err.to_string().contains("actor_bc_alpha"), "{err}");
+        }
     }
 
     fn max_diff(a: &[f32], b: &[f32]) -> f32 {
