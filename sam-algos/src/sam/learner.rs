@@ -893,7 +893,10 @@ where
                 1.0
             },
             device: self.device.clone(),
-            bc: self.bc_rows(&subs),
+            // Stacked and normalised only for an update that moves the actor.
+            bc: (actor_due && actor_on)
+                .then(|| self.bc_rows(&subs))
+                .flatten(),
         };
         let obs_dim = self.obs_dim;
         // DAC: absorbing states do not enter the actor's loss (nothing to choose there).
