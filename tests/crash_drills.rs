@@ -1,11 +1,11 @@
-//! Crash drills (release profile, `#[ignore]`d; README says how to run them): a child process
+//! Crash drills (`#[ignore]`d, ~7 minutes in the test profile; README says how to run them): a child process
 //! training SAM, and one training GAIL, is killed with SIGKILL five times at random moments -
 //! some while it writes a checkpoint - and resumed each time; the final `eval.csv`, metrics and
 //! policy equal those of the uninterrupted run. And a run on a real, tiny filesystem that fills
 //! up stops with the OS's error naming the file, and resumes once space is back.
 //!
 //! ```text
-//! cargo test --release --test crash_drills -- --ignored --test-threads 1
+//! cargo test --test crash_drills -- --ignored --test-threads 1
 //! ```
 //!
 //! The children are this test binary itself, started on the hidden test `drill_child` with the
@@ -26,7 +26,7 @@ const ENV: &str = "InvertedPendulum-v5";
 
 use common::inverted_pendulum as env;
 
-/// A SAM run of ~20 s in release, checkpointing every 10 iterations (80 interactions).
+/// A SAM run of ~20 s in release (~30 s in the test profile), checkpointing every 10 iterations (80 interactions).
 fn sam_cfg() -> SamConfig {
     SamConfig {
         workers: 2,
@@ -40,7 +40,7 @@ fn sam_cfg() -> SamConfig {
     }
 }
 
-/// A GAIL run of ~20 s in release, checkpointing every iteration.
+/// A GAIL run of ~20 s in release (~30 s in the test profile), checkpointing every iteration.
 fn gail_cfg() -> GailConfig {
     GailConfig {
         workers: 2,
@@ -201,13 +201,13 @@ fn params(dir: &Path, file: &str) -> Vec<f32> {
 }
 
 #[test]
-#[ignore = "crash drill: release build, ~1 min"]
+#[ignore = "crash drill, ~3 min"]
 fn sam_survives_five_sigkills() {
     drill("sam", 1);
 }
 
 #[test]
-#[ignore = "crash drill: release build, ~1 min"]
+#[ignore = "crash drill, ~3 min"]
 fn gail_survives_five_sigkills() {
     drill("gail", 2);
 }
@@ -217,7 +217,7 @@ fn gail_survives_five_sigkills() {
 /// the run; with the file deleted, the resumed run ends as the uninterrupted one. Needs root
 /// (to mount); without it the test says so and passes unless `SAM_REQUIRE_TMPFS=1` (CI sets it).
 #[test]
-#[ignore = "disk-full drill: release build, root"]
+#[ignore = "disk-full drill, needs root"]
 fn a_full_disk_stops_the_run_clearly_and_resume_completes_it() {
     let mnt = fresh_dir("tmpfs");
     std::fs::create_dir_all(&mnt).unwrap();

@@ -74,6 +74,8 @@ mod files;
 #[cfg(feature = "fuzzing")]
 pub mod fuzz;
 pub mod gail;
+#[cfg(sam_share_generics)]
+mod instantiate;
 mod msgpack_check;
 pub mod nn;
 pub mod noise;
