@@ -5,7 +5,7 @@
 //! up stops with the OS's error naming the file, and resumes once space is back.
 //!
 //! ```text
-//! cargo test --test crash_drills -- --ignored --test-threads 1
+//! cargo test --workspace --test crash_drills -- --ignored --test-threads 1
 //! ```
 //!
 //! The children are this test binary itself, started on the hidden test `drill_child` with the

@@ -25,7 +25,16 @@
 # no network, and start-up probing a sandbox's interfaces is a known source of hangs).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build --release --features mpi --example train_sam --example train_gail
+# The build goes through clippy-driver when it is installed: the MPI configuration's lints
+# (clippy's and rustc's, `-D warnings`; registry crates' lints are capped by cargo) come out of
+# the same compilation as the binaries, so CI needs no separate `cargo clippy --features mpi`
+# (6 of its minutes). The examples' code and sam-algos' are all the code `mpi` changes.
+if command -v clippy-driver > /dev/null; then
+  RUSTC_WORKSPACE_WRAPPER=clippy-driver RUSTFLAGS="${RUSTFLAGS:-} -D warnings" \
+    cargo build --release --features mpi --example train_sam --example train_gail
+else
+  cargo build --release --features mpi --example train_sam --example train_gail
+fi
 bin=target/release/examples/train_sam
 gail=target/release/examples/train_gail
 mpi=(mpirun -np 2)
