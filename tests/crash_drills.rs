@@ -1,5 +1,5 @@
-//! Crash drills (`#[ignore]`d, ~7 minutes in the test profile; README says how to run them): a child process
-//! training SAM, and one training GAIL, is killed with SIGKILL five times at random moments -
+//! Crash drills (`#[ignore]`d, ~7 minutes in the test profile; README says how to run them):
+//! a child process training SAM, and one training GAIL, is killed with SIGKILL five times at random moments -
 //! some while it writes a checkpoint - and resumed each time; the final `eval.csv`, metrics and
 //! policy equal those of the uninterrupted run. And a run on a real, tiny filesystem that fills
 //! up stops with the OS's error naming the file, and resumes once space is back.
@@ -26,7 +26,7 @@ const ENV: &str = "InvertedPendulum-v5";
 
 use common::inverted_pendulum as env;
 
-/// A SAM run of ~20 s in release (~30 s in the test profile), checkpointing every 10 iterations (80 interactions).
+/// A SAM run of ~20 s in release, checkpointing every 10 iterations (80 interactions).
 fn sam_cfg() -> SamConfig {
     SamConfig {
         workers: 2,
@@ -40,7 +40,7 @@ fn sam_cfg() -> SamConfig {
     }
 }
 
-/// A GAIL run of ~20 s in release (~30 s in the test profile), checkpointing every iteration.
+/// A GAIL run of ~20 s in release, checkpointing every iteration.
 fn gail_cfg() -> GailConfig {
     GailConfig {
         workers: 2,

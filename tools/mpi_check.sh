@@ -29,12 +29,11 @@ cd "$(dirname "$0")/.."
 # (clippy's and rustc's, `-D warnings`; registry crates' lints are capped by cargo) come out of
 # the same compilation as the binaries, so CI needs no separate `cargo clippy --features mpi`
 # (6 of its minutes). The examples' code and sam-algos' are all the code `mpi` changes.
+lint=()
 if command -v clippy-driver > /dev/null; then
-  RUSTC_WORKSPACE_WRAPPER=clippy-driver RUSTFLAGS="${RUSTFLAGS:-} -D warnings" \
-    cargo build --release --features mpi --example train_sam --example train_gail
-else
-  cargo build --release --features mpi --example train_sam --example train_gail
+  lint=(env RUSTC_WORKSPACE_WRAPPER=clippy-driver RUSTFLAGS="${RUSTFLAGS:-} -D warnings")
 fi
+"${lint[@]}" cargo build --release --features mpi --example train_sam --example train_gail
 bin=target/release/examples/train_sam
 gail=target/release/examples/train_gail
 mpi=(mpirun -np 2)
