@@ -67,6 +67,14 @@ fn resuming_a_td3_preset_run_equals_an_uninterrupted_run() {
     resume_equals_uninterrupted(1, SamPreset::Td3, false, 0.0, LrSchedule::Constant);
 }
 
+/// The `td3bc` preset: the actor's behavioural-cloning term draws its expert rows with each
+/// collector's replay generator, so a resume must restore those draws too (and the preset's
+/// policy average, here at a rate that moves it within the short run).
+#[test]
+fn resuming_a_td3bc_preset_run_equals_an_uninterrupted_run() {
+    resume_equals_uninterrupted(1, SamPreset::Td3Bc, false, 0.05, LrSchedule::Constant);
+}
+
 /// The same with the two collectors split over two learner threads (each thread writes its
 /// collector's files; thread 0 the learner's).
 #[test]

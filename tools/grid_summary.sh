@@ -15,15 +15,46 @@
 # Per-task figures are replaced for the tasks whose every row now comes from these runs; for a
 # task that still has rows of older runs the figure of these runs goes to <task>-kept.png and
 # the old figure (of all its algorithms) stays. all-tasks.png likewise (else all-tasks-kept.png).
+#
+#   tools/grid_summary.sh --label NAME OUT SAM_ROOT... [--with ROOT...]
+#
+# A SAM preset's own rows beside the grid's: the SAM runs of each SAM_ROOT (their other
+# algorithms are ignored) become the rows `sam-NAME` (the online actor) and `sam-NAME-avg` (the
+# policy average, with `policy_average`), merged like the others; every other row stays. The
+# runs of the other algorithms under each `--with` ROOT (their SAM runs are ignored) are drawn
+# beside them in the figures, which go to <task>-NAME.png and all-tasks-NAME.png; their rows
+# are not touched.
 set -euo pipefail
+label=
+if [ "${1:-}" = --label ]; then
+  label=$2
+  shift 2
+  case $label in
+  '' | *[!a-z0-9-]*)
+    echo "--label takes lower-case letters, digits and '-' (it names rows and files), not '$label'" >&2
+    exit 2
+    ;;
+  esac
+fi
 out=$1
 shift
+args="$*"
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
+# With --label, the roots before --with give SAM runs only, those after it the other algorithms'.
+with=0
 for root in "$@"; do
+  if [ -n "$label" ] && [ "$root" = --with ]; then
+    with=1
+    continue
+  fi
   for algo_dir in "$root"/*/; do
     algo=$(basename "$algo_dir")
     [ "$algo" = figures ] && continue
+    if [ -n "$label" ] && { [ "$algo" = sam ] && [ "$with" = 1 ] ||
+      [ "$algo" != sam ] && [ "$with" = 0 ]; }; then
+      continue
+    fi
     mkdir -p "$tmp/$algo"
     for run in "$algo_dir"*/; do
       # Complete runs only (as the runner's check): an unfinished one must not hide a finished one.
@@ -41,12 +72,18 @@ ${BENCHMARK:-cargo run --release --example benchmark --} \
   --algos sam,gail-trpo,gail-ppo,bc --seeds 5 --summary-only --out "$tmp"
 mkdir -p "$out/figures"
 # The runner names its own command and the temporary folder; name this script's instead.
-note="Produced by \`tools/grid_summary.sh $out $*\` (working directory: the repository root) and earlier runs of it: the runner's \`--summary-only\` over the complete runs of those folders, merged into the rows already here. Scores are normalised: (R - R_random) / (R_expert - R_random)."
-python3 - "$tmp" "$out" "$note" <<'PY'
+labelled=${label:+--label $label }
+note="Produced by \`tools/grid_summary.sh $labelled$out $args\` (working directory: the repository root) and earlier runs of it: the runner's \`--summary-only\` over the complete runs of those folders, merged into the rows already here. Scores are normalised: (R - R_random) / (R_expert - R_random)."
+python3 - "$tmp" "$out" "$note" "$label" <<'PY'
 import csv, io, os, sys
-tmp, out, note = sys.argv[1:4]
+tmp, out, note, label = sys.argv[1:5]
 envs = ["InvertedPendulum-v5", "InvertedDoublePendulum-v5", "Reacher-v5", "Hopper-v5", "Walker2d-v5"]
 algos = ["sam", "sam-avg", "gail-trpo", "gail-ppo", "bc"]
+# With a label: this run's SAM rows are renamed, the others are only drawn, not merged.
+renamed = {"sam": f"sam-{label}", "sam-avg": f"sam-{label}-avg"} if label else {}
+algos[2:2] = renamed.values()
+def relabel(rows):
+    return {(k[0], renamed[k[1]]): r for k, r in rows.items() if k[1] in renamed} if label else rows
 def order(key):
     env, algo = key
     return (envs.index(env) if env in envs else len(envs), algos.index(algo) if algo in algos else len(algos), key)
@@ -58,6 +95,7 @@ def read_csv(path):
         rows = list(csv.reader(f))
     return rows[0], {(r[0], r[1]): r for r in rows[1:] if r and r[2] != "0"}
 header, new = read_csv(os.path.join(tmp, "summary.csv"))
+new = {k: r[:1] + [k[1]] + r[2:] for k, r in relabel(new).items()}
 old_header, old = read_csv(os.path.join(out, "summary.csv"))
 if old_header is not None and old_header != header:
     sys.exit(f"{out}/summary.csv has other columns than the runner's: merge by hand")
@@ -80,13 +118,18 @@ def read_md(path):
     seeds = lambda l: l.strip("|").split("|")[2].strip()
     return head, {key(l): l for l in body if key(l)[1] and seeds(l) != "0"}
 head, new_md = read_md(os.path.join(tmp, "summary.md"))
+def rename_cell(line, name):
+    cells = line.split("|")
+    cells[2] = f" {name} "
+    return "|".join(cells)
+new_md = {k: rename_cell(l, k[1]) for k, l in relabel(new_md).items()}
 _, old_md = read_md(os.path.join(out, "summary.md"))
 md = {**old_md, **new_md}
 text = note + "\n\n" + "\n".join(head + [md[k] for k in sorted(md, key=order)]) + "\n"
 open(os.path.join(out, "summary.md.tmp"), "w").write(text)
 os.replace(os.path.join(out, "summary.md.tmp"), os.path.join(out, "summary.md"))
 # Tasks whose every row now comes from these runs: only their figures may replace the old ones.
-whole = sorted({k[0] for k in md if all(j in new_md for j in md if j[0] == k[0])})
+whole = [] if label else sorted({k[0] for k in md if all(j in new_md for j in md if j[0] == k[0])})
 open(os.path.join(tmp, "whole-tasks"), "w").write("\n".join(whole) + "\n")
 PY
 tasks=0
@@ -94,6 +137,11 @@ whole=0
 for png in "$tmp"/figures/*.png; do
   name=$(basename "$png")
   [ "$name" = all-tasks.png ] && continue
+  if [ -n "$label" ]; then
+    cp "$png" "$out/figures/${name%.png}-$label.png"
+    tasks=$((tasks + 1))
+    continue
+  fi
   # A task with rows of older runs keeps its figure (of all its algorithms); the figure of
   # these runs alone goes beside it as <task>-kept.png.
   if grep -qx "${name%.png}" "$tmp/whole-tasks"; then
@@ -107,7 +155,9 @@ done
 # The grid figure likewise: replaced only when every row of all five tasks comes from these
 # runs, else the kept runs' grid goes beside it as all-tasks-kept.png.
 if [ -f "$tmp/figures/all-tasks.png" ]; then
-  if [ "$whole" -ge 5 ]; then
+  if [ -n "$label" ]; then
+    cp "$tmp/figures/all-tasks.png" "$out/figures/all-tasks-$label.png"
+  elif [ "$whole" -ge 5 ]; then
     cp "$tmp/figures/all-tasks.png" "$out/figures/"
   else
     cp "$tmp/figures/all-tasks.png" "$out/figures/all-tasks-kept.png"

@@ -35,6 +35,9 @@ use serde::{Deserialize, Serialize};
 /// let dac_plus = SamConfig { policy_average: 1e-4, disc_normalize_actions: true, ..dac.clone() };
 /// assert_eq!(reach, dac_plus);
 /// assert_eq!(SamPreset::Dac.config_with(reach), dac);
+/// let td3bc = SamConfig::preset("td3bc".parse().unwrap());
+/// assert_eq!(td3bc, SamConfig { actor_bc_alpha: 2.5, ..loco.clone() });
+/// assert_eq!(SamPreset::Locomotion.config_with(td3bc), loco);
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -79,11 +82,22 @@ pub enum SamPreset {
     /// expert's 0.8). Not the default: the action normalisation slows `paper` down on the
     /// pendulums, and `dac` was better on two Hopper seeds of three, worse on one.
     Reaching,
+    /// [`SamPreset::Locomotion`] with TD3+BC's behavioural-cloning term in the actor's loss
+    /// (Fujimoto & Gu 2021, `actor_bc_alpha = 2.5`: [`SamConfig::actor_bc_alpha`]), which holds
+    /// the actor to the expert's actions on the expert's states while it learns from the
+    /// critic. **Not the paper's algorithm**: SAM's actor-critic and discriminator with a BC
+    /// regulariser, in the family of DAPG and Nair et al. (2018). On Walker2d (seed 0,
+    /// `docs/RESULTS.md`, "A behavioural-cloning term in the actor's loss") it is the first
+    /// configuration that reaches the expert and stays there (the average's first 0.9 at
+    /// 64 000 interactions, the last ten of 200 000 at 1.01, where `locomotion` ended at 0.73);
+    /// `docs/RESULTS.md` gives its other tasks and seeds. Needs demonstrations of the expert's
+    /// actions.
+    Td3Bc,
 }
 
 impl SamPreset {
     /// Every preset, in the order `--help` lists them.
-    pub const ALL: [SamPreset; 7] = [
+    pub const ALL: [SamPreset; 8] = [
         SamPreset::Paper,
         SamPreset::Rescore,
         SamPreset::Td3,
@@ -91,12 +105,13 @@ impl SamPreset {
         SamPreset::Entropy,
         SamPreset::Locomotion,
         SamPreset::Reaching,
+        SamPreset::Td3Bc,
     ];
 
     /// `base` with the fields that distinguish the presets (`rescore_rewards`, `twin_critic`,
     /// `target_noise`, `target_noise_clip`, `actor_delay`, `absorbing_states`, `reward`,
-    /// `disc_entropy_coef`, `policy_average`, `disc_normalize_actions`) set to this preset's
-    /// values; every other field is kept.
+    /// `disc_entropy_coef`, `policy_average`, `disc_normalize_actions`, `actor_bc_alpha`) set to
+    /// this preset's values; every other field is kept.
     pub fn config_with(self, base: SamConfig) -> SamConfig {
         let paper = SamConfig::default();
         let base = SamConfig {
@@ -110,6 +125,7 @@ impl SamPreset {
             disc_entropy_coef: paper.disc_entropy_coef,
             policy_average: paper.policy_average,
             disc_normalize_actions: paper.disc_normalize_actions,
+            actor_bc_alpha: paper.actor_bc_alpha,
             ..base
         };
         match self {
@@ -143,6 +159,10 @@ impl SamPreset {
                 disc_normalize_actions: true,
                 ..Self::Dac.config_with(base)
             },
+            Self::Td3Bc => SamConfig {
+                actor_bc_alpha: 2.5,
+                ..Self::Locomotion.config_with(base)
+            },
         }
     }
 
@@ -156,6 +176,7 @@ impl SamPreset {
             Self::Entropy => "entropy",
             Self::Locomotion => "locomotion",
             Self::Reaching => "reaching",
+            Self::Td3Bc => "td3bc",
         }
     }
 }
@@ -175,7 +196,7 @@ impl std::str::FromStr for SamPreset {
             .ok_or_else(|| AlgoError::Config {
                 field: "preset",
                 value: s.to_string(),
-                expected: "one of: paper, rescore, td3, dac, entropy, locomotion, reaching",
+                expected: "one of: paper, rescore, td3, dac, entropy, locomotion, reaching, td3bc",
             })
     }
 }
@@ -298,8 +319,8 @@ pub struct SamConfig {
     /// `policy_updates_delay` (1 000 critic updates).
     pub actor_warmup: usize,
     /// A behavioural-cloning term in the actor's loss, in TD3+BC's form (Fujimoto & Gu 2021) on
-    /// the demonstrations' rows (0, the paper's: no such term; TD3+BC: 2.5). The actor then
-    /// minimises `-lambda * mean Q(s, mu(s)) + mean (mu(s_E) - a_E)^2` with
+    /// the demonstrations' rows (0, the paper's: no such term; TD3+BC and the `td3bc` preset:
+    /// 2.5). The actor then minimises `-lambda * mean Q(s, mu(s)) + mean (mu(s_E) - a_E)^2` with
     /// `lambda = actor_bc_alpha / mean |Q(s, mu(s))|` (over the update's replay rows, in return
     /// units, held constant), the squared error taken over `batch_size` expert rows per
     /// collector drawn with its replay generator (absorbing rows left out): larger values
