@@ -36,6 +36,7 @@ use serde::{Deserialize, Serialize};
 /// assert_eq!(reach, dac_plus);
 /// assert_eq!(SamPreset::Dac.config_with(reach), dac);
 /// let td3bc = SamConfig::preset("td3bc".parse().unwrap());
+/// let loco = SamConfig::preset(SamPreset::Locomotion);
 /// assert_eq!(td3bc, SamConfig { actor_bc_alpha: 2.5, ..loco.clone() });
 /// assert_eq!(SamPreset::Locomotion.config_with(td3bc), loco);
 /// ```
