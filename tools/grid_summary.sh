@@ -51,9 +51,10 @@ for root in "$@"; do
   for algo_dir in "$root"/*/; do
     algo=$(basename "$algo_dir")
     [ "$algo" = figures ] && continue
-    if [ -n "$label" ] && { [ "$algo" = sam ] && [ "$with" = 1 ] ||
-      [ "$algo" != sam ] && [ "$with" = 0 ]; }; then
-      continue
+    if [ -n "$label" ]; then
+      if { [ "$algo" = sam ] && [ "$with" = 1 ]; } || { [ "$algo" != sam ] && [ "$with" = 0 ]; }; then
+        continue
+      fi
     fi
     mkdir -p "$tmp/$algo"
     for run in "$algo_dir"*/; do

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Per-run statistics of the normalised evaluation score that docs/RESULTS.md quotes.
 
-    python3 tools/run_stats.py RUN_DIR [RUN_DIR ...]
+    python3 tools/run_stats.py [--until N] RUN_DIR [RUN_DIR ...]
 
 A RUN_DIR is a run directory of the benchmark runner or a training example, or its kept record
 under docs/results/runs/ (`<algo>/<task>-s<seed>`). For each evaluation log in it (`eval.csv`;
@@ -20,7 +20,10 @@ runner's summary uses them):
 
 An evaluation's score is the mean of its episodes' returns (eval.csv columns
 `seed,interactions,episode,return,length`). Exits 1 if a RUN_DIR has no run.json or no
-evaluation log. Only the standard library is used.
+evaluation log. `--until N` keeps the evaluations at N interactions or fewer: the statistics of
+the same run at a budget of N (a run of N continued with the runner's `--extend` is bit-identical
+to one of the longer budget, so its first N interactions are the shorter run). Only the standard
+library is used.
 """
 import csv
 import json
@@ -74,6 +77,12 @@ def main(argv):
     if not argv:
         print(__doc__.strip().splitlines()[2].strip(), file=sys.stderr)
         return 2
+    until = None
+    if argv[0] == "--until":
+        if len(argv) < 3 or not argv[1].isdigit():
+            print("--until takes a number of interactions and then run directories", file=sys.stderr)
+            return 2
+        until, argv = int(argv[1]), argv[2:]
     status = 0
     for run in argv:
         run = run.rstrip("/")
@@ -91,7 +100,7 @@ def main(argv):
             path = os.path.join(run, log)
             if not os.path.isfile(path):
                 continue
-            points = scores(path, expert, random)
+            points = [p for p in scores(path, expert, random) if until is None or p[0] <= until]
             if not points:
                 continue
             found = True
