@@ -64,8 +64,9 @@ pub enum SamPreset {
     /// from certainty on the rows it tells apart, so the reward stays larger and flatter on the
     /// policy's rows.
     Entropy,
-    /// The best configuration measured for Hopper and Walker2d (`docs/RESULTS.md`, "TD3's
-    /// actor-critic on Hopper / on Walker2d"): the [`SamPreset::Td3`] changes plus a slow
+    /// The best configuration without a behavioural-cloning term measured for Hopper and
+    /// Walker2d (`docs/RESULTS.md`, "TD3's actor-critic on Hopper / on Walker2d"; with the term
+    /// it is [`SamPreset::Td3Bc`]): the [`SamPreset::Td3`] changes plus a slow
     /// average of the actor as the run's policy (`policy_average = 1e-4`). Over seeds 0-4 it
     /// lifts the mean of the last ten evaluations over `paper` on both tasks (the average's:
     /// Hopper 0.83 -> 0.89, Walker2d 0.49 -> 0.64), but it reaches the expert later on Hopper,
@@ -87,12 +88,13 @@ pub enum SamPreset {
     /// (Fujimoto & Gu 2021, `actor_bc_alpha = 2.5`: [`SamConfig::actor_bc_alpha`]), which holds
     /// the actor to the expert's actions on the expert's states while it learns from the
     /// critic. **Not the paper's algorithm**: SAM's actor-critic and discriminator with a BC
-    /// regulariser, in the family of DAPG and Nair et al. (2018). On Walker2d (seed 0,
-    /// `docs/RESULTS.md`, "A behavioural-cloning term in the actor's loss") it is the first
-    /// configuration that reaches the expert and stays there (the average's first 0.9 at
-    /// 64 000 interactions, the last ten of 200 000 at 1.01, where `locomotion` ended at 0.73);
-    /// `docs/RESULTS.md` gives its other tasks and seeds. Needs demonstrations of the expert's
-    /// actions.
+    /// regulariser, in the family of DAPG and Nair et al. (2018). On Walker2d it is the first
+    /// configuration that reaches the expert and stays there (`docs/RESULTS.md`, "The `td3bc`
+    /// preset": over seeds 0-4 the average first scores 0.9 at a median of 43 200 interactions,
+    /// 29x fewer than GAIL, and its last ten of 200 000 are 0.95, 4 of 5 seeds at 0.9, where
+    /// `locomotion` ended at 0.64); on the pendulums it is worse than `paper` (the slow average
+    /// trails an actor that learns within a few thousand interactions), on Reacher below
+    /// `reaching` with the same term. Needs demonstrations of the expert's actions.
     Td3Bc,
 }
 
