@@ -22,8 +22,8 @@
 # algorithms are ignored) become the rows `sam-NAME` (the online actor) and `sam-NAME-avg` (the
 # policy average, with `policy_average`), merged like the others; every other row stays. The
 # runs of the other algorithms under each `--with` ROOT (their SAM runs are ignored) are drawn
-# beside them in the figures, which go to <task>-NAME.png and all-tasks-NAME.png; their rows
-# are not touched.
+# beside them in the figures, which go to <task>-NAME.png (tasks with SAM_ROOT runs only) and
+# all-tasks-NAME.png; their rows are not touched.
 set -euo pipefail
 label=
 if [ "${1:-}" = --label ]; then
@@ -82,12 +82,14 @@ envs = ["InvertedPendulum-v5", "InvertedDoublePendulum-v5", "Reacher-v5", "Hoppe
 algos = ["sam", "sam-avg", "gail-trpo", "gail-ppo", "bc"]
 # With a label: this run's SAM rows are renamed, the others are only drawn, not merged.
 renamed = {"sam": f"sam-{label}", "sam-avg": f"sam-{label}-avg"} if label else {}
-algos[2:2] = renamed.values()
 def relabel(rows):
     return {(k[0], renamed[k[1]]): r for k, r in rows.items() if k[1] in renamed} if label else rows
 def order(key):
     env, algo = key
-    return (envs.index(env) if env in envs else len(envs), algos.index(algo) if algo in algos else len(algos), key)
+    # A labelled preset's rows (sam-NAME, sam-NAME-avg) follow the grid's SAM rows, whichever
+    # run of this script wrote them.
+    rank = algos.index(algo) if algo in algos else 1.5 if algo.startswith("sam-") else len(algos)
+    return (envs.index(env) if env in envs else len(envs), rank, key)
 # summary.csv: one row per (env, algorithm).
 def read_csv(path):
     if not os.path.isfile(path):
@@ -130,7 +132,8 @@ text = note + "\n\n" + "\n".join(head + [md[k] for k in sorted(md, key=order)]) 
 open(os.path.join(out, "summary.md.tmp"), "w").write(text)
 os.replace(os.path.join(out, "summary.md.tmp"), os.path.join(out, "summary.md"))
 # Tasks whose every row now comes from these runs: only their figures may replace the old ones.
-whole = [] if label else sorted({k[0] for k in md if all(j in new_md for j in md if j[0] == k[0])})
+# With a label: the tasks that have its rows, the only ones whose figures are worth copying.
+whole = sorted({k[0] for k in new_md} if label else {k[0] for k in md if all(j in new_md for j in md if j[0] == k[0])})
 open(os.path.join(tmp, "whole-tasks"), "w").write("\n".join(whole) + "\n")
 PY
 tasks=0
@@ -139,8 +142,11 @@ for png in "$tmp"/figures/*.png; do
   name=$(basename "$png")
   [ "$name" = all-tasks.png ] && continue
   if [ -n "$label" ]; then
-    cp "$png" "$out/figures/${name%.png}-$label.png"
-    tasks=$((tasks + 1))
+    # A task without this label's runs would be drawn with the baselines alone: left out.
+    if grep -qx "${name%.png}" "$tmp/whole-tasks"; then
+      cp "$png" "$out/figures/${name%.png}-$label.png"
+      tasks=$((tasks + 1))
+    fi
     continue
   fi
   # A task with rows of older runs keeps its figure (of all its algorithms); the figure of
