@@ -109,7 +109,8 @@ def main(argv):
             simd = info.get("simd") or "simd ?"
             print(line(name, log, stats(points), points) + f" [{simd}]")
         if not found:
-            print(f"{run}: no evaluations in {' or '.join(LOGS)}", file=sys.stderr)
+            within = "" if until is None else f" at or below --until {until} interactions"
+            print(f"{run}: no evaluations{within} in {' or '.join(LOGS)}", file=sys.stderr)
             status = 1
     return status
 
