@@ -25,6 +25,7 @@
 # beside them in the figures, which go to <task>-NAME.png (tasks with SAM_ROOT runs only) and
 # all-tasks-NAME.png; their rows are not touched.
 set -euo pipefail
+. "$(dirname "$0")/runs_lib.sh"
 label=
 if [ "${1:-}" = --label ]; then
   label=$2
@@ -59,8 +60,7 @@ for root in "$@"; do
     mkdir -p "$tmp/$algo"
     for run in "$algo_dir"*/; do
       # Complete runs only (as the runner's check): an unfinished one must not hide a finished one.
-      if [ -f "$run/run.json" ] && [ -f "$run/eval.csv" ] &&
-        { [ -f "$run/actor.mpk" ] || [ -f "$run/policy.mpk" ]; }; then
+      if complete_run "$run"; then
         ln -sfn "$(cd "$run" && pwd)" "$tmp/$algo/$(basename "$run")"
       fi
     done

@@ -12,14 +12,14 @@
 # which `tools/grid_summary.sh` and the runner's `--summary-only` read like the run itself.
 # An existing copy is replaced. Run from the repository root.
 set -euo pipefail
+. "$(dirname "$0")/runs_lib.sh"
 root=$1
 dest=$2
 kept=0
 for run in "$root"/*/*/; do
   run=${run%/}
   # Complete runs only, as the runner checks.
-  if [ -f "$run/run.json" ] && [ -f "$run/eval.csv" ] &&
-    { [ -f "$run/actor.mpk" ] || [ -f "$run/policy.mpk" ]; }; then
+  if complete_run "$run"; then
     to="$dest/$(basename "$(dirname "$run")")/$(basename "$run")"
     rm -rf "$to.tmp"
     mkdir -p "$to.tmp"
