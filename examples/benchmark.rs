@@ -93,8 +93,9 @@ struct Args {
     sam_config: Option<PathBuf>,
     /// SAM preset every SAM run starts from (`paper`, the default, `rescore`, `td3`, `dac`,
     /// `entropy`, `locomotion`, TD3's changes with a slow average of the actor, `reaching`, the
-    /// best for Reacher, or `td3bc`, `locomotion` with TD3+BC's term in the actor's loss); seed,
-    /// workers, interactions and demos still come from the flags.
+    /// best for Reacher without a behavioural-cloning term, `td3bc`, `locomotion` with TD3+BC's
+    /// term in the actor's loss, or `reachingbc`, `reaching` with that term, the best for
+    /// Reacher); seed, workers, interactions and demos still come from the flags.
     #[arg(long)]
     sam_preset: Option<sam::algos::sam::SamPreset>,
     /// GAIL config file every GAIL run starts from (the optimiser comes from the algorithm name;

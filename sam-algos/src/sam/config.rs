@@ -39,6 +39,10 @@ use serde::{Deserialize, Serialize};
 /// let loco = SamConfig::preset(SamPreset::Locomotion);
 /// assert_eq!(td3bc, SamConfig { actor_bc_alpha: 2.5, ..loco.clone() });
 /// assert_eq!(SamPreset::Locomotion.config_with(td3bc), loco);
+/// let reachbc = SamConfig::preset("reachingbc".parse().unwrap());
+/// let reach = SamConfig::preset(SamPreset::Reaching);
+/// assert_eq!(reachbc, SamConfig { actor_bc_alpha: 1.0, ..reach.clone() });
+/// assert_eq!(SamPreset::Reaching.config_with(reachbc), reach);
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -73,8 +77,9 @@ pub enum SamPreset {
     /// is slower on InvertedPendulum and worse on InvertedDoublePendulum within 50 000
     /// interactions, so it is not the default.
     Locomotion,
-    /// The best configuration measured for Reacher (`docs/RESULTS.md`, "Reacher: where the
-    /// return is lost"): the [`SamPreset::Dac`] reward (the logit; Reacher never terminates,
+    /// The best configuration without a behavioural-cloning term measured for Reacher
+    /// (`docs/RESULTS.md`, "Reacher: where the return is lost"; with the term it is
+    /// [`SamPreset::ReachingBc`]): the [`SamPreset::Dac`] reward (the logit; Reacher never terminates,
     /// so its absorbing states never occur there) with the discriminator's actions normalised
     /// like its observations (`disc_normalize_actions = true`) and the slow average of the
     /// actor (`policy_average = 1e-4`). On Reacher's seeds 0-4 it reaches 0.9 of the expert on
@@ -88,19 +93,30 @@ pub enum SamPreset {
     /// (Fujimoto & Gu 2021, `actor_bc_alpha = 2.5`: [`SamConfig::actor_bc_alpha`]), which holds
     /// the actor to the expert's actions on the expert's states while it learns from the
     /// critic. **Not the paper's algorithm**: SAM's actor-critic and discriminator with a BC
-    /// regulariser, in the family of DAPG and Nair et al. (2018). On Walker2d it is the first
-    /// configuration that reaches the expert and stays there (`docs/RESULTS.md`, "The `td3bc`
-    /// preset": over seeds 0-4 the average first scores 0.9 at a median of 43 200 interactions,
-    /// 29x fewer than GAIL, and its last ten of 200 000 are 0.95, 4 of 5 seeds at 0.9, where
-    /// `locomotion` ended at 0.64); on the pendulums it is worse than `paper` (the slow average
-    /// trails an actor that learns within a few thousand interactions), on Reacher below
-    /// `reaching` with the same term. Needs demonstrations of the expert's actions.
+    /// regulariser, in the family of DAPG and Nair et al. (2018). The best configuration
+    /// measured for Hopper and Walker2d, the first that reaches their experts and stays there
+    /// (`docs/RESULTS.md`, "The `td3bc` preset", seeds 0-4, 200 000 interactions): on Walker2d
+    /// the average first scores 0.9 at a median of 43 200 interactions, 29x fewer than GAIL,
+    /// and its last ten are 0.95, 4 of 5 seeds at 0.9 (`locomotion`: 0.64); on Hopper 35 200,
+    /// 14x fewer, and 0.93, 5 of 5 (`locomotion`: 0.89). On the pendulums it is worse than
+    /// `paper` (the slow average trails an actor that learns within a few thousand
+    /// interactions), on Reacher below [`SamPreset::ReachingBc`]. Needs demonstrations of the
+    /// expert's actions.
     Td3Bc,
+    /// [`SamPreset::Reaching`] with TD3+BC's behavioural-cloning term in the actor's loss at a
+    /// stronger pull than [`SamPreset::Td3Bc`]'s (`actor_bc_alpha = 1`; no TD3 changes). **Not
+    /// the paper's algorithm**, like `td3bc`. The best configuration measured for Reacher
+    /// (`docs/RESULTS.md`, "The `td3bc` preset", Reacher): over seeds 0-4 the average first
+    /// scores 0.9 at a median of 22 400 interactions (23.6x fewer than GAIL-PPO), and its last
+    /// ten of 100 000 interactions are 0.92-0.96 on every seed, 0.90-0.94 on seeds 5-8 (of
+    /// 50 000: 3 of 5 seeds at 0.9; `reaching` alone: 2 of 5). Not measured beyond Reacher: on
+    /// the locomotion tasks `td3bc` is the preset with the term.
+    ReachingBc,
 }
 
 impl SamPreset {
     /// Every preset, in the order `--help` lists them.
-    pub const ALL: [SamPreset; 8] = [
+    pub const ALL: [SamPreset; 9] = [
         SamPreset::Paper,
         SamPreset::Rescore,
         SamPreset::Td3,
@@ -109,6 +125,7 @@ impl SamPreset {
         SamPreset::Locomotion,
         SamPreset::Reaching,
         SamPreset::Td3Bc,
+        SamPreset::ReachingBc,
     ];
 
     /// `base` with the fields that distinguish the presets (`rescore_rewards`, `twin_critic`,
@@ -166,6 +183,10 @@ impl SamPreset {
                 actor_bc_alpha: 2.5,
                 ..Self::Locomotion.config_with(base)
             },
+            Self::ReachingBc => SamConfig {
+                actor_bc_alpha: 1.0,
+                ..Self::Reaching.config_with(base)
+            },
         }
     }
 
@@ -180,6 +201,7 @@ impl SamPreset {
             Self::Locomotion => "locomotion",
             Self::Reaching => "reaching",
             Self::Td3Bc => "td3bc",
+            Self::ReachingBc => "reachingbc",
         }
     }
 }
@@ -199,7 +221,7 @@ impl std::str::FromStr for SamPreset {
             .ok_or_else(|| AlgoError::Config {
                 field: "preset",
                 value: s.to_string(),
-                expected: "one of: paper, rescore, td3, dac, entropy, locomotion, reaching, td3bc",
+                expected: "one of: paper, rescore, td3, dac, entropy, locomotion, reaching, td3bc, reachingbc",
             })
     }
 }
@@ -323,7 +345,7 @@ pub struct SamConfig {
     pub actor_warmup: usize,
     /// A behavioural-cloning term in the actor's loss, in TD3+BC's form (Fujimoto & Gu 2021) on
     /// the demonstrations' rows (0, the paper's: no such term; TD3+BC and the `td3bc` preset:
-    /// 2.5). The actor then minimises `-lambda * mean Q(s, mu(s)) + mean (mu(s_E) - a_E)^2` with
+    /// 2.5; the `reachingbc` preset: 1). The actor then minimises `-lambda * mean Q(s, mu(s)) + mean (mu(s_E) - a_E)^2` with
     /// `lambda = actor_bc_alpha / mean |Q(s, mu(s))|` (over the update's replay rows, in return
     /// units, held constant), the squared error taken over `batch_size` expert rows per
     /// collector drawn with its replay generator (absorbing rows left out): larger values
