@@ -16,8 +16,13 @@ pub struct Args {
     /// Named settings to start from: `paper` (the paper's and the authors' code's, rewards
     /// scored once at collection), `rescore` (every update re-scores its windows' rewards
     /// with the current discriminator), `td3` (twin critic, target policy smoothing, delayed
-    /// actor) or `dac` (absorbing states and the logit reward). Flags and `--set` change fields on top; a `--config` file starts from `paper`
-    /// instead (docs/RESULTS.md compares them).
+    /// actor), `dac` (absorbing states and the logit reward), `entropy` (the discriminator's
+    /// entropy bonus), `locomotion` (`td3` with a slow average of the actor), `reaching` (`dac`
+    /// with the discriminator's actions normalised and the average), `td3bc` (`locomotion` with
+    /// TD3+BC's behavioural-cloning term in the actor's loss: the best on Hopper and Walker2d)
+    /// or `reachingbc` (`reaching` with that term: the best on Reacher); the last two are not
+    /// the paper's algorithm. Flags and `--set` change fields on top; a `--config` file starts
+    /// from `paper` instead (docs/RESULTS.md compares them).
     #[arg(long, conflicts_with_all = ["config", "resume"])]
     preset: Option<SamPreset>,
     /// Continue the run in this directory from its newest checkpoint (its config, task and

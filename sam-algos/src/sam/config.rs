@@ -79,10 +79,10 @@ pub enum SamPreset {
     Locomotion,
     /// The best configuration without a behavioural-cloning term measured for Reacher
     /// (`docs/RESULTS.md`, "Reacher: where the return is lost"; with the term it is
-    /// [`SamPreset::ReachingBc`]): the [`SamPreset::Dac`] reward (the logit; Reacher never terminates,
-    /// so its absorbing states never occur there) with the discriminator's actions normalised
-    /// like its observations (`disc_normalize_actions = true`) and the slow average of the
-    /// actor (`policy_average = 1e-4`). On Reacher's seeds 0-4 it reaches 0.9 of the expert on
+    /// [`SamPreset::ReachingBc`]): the [`SamPreset::Dac`] reward (the logit; Reacher never
+    /// terminates, so its absorbing states never occur there) with the discriminator's actions
+    /// normalised like its observations (`disc_normalize_actions = true`) and the slow average of
+    /// the actor (`policy_average = 1e-4`). On Reacher's seeds 0-4 it reaches 0.9 of the expert on
     /// every seed (online median 22 400 interactions) and lifts the mean of the last ten
     /// evaluations from `paper`'s 0.62 to 0.889 (averaged 0.895; 2 of 5 seeds at 0.9); its
     /// policies' summed squared actions per episode are 1.4-2.8, the other presets' 2-21 (the
@@ -345,7 +345,8 @@ pub struct SamConfig {
     pub actor_warmup: usize,
     /// A behavioural-cloning term in the actor's loss, in TD3+BC's form (Fujimoto & Gu 2021) on
     /// the demonstrations' rows (0, the paper's: no such term; TD3+BC and the `td3bc` preset:
-    /// 2.5; the `reachingbc` preset: 1). The actor then minimises `-lambda * mean Q(s, mu(s)) + mean (mu(s_E) - a_E)^2` with
+    /// 2.5; the `reachingbc` preset: 1). The actor then minimises
+    /// `-lambda * mean Q(s, mu(s)) + mean (mu(s_E) - a_E)^2` with
     /// `lambda = actor_bc_alpha / mean |Q(s, mu(s))|` (over the update's replay rows, in return
     /// units, held constant), the squared error taken over `batch_size` expert rows per
     /// collector drawn with its replay generator (absorbing rows left out): larger values
