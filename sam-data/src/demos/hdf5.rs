@@ -33,7 +33,7 @@
 //! against what a file of its size can hold before anything is read; deflate-compressed chunks
 //! are inflated through a bounded decoder; external data files and links are never followed.
 
-use super::npz::{BOMB_MIN_BYTES, BOMB_RATIO, check_finite, to_f32};
+use super::checks::{BOMB_MIN_BYTES, BOMB_RATIO, check_finite, to_f32};
 use super::{DemoError, Demonstrations, Layout, LoadOptions, Trajectory};
 use hdf5_reader::error::Error as H5Error;
 use hdf5_reader::filters::{FILTER_DEFLATE, FilterRegistry};

@@ -1,8 +1,10 @@
 //! Expert demonstrations: trajectories, file formats, selection, statistics, recording.
 
+mod checks;
 mod error;
 #[cfg(feature = "hdf5")]
 mod hdf5;
+mod load;
 mod noisy;
 mod npz;
 mod record;
@@ -15,9 +17,6 @@ pub use record::{MAX_UNLIMITED_EPISODE, record};
 use rand::{Rng, SeedableRng, rngs::StdRng, seq::SliceRandom};
 use sam_core::{BoxSpace, Env};
 use std::fmt;
-
-/// The first bytes of every HDF5 file (a superblock at offset 0, as h5py and Minari write).
-const HDF5_SIGNATURE: &[u8; 8] = b"\x89HDF\r\n\x1a\n";
 
 /// One expert episode (or a subsample of one), in flat row-major storage.
 ///

@@ -33,12 +33,13 @@
 //! trajectory repeats its own observation (documented loss; imitation from `(s, a)` pairs and BC
 //! do not use it).
 
+use super::checks::{BOMB_MIN_BYTES, BOMB_RATIO, check_finite, check_returns, to_f32};
 use super::{DemoError, Demonstrations, Trajectory};
 use npyz::npz::{NpzArchive, NpzWriter};
 use npyz::{DType, Order, TypeChar, WriterBuilder};
 use sam_core::BoxSpace;
 use std::fs::File;
-use std::io::{BufReader, BufWriter, Read, Seek, Write};
+use std::io::{BufWriter, Read, Seek, Write};
 use std::path::Path;
 
 /// The file layouts [`Demonstrations::load_with`] understands.
@@ -300,12 +301,6 @@ const DECODED_FREE_BYTES: u64 = 64 << 20;
 /// file whose arrays add up to more is a bomb.
 const DECODED_PER_BYTE: u64 = 256;
 
-/// Entries above this inflated size are checked against [`BOMB_RATIO`].
-pub(super) const BOMB_MIN_BYTES: u64 = 64 << 20;
-/// Largest inflation ratio accepted for an entry above [`BOMB_MIN_BYTES`] (recorded float
-/// arrays compress 1-3x; flags of zeros far more, but they are small).
-pub(super) const BOMB_RATIO: u64 = 200;
-
 /// `n` elements of type `T` from `file`, converted to `f64` into one buffer grown as they
 /// arrive (never beyond `n`).
 fn decode<T, R, F>(file: npyz::NpyFile<R>, n: usize, f: F) -> std::io::Result<Vec<f64>>
@@ -336,129 +331,7 @@ fn shape_err(origin: &str, detail: String) -> DemoError {
     }
 }
 
-pub(super) fn check_finite(origin: &str, key: &str, v: &[f64]) -> Result<(), DemoError> {
-    match v.iter().position(|x| !x.is_finite()) {
-        Some(index) => Err(DemoError::NonFinite {
-            origin: origin.into(),
-            key: key.into(),
-            index,
-            value: v[index],
-        }),
-        None => Ok(()),
-    }
-}
-
-pub(super) fn to_f32(v: &[f64]) -> Vec<f32> {
-    v.iter().map(|&x| x as f32).collect()
-}
-
-fn check_returns(origin: &str, trajs: &[Trajectory]) -> Result<(), DemoError> {
-    for (i, t) in trajs.iter().enumerate() {
-        if t.len() == t.episode_length {
-            let sum: f64 = t.rewards.iter().sum();
-            if (sum - t.episode_return).abs() > 1e-4 * t.episode_return.abs().max(1.0) {
-                return Err(DemoError::Inconsistent {
-                    origin: origin.into(),
-                    detail: format!(
-                        "trajectory {i}: stored return {} but its rewards sum to {sum}",
-                        t.episode_return
-                    ),
-                });
-            }
-        }
-    }
-    Ok(())
-}
-
-/// Reads into `buf` until it is full or the reader ends; the number of bytes read.
-fn read_up_to(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
-    let mut n = 0;
-    while n < buf.len() {
-        match r.read(&mut buf[n..]) {
-            Ok(0) => break,
-            Ok(k) => n += k,
-            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-            Err(e) => return Err(e),
-        }
-    }
-    Ok(n)
-}
-
-/// A Minari dataset (directory or its HDF5 file) or a D4RL-style file.
-#[cfg(feature = "hdf5")]
-fn load_hdf5(path: &Path, opts: &LoadOptions) -> Result<Demonstrations, DemoError> {
-    let file = super::hdf5::resolve(path)?;
-    let demos = super::hdf5::load(&file, opts)?;
-    check_returns(&file.display().to_string(), &demos.trajectories)?;
-    Ok(demos)
-}
-
-#[cfg(not(feature = "hdf5"))]
-fn load_hdf5(path: &Path, _opts: &LoadOptions) -> Result<Demonstrations, DemoError> {
-    Err(DemoError::Hdf5Disabled {
-        origin: path.display().to_string(),
-    })
-}
-
 impl Demonstrations {
-    /// Loads a file in any supported layout, detected from its keys.
-    ///
-    /// `path` may be an `.npz` file (native, SAM or baselines layout), or, with the `hdf5`
-    /// feature, a Farama Minari dataset - its directory (`<id>/`, holding
-    /// `data/main_data.hdf5`), its `data/` directory or its `main_data.hdf5` - or a D4RL-style
-    /// HDF5 file; HDF5 is recognised by its signature, whatever the file is called. The HDF5
-    /// layouts are [`Layout::Minari`] and [`Layout::D4rl`]; sizes are bounded as for npz
-    /// ([`LoadOptions::max_array_bytes`], a decoded budget per file byte, bounded inflation of
-    /// compressed chunks), and external files or links inside an HDF5 file are never followed.
-    ///
-    /// # Errors
-    /// Any [`DemoError`]: unreadable, corrupt or truncated files, unknown layouts, missing keys,
-    /// pickled arrays, ragged or inconsistent shapes, non-finite values, absurd sizes.
-    pub fn load(path: impl AsRef<Path>) -> Result<Self, DemoError> {
-        Self::load_with(path, &LoadOptions::default())
-    }
-
-    /// Loads a file with explicit options.
-    ///
-    /// # Errors
-    /// As [`Demonstrations::load`].
-    pub fn load_with(path: impl AsRef<Path>, opts: &LoadOptions) -> Result<Self, DemoError> {
-        let path = path.as_ref();
-        let io = |source| DemoError::Io {
-            path: path.into(),
-            source,
-        };
-        let hdf5_layout = matches!(opts.layout, Some(Layout::Minari | Layout::D4rl));
-        if path.is_dir() || hdf5_layout {
-            return load_hdf5(path, opts);
-        }
-        let mut file = File::open(path).map_err(io)?;
-        let mut head = [0u8; 8];
-        let n = read_up_to(&mut file, &mut head).map_err(io)?;
-        if head[..n] == super::HDF5_SIGNATURE[..] {
-            return load_hdf5(path, opts);
-        }
-        file.seek(std::io::SeekFrom::Start(0)).map_err(io)?;
-        Self::from_reader(BufReader::new(file), &path.display().to_string(), opts)
-    }
-
-    /// Reads a Minari or D4RL HDF5 file held in memory (feature `hdf5`); `origin` names it in
-    /// error messages. A Minari file's env id and spaces then come from its root attributes
-    /// only (`metadata.json` lives beside the file).
-    ///
-    /// # Errors
-    /// As [`Demonstrations::load`].
-    #[cfg(feature = "hdf5")]
-    pub fn from_hdf5_bytes(
-        bytes: Vec<u8>,
-        origin: &str,
-        opts: &LoadOptions,
-    ) -> Result<Self, DemoError> {
-        let demos = super::hdf5::from_bytes(bytes, origin, opts)?;
-        check_returns(origin, &demos.trajectories)?;
-        Ok(demos)
-    }
-
     /// Reads demonstrations from any seekable reader; `origin` names it in error messages.
     ///
     /// # Errors
