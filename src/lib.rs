@@ -32,3 +32,28 @@ pub use sam_envs as envs;
 
 #[cfg(feature = "plot")]
 pub mod plot;
+
+/// The environment factory the training entry points take (`make_env(rank)`: one environment
+/// per collector, `usize::MAX` for the evaluation environment), for a task of [`envs`]: every
+/// rank gets `envs::make(id)`, and an unknown id or a model that does not load becomes an
+/// [`algos::AlgoError`] naming the task.
+///
+/// ```
+/// use sam::core::Env;
+/// let make_env = sam::env_factory("InvertedPendulum-v5");
+/// let env = make_env(0)?;
+/// assert_eq!(env.spec().id, "InvertedPendulum-v5");
+/// assert!(sam::env_factory("NoSuchTask-v0")(0).is_err());
+/// # Ok::<(), sam::algos::AlgoError>(())
+/// ```
+pub fn env_factory(
+    id: &str,
+) -> impl Fn(usize) -> Result<Box<dyn core::Env>, algos::AlgoError> + Send + Sync + Clone + '_ {
+    move |_rank| {
+        let env = envs::make(id).map_err(|e| algos::AlgoError::Io {
+            path: id.to_string(),
+            message: e.to_string(),
+        })?;
+        Ok(Box::new(env) as Box<dyn core::Env>)
+    }
+}

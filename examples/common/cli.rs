@@ -330,18 +330,12 @@ pub fn with_mpi(
     train()
 }
 
-/// A factory of `env_id` environments for the trainers.
+/// A factory of `env_id` environments for the trainers ([`sam::env_factory`]).
 #[allow(dead_code)] // not every example uses it
 pub fn env_factory(
     env_id: &str,
 ) -> impl Fn(usize) -> Result<Box<dyn sam::core::Env>, AlgoError> + '_ {
-    move |_rank| {
-        let env = sam::envs::make(env_id).map_err(|e| AlgoError::Io {
-            path: env_id.to_string(),
-            message: e.to_string(),
-        })?;
-        Ok(Box::new(env) as Box<dyn sam::core::Env>)
-    }
+    sam::env_factory(env_id)
 }
 
 /// Prints where a finished run's outputs are: the files `dir` holds (checkpoints aside), so the
@@ -415,8 +409,13 @@ pub fn resume_run(
 
 /// A live progress bar (`indicatif`: rate, ETA, latest evaluation) on a terminal, with one
 /// permanent line per evaluation above it; one plain line per evaluation otherwise (logs, CI).
+/// Under an MPI launcher only rank 0 reports, in plain lines: the launcher forwards every
+/// rank's output through a terminal of its own even when the job's output is a file, so a bar
+/// would write its escapes into the file.
 pub fn progress_printer() -> impl Fn(&Progress) + Sync {
-    let bar = std::io::stdout().is_terminal().then(|| {
+    let under_mpi =
+        sam::algos::parallel::launched_by_mpi(|name| std::env::var(name).ok()).unwrap_or(false);
+    let bar = (!under_mpi && std::io::stdout().is_terminal()).then(|| {
         let bar =
             indicatif::ProgressBar::with_draw_target(None, indicatif::ProgressDrawTarget::stdout());
         bar.set_style(
@@ -430,6 +429,8 @@ pub fn progress_printer() -> impl Fn(&Progress) + Sync {
     // A resumed run starts part-way: its first position is not progress made at this rate.
     let started = std::sync::atomic::AtomicBool::new(false);
     move |p: &Progress| match &bar {
+        // The rank is read when training reports (MPI is initialised by then).
+        _ if under_mpi && sam::algos::parallel::process_rank() != 0 => {}
         Some(bar) => {
             bar.set_length(p.total as u64);
             bar.set_position(p.interactions as u64);

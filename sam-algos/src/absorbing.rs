@@ -35,8 +35,6 @@
 //! assert!(!is_absorbing(&widen(&[1.0, 2.0], 2)));
 //! ```
 
-use crate::AlgoError;
-use sam_core::RewardModel;
 use sam_data::Demonstrations;
 
 /// Whether a row (observation and indicator) is the absorbing state: its last value is set.
@@ -94,22 +92,4 @@ pub fn expert_rows(demos: &Demonstrations) -> (Vec<f32>, Vec<f32>) {
         }
     }
     (obs, act)
-}
-
-/// The reward `model` gives the absorbing transition `(s_a, 0, s_a)` of an `obs_dim`-dimensional
-/// task with `act_dim` actions (environment reward 0): the `r_a` of the absorbing state's value
-/// `r_a / (1 - gamma)`, which SAM's targets and GAIL's bootstrap use.
-pub(crate) fn absorbing_reward<B, M>(
-    model: &M,
-    obs_dim: usize,
-    act_dim: usize,
-    device: &B::Device,
-) -> Result<f32, AlgoError>
-where
-    B: burn::tensor::backend::Backend,
-    M: RewardModel<B> + Sync + ?Sized,
-{
-    let s_a = absorbing_state(obs_dim);
-    let zero = vec![0.0; act_dim];
-    Ok(crate::adversarial::score_rows(model, (&s_a, &zero, &s_a), &[0.0], device)?[0])
 }

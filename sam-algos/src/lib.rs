@@ -82,6 +82,7 @@ pub mod noise;
 pub mod normalize;
 pub mod optim;
 pub mod parallel;
+pub mod records;
 pub mod run;
 pub mod sam;
 pub mod td3;

@@ -339,6 +339,22 @@ pub fn set_flat_params<B: Backend, M: Module<B>>(module: M, flat: &[f32]) -> M {
     module.map(&mut SetFlat { flat, offset: 0 })
 }
 
+/// `module` with rank 0's parameter values ([`crate::parallel::AllReduce::broadcast`]);
+/// unchanged in a group of one.
+pub fn broadcast_module<B, M, G>(group: &G, module: M) -> M
+where
+    B: burn::tensor::backend::Backend,
+    M: burn::module::Module<B>,
+    G: crate::parallel::AllReduce + ?Sized,
+{
+    if group.size() <= 1 {
+        return module;
+    }
+    let mut flat = flat_params(&module);
+    group.broadcast(&mut flat);
+    set_flat_params(module, &flat)
+}
+
 /// Averages gradients over the group (fixed rank order), clips them to a global norm and
 /// applies the optimiser: every member ends with identical parameters.
 pub fn apply_averaged<

@@ -13,7 +13,7 @@ use crate::nn::{gather_rows, tensor2, values};
 use crate::normalize::ObsNormalizer;
 use crate::optim::{adam, apply_averaged};
 use crate::parallel::AllReduce;
-use crate::run::checkpoint::FileEntry;
+use crate::records::{StateReader, StateWriter};
 use burn::module::AutodiffModule;
 use burn::optim::{Adam, GradientsParams, adaptor::OptimizerAdaptor};
 use burn::tensor::{Tensor, activation, backend::AutodiffBackend};
@@ -21,7 +21,6 @@ pub use gp::{GpNorm, gradient_penalty, gradient_penalty_grouped, gradient_penalt
 use rand::Rng;
 use sam_core::{RewardModel, Transitions};
 use serde::{Deserialize, Serialize};
-use std::path::Path;
 
 /// Which function of the discriminator's output `D = sigmoid(logit)` is the reward (seed,
 /// section 2; `Logit` is not in the paper).
@@ -185,6 +184,27 @@ pub(crate) struct DiscNorms {
     pub act: Option<ObsNormalizer>,
 }
 
+impl DiscNorms {
+    /// `input` with `legacy` statistics as its `disc_norms.msgpack` when the checkpoint has no
+    /// such file: a checkpoint of the formats before it (SAM's 4, GAIL's 1) kept them in the
+    /// learner's state file.
+    ///
+    /// # Errors
+    /// [`AlgoError::Checkpoint`] when the statistics cannot be encoded.
+    pub(crate) fn migrate<'a>(
+        legacy: Option<Self>,
+        input: StateReader<'a>,
+    ) -> Result<StateReader<'a>, AlgoError> {
+        match legacy {
+            Some(norms) if !input.contains(NORMS_FILE) => {
+                let bytes = crate::records::to_msgpack(&norms)?;
+                Ok(input.with_migrated(NORMS_FILE, bytes))
+            }
+            _ => Ok(input),
+        }
+    }
+}
+
 impl<B: AutodiffBackend> Discriminator<B> {
     /// A discriminator for these dimensions.
     #[allow(clippy::too_many_arguments)]
@@ -261,64 +281,52 @@ impl<B: AutodiffBackend> Discriminator<B> {
         )
     }
 
-    /// Writes the discriminator's whole trainable state into a checkpoint staging directory:
-    /// the network as `{prefix}disc.mpk`, its Adam state as `{prefix}disc_opt.mpk` and its
-    /// input statistics ([`DiscNorms`]: observations, and actions with
-    /// [`Discriminator::with_action_normalization`]) as `{prefix}disc_norms.msgpack`.
-    pub(crate) fn save_files(&self, dir: &Path, prefix: &str) -> Result<(), AlgoError> {
-        use crate::run::checkpoint::{module_bytes, optim_bytes, to_msgpack, write_file};
-        write_file(dir, &format!("{prefix}disc.mpk"), &module_bytes(&self.net)?)?;
-        let opt = optim_bytes::<B, Mlp<B>, _>(&self.opt)?;
-        write_file(dir, &format!("{prefix}disc_opt.mpk"), &opt)?;
+    /// Writes the discriminator's whole trainable state into a checkpoint being staged: the
+    /// network as `disc.mpk`, its Adam state as `disc_opt.mpk` and its input statistics
+    /// (observations, and actions with
+    /// [`Discriminator::with_action_normalization`]) as `disc_norms.msgpack`, each under the
+    /// writer's prefix.
+    ///
+    /// # Errors
+    /// [`AlgoError::Io`] or [`AlgoError::Checkpoint`] when a file cannot be written.
+    pub fn save_state(&self, out: &StateWriter<'_>) -> Result<(), AlgoError> {
+        out.write_module("disc.mpk", &self.net)?;
+        out.write_optimizer::<B, Mlp<B>, _>("disc_opt.mpk", &self.opt)?;
         let norms = DiscNorms {
             obs: self.obs_norm.clone(),
             act: self.act_norm.clone(),
         };
-        write_file(dir, &format!("{prefix}{NORMS_FILE}"), &to_msgpack(&norms)?)?;
-        Ok(())
+        out.write_value(NORMS_FILE, &norms)
     }
 
-    /// Restores what [`Discriminator::save_files`] wrote, each file checked against its
-    /// checksum in `files`. A checkpoint written before the statistics had their own file
-    /// (SAM's format 4, GAIL's format 1) kept them in the learner's state file: the caller
-    /// passes them as `legacy`, used only when `files` lists no `{prefix}disc_norms.msgpack`.
+    /// Restores what [`Discriminator::save_state`] wrote, each file checked against its
+    /// checksum. (A checkpoint written before the statistics had their own file, SAM's format 4
+    /// and GAIL's format 1, kept them in the learner's state file: the learner hands them to the
+    /// reader under the current name.)
     ///
     /// # Errors
     ///
-    /// [`AlgoError::Checkpoint`] when a file is missing, damaged or unreadable, when the
-    /// statistics have other dimensions than this discriminator, or when neither the file
-    /// nor `legacy` holds them.
-    pub(crate) fn load_files(
+    /// [`AlgoError::Checkpoint`] when a file is missing, damaged or unreadable, or when the
+    /// statistics have other dimensions than this discriminator.
+    pub fn load_state(
         &mut self,
-        dir: &Path,
-        prefix: &str,
-        files: &[FileEntry],
-        legacy: Option<DiscNorms>,
+        input: &StateReader<'_>,
         device: &B::Device,
     ) -> Result<(), AlgoError> {
-        use crate::run::checkpoint::{
-            from_msgpack, module_from_bytes, optim_from_bytes, read_file,
-        };
-        let name = format!("{prefix}disc.mpk");
-        let bytes = read_file(dir, &name, files)?;
-        self.net = module_from_bytes(self.net.clone(), bytes, &dir.join(&name), device)?;
-        let name = format!("{prefix}disc_opt.mpk");
-        let bytes = read_file(dir, &name, files)?;
+        self.net = input.read_module("disc.mpk", self.net.clone(), device)?;
         self.opt =
-            optim_from_bytes::<B, Mlp<B>, _>(self.opt.clone(), bytes, &dir.join(&name), device)?;
-        let name = format!("{prefix}{NORMS_FILE}");
-        let path = dir.join(&name);
-        let norms = if files.iter().any(|f| f.name == name) {
-            from_msgpack::<DiscNorms>(&read_file(dir, &name, files)?, &path)?
-        } else {
-            legacy.ok_or_else(|| AlgoError::Checkpoint {
+            input.read_optimizer::<B, Mlp<B>, _>("disc_opt.mpk", self.opt.clone(), device)?;
+        let path = input.path(NORMS_FILE);
+        if !input.contains(NORMS_FILE) {
+            return Err(AlgoError::Checkpoint {
                 path: path.display().to_string(),
                 detail: "the discriminator's input statistics are neither in this file nor \
                          in the learner's state file; the checkpoint is incomplete, resume \
                          from an earlier one or start the run again"
                     .into(),
-            })?
-        };
+            });
+        }
+        let norms: DiscNorms = input.read_value(NORMS_FILE)?;
         let dims = |n: &ObsNormalizer| n.stats.dim();
         let act_mismatch =
             matches!((&self.act_norm, &norms.act), (Some(a), Some(b)) if dims(a) != dims(b));
@@ -571,6 +579,21 @@ pub trait RewardLearner<B: AutodiffBackend>: Send {
     fn broadcast<G: AllReduce + ?Sized>(&mut self, group: &G) {
         let _ = group;
     }
+
+    /// Writes the reward's whole trainable state into a checkpoint being staged (parameters,
+    /// optimiser state, statistics: everything [`RewardLearner::train`] changes), so that a
+    /// resumed run continues bit for bit. A reward without state writes nothing. Called on the
+    /// first learner only (every learner holds the same values).
+    ///
+    /// # Errors
+    /// [`AlgoError::Io`] or [`AlgoError::Checkpoint`] from the writer.
+    fn save_state(&self, out: &StateWriter<'_>) -> Result<(), AlgoError>;
+
+    /// Restores what [`RewardLearner::save_state`] wrote (every learner reads it).
+    ///
+    /// # Errors
+    /// [`AlgoError::Checkpoint`] when a file is missing, damaged or does not fit.
+    fn load_state(&mut self, input: &StateReader<'_>, device: &B::Device) -> Result<(), AlgoError>;
 }
 
 impl<B: AutodiffBackend> RewardLearner<B> for Discriminator<B> {
@@ -596,7 +619,15 @@ impl<B: AutodiffBackend> RewardLearner<B> for Discriminator<B> {
     }
 
     fn broadcast<G: AllReduce + ?Sized>(&mut self, group: &G) {
-        self.net = crate::parallel::broadcast_module(group, self.net.clone());
+        self.net = crate::optim::broadcast_module(group, self.net.clone());
+    }
+
+    fn save_state(&self, out: &StateWriter<'_>) -> Result<(), AlgoError> {
+        Discriminator::save_state(self, out)
+    }
+
+    fn load_state(&mut self, input: &StateReader<'_>, device: &B::Device) -> Result<(), AlgoError> {
+        Discriminator::load_state(self, input, device)
     }
 }
 
@@ -638,6 +669,19 @@ where
         _device: &B::Device,
     ) -> Result<DiscStats, AlgoError> {
         Ok(DiscStats::default())
+    }
+
+    /// Nothing to save: the model never changes.
+    fn save_state(&self, _out: &StateWriter<'_>) -> Result<(), AlgoError> {
+        Ok(())
+    }
+
+    fn load_state(
+        &mut self,
+        _input: &StateReader<'_>,
+        _device: &B::Device,
+    ) -> Result<(), AlgoError> {
+        Ok(())
     }
 }
 
@@ -716,11 +760,43 @@ impl<B: AutodiffBackend> RewardLearner<B> for StandardReward<B> {
         }
     }
 
+    fn save_state(&self, out: &StateWriter<'_>) -> Result<(), AlgoError> {
+        match self {
+            Self::Discriminator(d) => d.save_state(out),
+            Self::Environment => Ok(()),
+        }
+    }
+
+    fn load_state(&mut self, input: &StateReader<'_>, device: &B::Device) -> Result<(), AlgoError> {
+        match self {
+            Self::Discriminator(d) => d.load_state(input, device),
+            Self::Environment => Ok(()),
+        }
+    }
+
     fn broadcast<G: AllReduce + ?Sized>(&mut self, group: &G) {
         if let Self::Discriminator(d) = self {
             RewardLearner::<B>::broadcast(d.as_mut(), group);
         }
     }
+}
+
+/// The reward `model` gives the absorbing transition `(s_a, 0, s_a)` of an `obs_dim`-dimensional
+/// task with `act_dim` actions (environment reward 0): the `r_a` of the absorbing state's value
+/// `r_a / (1 - gamma)`, which SAM's targets and GAIL's bootstrap use.
+pub(crate) fn absorbing_reward<B, M>(
+    model: &M,
+    obs_dim: usize,
+    act_dim: usize,
+    device: &B::Device,
+) -> Result<f32, AlgoError>
+where
+    B: burn::tensor::backend::Backend,
+    M: RewardModel<B> + Sync + ?Sized,
+{
+    let s_a = crate::absorbing::absorbing_state(obs_dim);
+    let zero = vec![0.0; act_dim];
+    Ok(score_rows(model, (&s_a, &zero, &s_a), &[0.0], device)?[0])
 }
 
 /// Rows per forward when [`score_rows`] splits a large batch: big enough that burn's per-op
@@ -957,6 +1033,42 @@ pub(crate) fn assert_disc_regularisers_are_checked(
     assert_eq!((default.entropy_coef, default.input_noise), (0.0, 0.0));
 }
 
+/// Rewrites the checkpoint `dir` as the older `format` that kept the discriminator's statistics
+/// in the learner's state files: for each `(state_file, prefix)` the statistics are moved from
+/// `{prefix}disc_norms.msgpack` into the state by `put` and `meta.json` is rewritten (tests of
+/// the migrations).
+#[cfg(test)]
+pub(crate) fn downgrade_disc_norms<T: Serialize + serde::de::DeserializeOwned>(
+    dir: &std::path::Path,
+    files: &[(&str, &str)],
+    format: u32,
+    put: impl Fn(&mut T, DiscNorms),
+) {
+    use crate::records::{FileEntry, from_msgpack, read_file, to_msgpack, write_file};
+    let meta_path = dir.join("meta.json");
+    let mut meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&meta_path).unwrap()).unwrap();
+    let mut entries: Vec<FileEntry> = serde_json::from_value(meta["files"].clone()).unwrap();
+    for (state_file, prefix) in files {
+        let norms_file = format!("{prefix}{}", NORMS_FILE);
+        let norms = from_msgpack(&read_file(dir, &norms_file, &entries).unwrap(), dir).unwrap();
+        let mut state: T =
+            from_msgpack(&read_file(dir, state_file, &entries).unwrap(), dir).unwrap();
+        put(&mut state, norms);
+        let entry = write_file(dir, state_file, &to_msgpack(&state).unwrap()).unwrap();
+        std::fs::remove_file(dir.join(&norms_file)).unwrap();
+        entries.retain(|e| e.name != norms_file);
+        for e in &mut entries {
+            if e.name == *state_file {
+                *e = entry.clone();
+            }
+        }
+    }
+    meta["format"] = format.into();
+    meta["files"] = serde_json::to_value(&entries).unwrap();
+    std::fs::write(&meta_path, serde_json::to_string_pretty(&meta).unwrap()).unwrap();
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -984,7 +1096,7 @@ mod tests {
     /// with neither, or with statistics of other dimensions, loading fails with a message.
     #[test]
     fn checkpoint_files_restore_the_statistics_or_fall_back_to_the_state_files() {
-        use crate::run::checkpoint::{FileEntry, fnv1a};
+        use crate::records::{FileEntry, fnv1a};
         let dev = Default::default();
         let dir = std::env::temp_dir().join(format!("sam-disc-files-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
@@ -1007,7 +1119,7 @@ mod tests {
             .as_mut()
             .unwrap()
             .update(&[0.25, -0.5, 0.75, 1.0]);
-        d.save_files(&dir, "x-").unwrap();
+        d.save_state(&StateWriter::new(&dir, "x-")).unwrap();
         let entry = |name: &str| {
             let bytes = std::fs::read(dir.join(name)).unwrap();
             FileEntry {
@@ -1021,7 +1133,11 @@ mod tests {
             .map(|n| entry(n))
             .collect();
         let mut e = make();
-        e.load_files(&dir, "x-", &all, None, &dev).unwrap();
+        e.load_state(
+            &DiscNorms::migrate(None, StateReader::new(&dir, "x-", &all)).unwrap(),
+            &dev,
+        )
+        .unwrap();
         assert_eq!(e.obs_norm, d.obs_norm);
         assert_eq!(e.act_norm, d.act_norm);
         assert_eq!(e.obs_norm.stats.count(), 2.0);
@@ -1033,17 +1149,29 @@ mod tests {
             act: None,
         };
         let mut e = make();
-        e.load_files(&dir, "x-", &all, Some(legacy()), &dev)
-            .unwrap();
+        e.load_state(
+            &DiscNorms::migrate(Some(legacy()), StateReader::new(&dir, "x-", &all)).unwrap(),
+            &dev,
+        )
+        .unwrap();
         assert_eq!(e.obs_norm, d.obs_norm);
         // An older checkpoint: no statistics file, the state file's statistics instead (no
         // action statistics in it: they start afresh).
         let old = &all[..2];
         let mut e = make();
-        e.load_files(&dir, "x-", old, Some(legacy()), &dev).unwrap();
+        e.load_state(
+            &DiscNorms::migrate(Some(legacy()), StateReader::new(&dir, "x-", old)).unwrap(),
+            &dev,
+        )
+        .unwrap();
         assert_eq!(e.obs_norm, other);
         assert_eq!(e.act_norm, Some(ObsNormalizer::new(2)));
-        let err = make().load_files(&dir, "x-", old, None, &dev).unwrap_err();
+        let err = make()
+            .load_state(
+                &DiscNorms::migrate(None, StateReader::new(&dir, "x-", old)).unwrap(),
+                &dev,
+            )
+            .unwrap_err();
         assert!(
             err.to_string().contains("neither in this file nor"),
             "{err}"
@@ -1053,7 +1181,10 @@ mod tests {
             act: None,
         };
         let err = make()
-            .load_files(&dir, "x-", old, Some(wide), &dev)
+            .load_state(
+                &DiscNorms::migrate(Some(wide), StateReader::new(&dir, "x-", old)).unwrap(),
+                &dev,
+            )
             .unwrap_err();
         assert!(
             err.to_string()

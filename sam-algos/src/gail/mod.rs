@@ -1,7 +1,8 @@
 //! GAIL (Ho & Ermon 2016) as the seed paper's baseline: an on-policy Gaussian policy optimised by
 //! TRPO or PPO on the reward of the same [`Discriminator`](crate::adversarial::Discriminator) SAM uses.
 //!
-//! Defaults are the seed's figure 2 and OpenAI baselines' GAIL (`sam-reference-defaults.md`);
+//! Defaults are the seed's figure 2 and OpenAI baselines' GAIL (the repository's
+//! `docs/DEFAULTS.md`);
 //! see [`GailConfig`]. Each iteration runs `g_steps` times "collect `rollout_steps` per worker,
 //! update the policy, fit the value function", then `d_steps` passes of discriminator minibatch
 //! updates over the last rollout.
@@ -19,5 +20,7 @@ pub mod trpo;
 pub mod worker;
 
 pub use config::{GailConfig, LrSchedule, PolicyOptimizer};
-pub use run::{GailReport, resume_gail, train_gail};
+pub use run::{
+    GailPartsContext, GailReport, resume_gail, resume_gail_with, train_gail, train_gail_with,
+};
 pub use worker::{GailParts, GailRollout, GailStats, GailValue, GailWorker, SampledAction};

@@ -1,7 +1,8 @@
 //! Running GAIL: worker threads, rollouts with GAE, evaluation, run directory.
 
 use crate::AlgoError;
-use crate::gail::{GailConfig, GailWorker};
+use crate::adversarial::RewardLearner;
+use crate::gail::{GailConfig, GailParts, GailValue, GailWorker};
 use crate::parallel::AllReduce;
 use crate::run::Progress;
 use crate::run::checkpoint::RunConfig;
@@ -44,7 +45,7 @@ where
     let run = crate::run::checkpoint::open_everywhere(run_dir, || {
         crate::run::checkpoint::open_new(&make_env, demos, cfg, run_dir)
     })?;
-    launch::<B, F>(make_env, &run, run_dir, device, progress)
+    launch::<B, F, _>(&PaperParts, make_env, &run, run_dir, device, progress)
 }
 
 /// Continues a GAIL run from the newest intact checkpoint in `run_dir/checkpoints` (written
@@ -77,12 +78,147 @@ where
     let run = crate::run::checkpoint::open_everywhere(run_dir, || {
         crate::run::checkpoint::open_latest(&make_env, demos, run_dir, interactions)
     })?;
-    launch::<B, F>(make_env, &run, run_dir, device, progress)
+    launch::<B, F, _>(&PaperParts, make_env, &run, run_dir, device, progress)
+}
+
+/// What a parts function of [`train_gail_with`] builds one worker's pieces from.
+pub type GailPartsContext<'a, B> = crate::run::PartsContext<'a, B, GailConfig>;
+
+impl<B: AutodiffBackend> crate::run::PartsContext<'_, B, GailConfig> {
+    /// The paper's pieces for this context ([`GailParts::new`]: the Gaussian policy, the value
+    /// network and the reward `reward_source` names, from the config's seed).
+    pub fn paper_parts(
+        &self,
+    ) -> GailParts<B, crate::nn::ValueNet<B>, crate::adversarial::StandardReward<B>> {
+        GailParts::new(self.cfg, self.obs_dim, self.action_space, self.device)
+    }
+}
+
+/// [`train_gail`] with a value function and a reward of one's own: `parts` builds each worker's
+/// [`GailParts`] (the policy stays the `GaussianPolicy`, whose parameterisation TRPO's
+/// Fisher-vector products work on; [`crate::run::PartsContext::paper_parts`] gives the paper's
+/// pieces), and the run layer does the rest as for the paper's pieces: run directory and lock,
+/// logs, TensorBoard, evaluations, best and final policies, checkpoints with bit-exact resume
+/// ([`resume_gail_with`]) and MPI. `parts` is called once per worker and again on resume, and
+/// must build the same initial values every time (initialise from `ctx.cfg.seed`; the workers
+/// take worker 0's parameters after it). The reward is checkpointed by its
+/// [`RewardLearner::save_state`], the value function and its Adam state as burn records.
+///
+/// # Errors
+/// As [`train_gail`], and whatever `parts` returns.
+pub fn train_gail_with<B, F, P, V, R>(
+    parts: P,
+    make_env: F,
+    demos: Option<&Demonstrations>,
+    cfg: GailConfig,
+    run_dir: &Path,
+    device: &B::Device,
+    progress: &(dyn Fn(&Progress) + Sync),
+) -> Result<GailReport, AlgoError>
+where
+    B: AutodiffBackend,
+    F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
+    P: Fn(&GailPartsContext<'_, B>) -> Result<GailParts<B, V, R>, AlgoError> + Sync,
+    V: GailValue<B>,
+    R: RewardLearner<B>,
+{
+    let run = crate::run::checkpoint::open_everywhere(run_dir, || {
+        crate::run::checkpoint::open_new(&make_env, demos, cfg, run_dir)
+    })?;
+    launch::<B, F, _>(&UserParts(parts), make_env, &run, run_dir, device, progress)
+}
+
+/// [`resume_gail`] for a run of [`train_gail_with`]; `parts` must be the function the run was
+/// started with.
+///
+/// # Errors
+/// As [`resume_gail`], and whatever `parts` returns.
+pub fn resume_gail_with<B, F, P, V, R>(
+    parts: P,
+    make_env: F,
+    demos: Option<&Demonstrations>,
+    run_dir: &Path,
+    interactions: Option<usize>,
+    device: &B::Device,
+    progress: &(dyn Fn(&Progress) + Sync),
+) -> Result<GailReport, AlgoError>
+where
+    B: AutodiffBackend,
+    F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
+    P: Fn(&GailPartsContext<'_, B>) -> Result<GailParts<B, V, R>, AlgoError> + Sync,
+    V: GailValue<B>,
+    R: RewardLearner<B>,
+{
+    let run = crate::run::checkpoint::open_everywhere(run_dir, || {
+        crate::run::checkpoint::open_latest(&make_env, demos, run_dir, interactions)
+    })?;
+    launch::<B, F, _>(&UserParts(parts), make_env, &run, run_dir, device, progress)
+}
+
+/// How a run builds each worker: the paper's pieces or a user's.
+trait StartWorker<B: AutodiffBackend>: Sync {
+    fn start<G: AllReduce>(
+        &self,
+        group: G,
+        env: Box<dyn Env>,
+        eval_env: Option<Box<dyn Env>>,
+        ctx: &Ctx<'_>,
+        device: &B::Device,
+    ) -> Result<Option<GailReport>, AlgoError>;
+}
+
+/// The paper's pieces ([`GailParts::new`]).
+struct PaperParts;
+
+impl<B: AutodiffBackend> StartWorker<B> for PaperParts {
+    fn start<G: AllReduce>(
+        &self,
+        group: G,
+        env: Box<dyn Env>,
+        eval_env: Option<Box<dyn Env>>,
+        ctx: &Ctx<'_>,
+        device: &B::Device,
+    ) -> Result<Option<GailReport>, AlgoError> {
+        let run = ctx.run;
+        let parts = GailParts::<B, _, _>::new(&run.cfg, run.meta.obs_dim, &run.space, device);
+        start_worker(parts, group, env, eval_env, ctx, device)
+    }
+}
+
+/// A user's parts function.
+struct UserParts<P>(P);
+
+impl<B, P, V, R> StartWorker<B> for UserParts<P>
+where
+    B: AutodiffBackend,
+    P: Fn(&GailPartsContext<'_, B>) -> Result<GailParts<B, V, R>, AlgoError> + Sync,
+    V: GailValue<B>,
+    R: RewardLearner<B>,
+{
+    fn start<G: AllReduce>(
+        &self,
+        group: G,
+        env: Box<dyn Env>,
+        eval_env: Option<Box<dyn Env>>,
+        ctx: &Ctx<'_>,
+        device: &B::Device,
+    ) -> Result<Option<GailReport>, AlgoError> {
+        let run = ctx.run;
+        let pc = GailPartsContext {
+            obs_dim: run.meta.obs_dim,
+            action_space: &run.space,
+            cfg: &run.cfg,
+            device,
+        };
+        let parts = (self.0)(&pc)?;
+        start_worker(parts, group, env, eval_env, ctx, device)
+    }
 }
 
 type Run = crate::run::checkpoint::Opened<GailConfig>;
 
-fn launch<B, F>(
+fn launch<B, F, S>(
+    start: &S,
     make_env: F,
     run: &Run,
     run_dir: &Path,
@@ -92,6 +228,7 @@ fn launch<B, F>(
 where
     B: AutodiffBackend,
     F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
+    S: StartWorker<B>,
 {
     let cfg = &run.cfg;
     let expert = run.expert.as_ref().map(|d| d.flat_obs_actions());
@@ -114,7 +251,7 @@ where
         let report =
             crate::run::run_process(group, 1, 1, make_env, |g, mut envs, eval| {
                 match envs.pop() {
-                    Some(env) => start_worker::<B, _>(g, env, eval, &ctx, device),
+                    Some(env) => start.start(g, env, eval, &ctx, device),
                     None => Ok(None),
                 }
             })?;
@@ -123,7 +260,7 @@ where
         );
     }
     crate::run::run_workers(cfg.workers, make_env, |group, env, eval| {
-        start_worker::<B, _>(group, env, eval, &ctx, device)
+        start.start(group, env, eval, &ctx, device)
     })
 }
 
@@ -135,16 +272,24 @@ struct Ctx<'a> {
     progress: &'a (dyn Fn(&Progress) + Sync),
 }
 
-/// Builds worker `group.rank()` (networks from the seed, then rank 0's) and runs it.
-fn start_worker<B: AutodiffBackend, G: AllReduce>(
+/// Builds worker `group.rank()` of `parts` (which take rank 0's parameters) and runs it.
+fn start_worker<B, G, V, R>(
+    parts: GailParts<B, V, R>,
     group: G,
     mut env: Box<dyn Env>,
     eval_env: Option<Box<dyn Env>>,
     ctx: &Ctx<'_>,
     device: &B::Device,
-) -> Result<Option<GailReport>, AlgoError> {
+) -> Result<Option<GailReport>, AlgoError>
+where
+    B: AutodiffBackend,
+    G: AllReduce,
+    V: GailValue<B>,
+    R: RewardLearner<B>,
+{
     let run = ctx.run;
-    let mut worker = GailWorker::<B, G>::new(
+    let mut worker = GailWorker::with_parts(
+        parts,
         run.cfg.clone(),
         run.meta.obs_dim,
         &run.space,
@@ -170,14 +315,20 @@ pub const METRICS_HEADER: &str = "iteration,g_step,interactions,wall_seconds,sur
     step_info,clip_fraction,value_loss,entropy,policy_std,reward_mean,env_reward_mean,disc_loss,\
     grad_penalty,d_expert,d_policy,acc_expert,acc_policy,env_steps_per_second";
 
-fn run_worker<B: AutodiffBackend, G: AllReduce>(
-    worker: &mut GailWorker<B, G>,
+fn run_worker<B, G, V, R>(
+    worker: &mut GailWorker<B, G, V, R>,
     env: &mut dyn Env,
     mut eval_env: Option<Box<dyn Env>>,
     run: &Run,
     run_dir: &Path,
     progress: &(dyn Fn(&Progress) + Sync),
-) -> Result<Option<GailReport>, AlgoError> {
+) -> Result<Option<GailReport>, AlgoError>
+where
+    B: AutodiffBackend,
+    G: AllReduce,
+    V: GailValue<B>,
+    R: RewardLearner<B>,
+{
     let cfg = &run.cfg;
     let iterations = cfg.iterations();
     let (mut log, restored) = RunLog::open(

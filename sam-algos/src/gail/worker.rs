@@ -248,8 +248,8 @@ where
         cfg.validate()?;
         // Every worker starts from rank 0's parameters.
         let mut parts = parts;
-        parts.policy = crate::parallel::broadcast_module(&group, parts.policy);
-        parts.value = crate::parallel::broadcast_module(&group, parts.value);
+        parts.policy = crate::optim::broadcast_module(&group, parts.policy);
+        parts.value = crate::optim::broadcast_module(&group, parts.value);
         parts.reward.broadcast(&group);
         let act_dim = space.dim();
         let (expert_obs, expert_act) = expert.unwrap_or_default();
@@ -439,7 +439,7 @@ where
     /// The absorbing state's value `r(s_a, 0) / (1 - gamma)` under the current reward
     /// (`absorbing_states`).
     fn absorbing_value(&self) -> Result<f32, AlgoError> {
-        let r = crate::absorbing::absorbing_reward(
+        let r = crate::adversarial::absorbing_reward(
             &self.reward.scorer(),
             self.obs_dim,
             self.space.dim(),
@@ -888,7 +888,13 @@ where
 }
 
 /// The run loop's view (checkpoints, saved policies) of a worker with the paper's pieces.
-impl<B: AutodiffBackend, G: AllReduce> crate::run::RunWorker for GailWorker<B, G> {
+impl<B, G, V, R> crate::run::RunWorker for GailWorker<B, G, V, R>
+where
+    B: AutodiffBackend,
+    G: AllReduce,
+    V: GailValue<B>,
+    R: RewardLearner<B>,
+{
     type Group = G;
 
     fn save_policy(&self, run_dir: &std::path::Path, suffix: &str) -> Result<(), AlgoError> {
@@ -943,12 +949,11 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run::RunWorker for GailWorker<B, G
         write_file(
             dir,
             &format!("w{r}-value_opt.mpk"),
-            &optim_bytes::<B, ValueNet<B>, _>(&self.v_opt)?,
+            &optim_bytes::<B, V, _>(&self.v_opt)?,
         )?;
-        if let Some(d) = self.reward.discriminator() {
-            d.save_files(dir, &format!("w{r}-"))?;
-        }
-        Ok(())
+        let prefix = format!("w{r}-");
+        self.reward
+            .save_state(&crate::records::StateWriter::new(dir, &prefix))
     }
 
     /// Restores a state written by `save_state`, checking every file's checksum.
@@ -986,16 +991,17 @@ impl<B: AutodiffBackend, G: AllReduce> crate::run::RunWorker for GailWorker<B, G
         let (b, p) = file("policy_opt.mpk")?;
         self.pi_opt = optim_from_bytes::<B, GaussianPolicy<B>, _>(self.pi_opt.clone(), b, &p, &d)?;
         let (b, p) = file("value_opt.mpk")?;
-        self.v_opt = optim_from_bytes::<B, ValueNet<B>, _>(self.v_opt.clone(), b, &p, &d)?;
-        if let Some(disc) = self.reward.discriminator_mut() {
-            let legacy = state
-                .disc_obs_norm
-                .map(|obs| crate::adversarial::DiscNorms {
-                    obs,
-                    act: state.disc_act_norm,
-                });
-            disc.load_files(dir, &format!("w{r}-"), files, legacy, &d)?;
-        }
+        self.v_opt = optim_from_bytes::<B, V, _>(self.v_opt.clone(), b, &p, &d)?;
+        let legacy = state
+            .disc_obs_norm
+            .map(|obs| crate::adversarial::DiscNorms {
+                obs,
+                act: state.disc_act_norm,
+            });
+        let prefix = format!("w{r}-");
+        let input = crate::records::StateReader::new(dir, &prefix, files);
+        let input = crate::adversarial::DiscNorms::migrate(legacy, input)?;
+        self.reward.load_state(&input, &d)?;
         self.acting = self.policy.valid();
         self.value_acting = self.value.valid();
         self.obs_norm = state.obs_norm;
@@ -1082,7 +1088,7 @@ mod tests {
         }
         let ck = b.join("checkpoints");
         std::fs::remove_dir_all(ck.join("iter-000000004")).unwrap();
-        crate::run::checkpoint::downgrade_disc_norms(
+        crate::adversarial::downgrade_disc_norms(
             &ck.join("iter-000000002"),
             &[("w0-state.msgpack", "w0-"), ("w1-state.msgpack", "w1-")],
             1,

@@ -274,6 +274,74 @@ pub struct ActorSpec {
     pub layer_norm: bool,
 }
 
+/// How a run writes an actor as the run's policy: the final one (`actor.*`) and the best
+/// evaluated one (`actor_best.*`) of `sam::train_sam_with`. [`DeterministicActor`] writes
+/// `<stem>.mpk` and the [`ActorSpec`] that [`load_actor`] and `TrainedPolicy` read back; an actor
+/// of one's own can write its record with [`save_module`] (and is loaded back into the same
+/// module type with [`load_module`]).
+pub trait SavePolicy {
+    /// Writes the policy as files named `stem` with extensions, atomically (temporary names,
+    /// then renames). `absorbing` says whether the policy takes DAC's absorbing-state indicator
+    /// after the task's observation ([`crate::absorbing`]).
+    ///
+    /// # Errors
+    /// [`AlgoError::Io`] when a file cannot be written.
+    fn save_policy(&self, stem: &Path, absorbing: bool) -> Result<(), AlgoError>;
+}
+
+impl<B: Backend> SavePolicy for DeterministicActor<B> {
+    /// `<stem>.mpk` and `<stem>.json` ([`save_actor`]) with the spec read off the network.
+    fn save_policy(&self, stem: &Path, absorbing: bool) -> Result<(), AlgoError> {
+        let bounds = |sign: f32| -> Vec<f32> {
+            self.mid
+                .iter()
+                .zip(&self.half_range)
+                .map(|(m, h)| m + sign * h)
+                .collect()
+        };
+        let widths: Vec<usize> = self.net.layers.iter().map(|l| l.weight.dims()[1]).collect();
+        let inputs = self.net.layers.first().map_or(0, |l| l.weight.dims()[0]);
+        let spec = ActorSpec {
+            obs_dim: inputs - usize::from(absorbing),
+            absorbing,
+            action_low: bounds(-1.0),
+            action_high: bounds(1.0),
+            hidden: widths[..widths.len().saturating_sub(1)].to_vec(),
+            activation: self.net.activation,
+            layer_norm: !self.net.norms.is_empty(),
+        };
+        save_actor(self, stem, &spec)
+    }
+}
+
+/// Writes any burn module's parameters as `<stem>.mpk` (burn's named MessagePack record, full
+/// precision), atomically: what an actor of one's own can do in [`SavePolicy::save_policy`].
+///
+/// # Errors
+/// [`AlgoError::Io`] when the file cannot be written.
+pub fn save_module<B: Backend, M: burn::module::Module<B>>(
+    module: &M,
+    stem: &Path,
+) -> Result<(), AlgoError> {
+    crate::files::save_record(module, stem)
+}
+
+/// Loads `<stem>.mpk` written by [`save_module`] into a module of the architecture of `module`
+/// (checked: every parameter must be there with its shape).
+///
+/// # Errors
+/// [`AlgoError::Io`] for a missing or unreadable file, [`AlgoError::Checkpoint`] when the record
+/// does not fit `module`.
+pub fn load_module<B: Backend, M: burn::module::Module<B>>(
+    module: M,
+    stem: &Path,
+    device: &B::Device,
+) -> Result<M, AlgoError> {
+    let mpk = stem.with_extension("mpk");
+    let bytes = crate::files::read_bytes_bounded(&mpk, crate::files::MAX_RECORD_BYTES)?;
+    super::module_from_bytes(module, bytes, &mpk, device)
+}
+
 /// Saves an actor as `<stem>.mpk` + `<stem>.json`, atomically (temporary names, then renames).
 ///
 /// # Errors

@@ -120,7 +120,8 @@ fn check_loaded<B: burn::tensor::backend::Backend, M: burn::module::Module<B>>(
 
 pub(crate) use actor_critic::gather_rows;
 pub use actor_critic::{
-    ActorSpec, DeterministicActor, QNetwork, TwinQ, load_actor, save_actor, tensor2, values,
+    ActorSpec, DeterministicActor, QNetwork, SavePolicy, TwinQ, load_actor, load_module,
+    save_actor, save_module, tensor2, values,
 };
 pub use gaussian::{GaussianPolicy, PolicySpec, ValueNet, load_policy, save_policy};
 pub use mlp::{Activation, Init, LAYER_NORM_EPS, Mlp, MlpConfig, MlpPoint, MlpTrace, perturb_mlp};

@@ -30,22 +30,6 @@ pub trait AllReduce: Send {
     }
 }
 
-/// `module` with rank 0's parameter values ([`AllReduce::broadcast`]); unchanged in a group of
-/// one.
-pub fn broadcast_module<B, M, G>(group: &G, module: M) -> M
-where
-    B: burn::tensor::backend::Backend,
-    M: burn::module::Module<B>,
-    G: AllReduce + ?Sized,
-{
-    if group.size() <= 1 {
-        return module;
-    }
-    let mut flat = crate::optim::flat_params(&module);
-    group.broadcast(&mut flat);
-    crate::optim::set_flat_params(module, &flat)
-}
-
 /// The trivial group of one worker.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Single;

@@ -1,5 +1,5 @@
-//! Checkpoint plumbing: module and optimiser records as bytes, generator states, checksummed
-//! files, and the `checkpoints/` directory of a run (atomic commits, pruning, discovery).
+//! The `checkpoints/` directory of a run (atomic commits, pruning, discovery), opening and
+//! resuming runs; the bytes of each file come from [`crate::records`].
 //!
 //! A checkpoint is a directory `checkpoints/iter-<N>/` holding one set of files per worker and
 //! a `meta.json` that lists every file with its length and FNV-1a 64 checksum. It is written
@@ -10,174 +10,15 @@
 use crate::AlgoError;
 use crate::files::{io_err, write_atomic};
 use crate::parallel::AllReduce;
-use burn::module::Module;
-use burn::optim::Optimizer;
-use burn::record::{FullPrecisionSettings, NamedMpkBytesRecorder, Recorder};
-use burn::tensor::backend::{AutodiffBackend, Backend};
-use rand_chacha::ChaCha12Rng;
 use sam_core::{Env, EnvSnapshot};
 use sam_data::Demonstrations;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-type Rec = NamedMpkBytesRecorder<FullPrecisionSettings>;
-
-fn ckpt_err(path: &Path, detail: impl std::fmt::Display) -> AlgoError {
-    AlgoError::Checkpoint {
-        path: path.display().to_string(),
-        detail: detail.to_string(),
-    }
-}
-
-/// A module's parameters as bytes (burn's named MessagePack record, full precision).
-pub(crate) fn module_bytes<B: Backend, M: Module<B>>(m: &M) -> Result<Vec<u8>, AlgoError> {
-    Rec::default()
-        .record(m.clone().into_record(), ())
-        .map_err(|e| ckpt_err(Path::new("<module>"), e))
-}
-
-pub(crate) use crate::nn::module_from_bytes;
-
-/// An optimiser's state (Adam moments and step counts) as bytes.
-pub(crate) fn optim_bytes<B, M, O>(o: &O) -> Result<Vec<u8>, AlgoError>
-where
-    B: AutodiffBackend,
-    M: burn::module::AutodiffModule<B>,
-    O: Optimizer<M, B>,
-{
-    Recorder::<B>::record(&Rec::default(), o.to_record(), ())
-        .map_err(|e| ckpt_err(Path::new("<optimizer>"), e))
-}
-
-/// Loads bytes from [`optim_bytes`] into an optimiser.
-pub(crate) fn optim_from_bytes<B, M, O>(
-    o: O,
-    bytes: Vec<u8>,
-    what: &Path,
-    device: &B::Device,
-) -> Result<O, AlgoError>
-where
-    B: AutodiffBackend,
-    M: burn::module::AutodiffModule<B>,
-    O: Optimizer<M, B>,
-{
-    crate::nn::check_record(what, &bytes)?;
-    crate::nn::decode_record(what, || {
-        let record: O::Record =
-            Recorder::<B>::load(&Rec::default(), bytes, device).map_err(|e| ckpt_err(what, e))?;
-        Ok(o.load_record(record))
-    })
-}
-
-/// The exact position of a ChaCha generator (seed, stream, word position).
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-pub(crate) struct RngState {
-    seed: [u8; 32],
-    stream: u64,
-    word_hi: u64,
-    word_lo: u64,
-}
-
-impl RngState {
-    pub(crate) fn of(rng: &ChaCha12Rng) -> Self {
-        let w = rng.get_word_pos();
-        Self {
-            seed: rng.get_seed(),
-            stream: rng.get_stream(),
-            word_hi: (w >> 64) as u64,
-            word_lo: w as u64,
-        }
-    }
-
-    pub(crate) fn restore(&self) -> ChaCha12Rng {
-        use rand::SeedableRng;
-        let mut rng = ChaCha12Rng::from_seed(self.seed);
-        rng.set_stream(self.stream);
-        rng.set_word_pos((u128::from(self.word_hi) << 64) | u128::from(self.word_lo));
-        rng
-    }
-}
-
-/// FNV-1a 64 of `bytes` (detects damaged files; not a cryptographic hash).
-pub(crate) fn fnv1a(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in bytes {
-        h ^= u64::from(*b);
-        h = h.wrapping_mul(0x0100_0000_01b3);
-    }
-    h
-}
-
-/// One file of a checkpoint, as listed in `meta.json`.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-pub(crate) struct FileEntry {
-    pub name: String,
-    pub bytes: u64,
-    pub fnv1a: u64,
-}
-
-/// Writes `bytes` as `dir/name` (synced; fault points `sam::checkpoint` and `sam::write`) and
-/// returns its entry.
-pub(crate) fn write_file(dir: &Path, name: &str, bytes: &[u8]) -> Result<FileEntry, AlgoError> {
-    let p = dir.join(name);
-    crate::files::fault("sam::checkpoint").map_err(|e| io_err(&p, e))?;
-    crate::files::write_synced(&p, bytes)?;
-    Ok(FileEntry {
-        name: name.to_string(),
-        bytes: bytes.len() as u64,
-        fnv1a: fnv1a(bytes),
-    })
-}
-
-/// Reads `dir/name` and checks it against its entry in `files`.
-pub(crate) fn read_file(dir: &Path, name: &str, files: &[FileEntry]) -> Result<Vec<u8>, AlgoError> {
-    let p = dir.join(name);
-    let entry = files
-        .iter()
-        .find(|f| f.name == name)
-        .ok_or_else(|| ckpt_err(&p, "not listed in meta.json"))?;
-    // The size is checked before reading: a damaged file is never read whole into memory.
-    let len = std::fs::metadata(&p).map_err(|e| io_err(&p, e))?.len();
-    if len != entry.bytes {
-        return Err(ckpt_err(
-            &p,
-            format!(
-                "damaged: {len} bytes, meta.json says {} (the file changed after it was \
-                 written)",
-                entry.bytes
-            ),
-        ));
-    }
-    let bytes = std::fs::read(&p).map_err(|e| io_err(&p, e))?;
-    let sum = fnv1a(&bytes);
-    if bytes.len() as u64 != entry.bytes || sum != entry.fnv1a {
-        return Err(ckpt_err(
-            &p,
-            format!(
-                "damaged: {} bytes with checksum {sum:016x}, meta.json says {} bytes / {:016x} \
-                 (the file changed after it was written)",
-                bytes.len(),
-                entry.bytes,
-                entry.fnv1a
-            ),
-        ));
-    }
-    Ok(bytes)
-}
-
-/// MessagePack encoding of serde state.
-pub(crate) fn to_msgpack<T: Serialize>(v: &T) -> Result<Vec<u8>, AlgoError> {
-    rmp_serde::to_vec(v).map_err(|e| ckpt_err(Path::new("<state>"), e))
-}
-
-/// MessagePack decoding of serde state.
-pub(crate) fn from_msgpack<T: serde::de::DeserializeOwned>(
-    bytes: &[u8],
-    what: &Path,
-) -> Result<T, AlgoError> {
-    crate::msgpack_check::check(bytes).map_err(|e| ckpt_err(what, e))?;
-    rmp_serde::from_slice(bytes).map_err(|e| ckpt_err(what, e))
-}
+pub(crate) use crate::records::{
+    FileEntry, RngState, ckpt_err, fnv1a, from_msgpack, module_bytes, module_from_bytes,
+    optim_bytes, optim_from_bytes, read_file, to_msgpack, write_file,
+};
 
 /// The `checkpoints/` directory of a run.
 #[derive(Debug, Clone)]
@@ -882,7 +723,7 @@ where
         truncate_csv(&run_dir.join("eval.csv"), |f| {
             col(f, 1).is_some_and(|v| v <= n)
         })?;
-        let online = run_dir.join(crate::run::log::ONLINE_EVAL_CSV);
+        let online = run_dir.join(ONLINE_EVAL_CSV);
         if online.exists() {
             truncate_csv(&online, |f| col(f, 1).is_some_and(|v| v <= n))?;
         }
@@ -921,6 +762,9 @@ fn save_config<C: RunConfig>(run_dir: &Path, cfg: &C) -> Result<(), AlgoError> {
 
 /// The files of a finished run's final policy (`actor` for SAM, `policy` for GAIL), which say
 /// that the run reached its budget.
+/// The online actor's evaluations beside `eval.csv` (runs that evaluate an average of the actor).
+pub(crate) const ONLINE_EVAL_CSV: &str = "eval_online.csv";
+
 const FINAL_POLICY_FILES: [&str; 5] = [
     "actor.mpk",
     "actor.json",
@@ -1120,7 +964,7 @@ where
         *cfg.interactions_mut() = n;
     }
     if crate::parallel::process_rank() == 0 {
-        for f in ["metrics.csv", "eval.csv", crate::run::log::ONLINE_EVAL_CSV] {
+        for f in ["metrics.csv", "eval.csv", ONLINE_EVAL_CSV] {
             match std::fs::remove_file(run_dir.join(f)) {
                 Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
                     return Err(io_err(&run_dir.join(f), e));
@@ -1149,37 +993,6 @@ pub fn latest_checkpoint(run_dir: &Path) -> Result<Option<usize>, AlgoError> {
 /// discriminator's statistics file wrote it. For each `(state file, prefix)`, the statistics
 /// of `{prefix}disc_norms.msgpack` go into the state file (`T`) through `put`, the statistics
 /// file is removed, and `meta.json` lists the changed files under format `format`.
-#[cfg(test)]
-pub(crate) fn downgrade_disc_norms<T: Serialize + serde::de::DeserializeOwned>(
-    dir: &Path,
-    files: &[(&str, &str)],
-    format: u32,
-    put: impl Fn(&mut T, crate::adversarial::DiscNorms),
-) {
-    let meta_path = dir.join("meta.json");
-    let mut meta: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&meta_path).unwrap()).unwrap();
-    let mut entries: Vec<FileEntry> = serde_json::from_value(meta["files"].clone()).unwrap();
-    for (state_file, prefix) in files {
-        let norms_file = format!("{prefix}{}", crate::adversarial::NORMS_FILE);
-        let norms = from_msgpack(&read_file(dir, &norms_file, &entries).unwrap(), dir).unwrap();
-        let mut state: T =
-            from_msgpack(&read_file(dir, state_file, &entries).unwrap(), dir).unwrap();
-        put(&mut state, norms);
-        let entry = write_file(dir, state_file, &to_msgpack(&state).unwrap()).unwrap();
-        std::fs::remove_file(dir.join(&norms_file)).unwrap();
-        entries.retain(|e| e.name != norms_file);
-        for e in &mut entries {
-            if e.name == *state_file {
-                *e = entry.clone();
-            }
-        }
-    }
-    meta["format"] = format.into();
-    meta["files"] = serde_json::to_value(&entries).unwrap();
-    std::fs::write(&meta_path, serde_json::to_string_pretty(&meta).unwrap()).unwrap();
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

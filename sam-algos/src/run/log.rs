@@ -8,7 +8,7 @@ use super::checkpoint::Schedule;
 use crate::AlgoError;
 use crate::files::CsvLog;
 use crate::parallel::AllReduce;
-use crate::run::checkpoint::{FileEntry, Opened, RunConfig, RunMeta};
+use crate::run::checkpoint::{FileEntry, ONLINE_EVAL_CSV, Opened, RunConfig, RunMeta};
 use sam_core::Env;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -74,10 +74,6 @@ impl RunReport {
         }
     }
 }
-
-/// The file of the second policy's evaluations ([`RunWorker::evaluates_online`]), with
-/// `eval.csv`'s columns.
-pub(crate) const ONLINE_EVAL_CSV: &str = "eval_online.csv";
 
 /// A worker a run loop drives: its whole training state can be written into and read back from
 /// a checkpoint, and it acts without noise for evaluations.

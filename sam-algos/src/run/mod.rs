@@ -18,6 +18,7 @@ pub(crate) mod checkpoint;
 mod info;
 mod lock;
 mod log;
+mod parts;
 mod runner;
 pub mod tensorboard;
 mod trained;
@@ -28,6 +29,7 @@ pub(crate) use lock::RunLock;
 pub use lock::{LOCK_FILE, ensure_no_run, remove_run};
 pub use log::{Progress, RunReport};
 pub(crate) use log::{RunLog, RunWorker};
+pub use parts::PartsContext;
 pub use runner::evaluate;
 #[cfg(feature = "mpi")]
 pub(crate) use runner::run_process;

@@ -344,8 +344,8 @@ where
         cfg.validate()?;
         // Every learner thread or process starts from rank 0's parameters.
         let mut parts = parts;
-        parts.actor = crate::parallel::broadcast_module(&group, parts.actor);
-        parts.critic = crate::parallel::broadcast_module(&group, parts.critic);
+        parts.actor = crate::optim::broadcast_module(&group, parts.actor);
+        parts.critic = crate::optim::broadcast_module(&group, parts.critic);
         parts.reward.broadcast(&group);
         let act_dim = space.dim();
         let (expert_obs, expert_act) = match (expert, parts.reward.is_learned()) {
@@ -1344,7 +1344,7 @@ fn absorbing_bootstrap<Bi: burn::tensor::backend::Backend, S: RewardModel<Bi> + 
     if hits.is_empty() {
         return Ok(q);
     }
-    let r_a = crate::absorbing::absorbing_reward(scorer, obs_dim - 1, act_dim, device)?;
+    let r_a = crate::adversarial::absorbing_reward(scorer, obs_dim - 1, act_dim, device)?;
     let value = r_a * cfg.reward_scale / (1.0 - cfg.gamma);
     for i in hits {
         q[i] = value;

@@ -4,12 +4,13 @@
 //! `(s, a)` pairs (gradient penalty, one-sided label smoothing).
 //!
 //! - [`config`]: [`SamConfig`], every default the paper's (seed supplementary, figure 3) or
-//!   the original code's (`sam-reference-defaults.md`), and named [`SamPreset`]s.
+//!   the original code's (the repository's `docs/DEFAULTS.md`), and named [`SamPreset`]s.
 //! - [`collector`]: a worker's env, replay memory, noise and generator ([`Collector`]).
 //! - [`learner`]: the one set of networks, updated on all collectors' stacked sub-batches
 //!   ([`SamLearner`]), generic over its actor ([`SamActor`]), critic ([`SamCritic`]) and
 //!   reward ([`RewardLearner`](crate::adversarial::RewardLearner)); [`SamNetworks`] are the paper's.
-//! - [`run`]: [`train_sam`] / [`resume_sam`] (threads, evaluation, logs, checkpoints).
+//! - [`run`]: [`train_sam`] / [`resume_sam`] (threads, evaluation, logs, checkpoints), and
+//!   [`train_sam_with`] / [`resume_sam_with`]: the same run with pieces of one's own.
 
 pub mod collector;
 pub mod config;
@@ -20,4 +21,4 @@ pub(crate) mod state;
 pub use collector::Collector;
 pub use config::{DiscWindowRows, SamConfig, SamPreset};
 pub use learner::{SamActor, SamCritic, SamLearner, SamNetworks, SamParts, SamStats};
-pub use run::{SamReport, resume_sam, train_sam};
+pub use run::{PartsContext, SamReport, resume_sam, resume_sam_with, train_sam, train_sam_with};

@@ -2,11 +2,11 @@
 
 use super::SamConfig;
 use super::collector::Collector;
-use super::learner::{SamCritic, SamLearner, SamNetworks, SamParts};
+use super::learner::{SamActor, SamCritic, SamLearner, SamNetworks, SamParts};
 use super::state::SamAgent;
 use crate::AlgoError;
-use crate::adversarial::StandardReward;
-use crate::nn::DeterministicActor;
+use crate::adversarial::RewardLearner;
+use crate::nn::SavePolicy;
 use crate::parallel::AllReduce;
 use crate::run::checkpoint::RunConfig;
 use crate::run::{Progress, RunLog, RunReport};
@@ -51,7 +51,7 @@ where
     let run = crate::run::checkpoint::open_everywhere(run_dir, || {
         crate::run::checkpoint::open_new(&make_env, demos, cfg, run_dir)
     })?;
-    launch::<B, F>(make_env, &run, run_dir, device, progress)
+    launch::<B, F, _>(&PaperParts, make_env, &run, run_dir, device, progress)
 }
 
 /// Continues a SAM run from the newest intact checkpoint in `run_dir/checkpoints` (a newer one
@@ -94,12 +94,204 @@ where
     let run = crate::run::checkpoint::open_everywhere(run_dir, || {
         crate::run::checkpoint::open_latest(&make_env, demos, run_dir, interactions)
     })?;
-    launch::<B, F>(make_env, &run, run_dir, device, progress)
+    launch::<B, F, _>(&PaperParts, make_env, &run, run_dir, device, progress)
+}
+
+/// What a parts function of [`train_sam_with`] builds one learner's pieces from.
+pub type PartsContext<'a, B> = crate::run::PartsContext<'a, B, SamConfig>;
+
+impl<B: AutodiffBackend> crate::run::PartsContext<'_, B, SamConfig> {
+    /// The networks' input width: the observation, plus DAC's absorbing-state indicator with
+    /// `absorbing_states` ([`SamConfig::net_obs_dim`]).
+    pub fn net_obs_dim(&self) -> usize {
+        self.cfg.net_obs_dim(self.obs_dim)
+    }
+
+    /// The paper's pieces for this context: [`SamNetworks::into_parts`] of networks initialised
+    /// from the config's seed (the actor, critic and reward [`train_sam`] runs without
+    /// `twin_critic`). Replace one of them and keep the others to try a piece of one's own.
+    pub fn paper_parts(
+        &self,
+    ) -> SamParts<crate::nn::DeterministicActor<B>, crate::nn::QNetwork<B>, StandardRewardOf<B>>
+    {
+        SamNetworks::<B>::new(self.obs_dim, self.action_space, self.cfg, self.device).into_parts(
+            self.obs_dim,
+            self.action_space.dim(),
+            self.cfg,
+        )
+    }
+}
+
+type StandardRewardOf<B> = crate::adversarial::StandardReward<B>;
+
+/// [`train_sam`] with pieces of one's own: `parts` builds each learner's actor, critic and
+/// reward ([`SamParts`]; [`PartsContext::paper_parts`] gives the paper's), and everything else
+/// is the run layer's, as for the paper's pieces: the run directory and its lock, `config.json`
+/// and `run.json`, `metrics.csv`, `eval.csv`, TensorBoard events, the evaluation schedule, the
+/// final and best policies (written by the actor's [`SavePolicy`]), checkpoints with bit-exact
+/// resume ([`resume_sam_with`]), learner threads and MPI processes.
+///
+/// `parts` is called once per learner (thread or process), on its own thread, and again when
+/// the run resumes: it must build the same initial values every time (initialise from
+/// `ctx.cfg.seed`, as [`SamNetworks`] does). The pieces are checkpointed as follows: actor and
+/// critic (online, target, Adam states) as burn records, the reward by its
+/// [`RewardLearner::save_state`].
+///
+/// # Errors
+/// As [`train_sam`], and whatever `parts` returns.
+///
+/// # Example
+/// A critic of one's own beside the paper's actor and reward (see `tests/custom_parts.rs` for
+/// a learned reward of one's own):
+/// ```no_run
+/// # use sam_algos::{AlgoError, CpuAutodiff, SamConfig};
+/// # use sam_algos::sam::{SamParts, train_sam_with};
+/// # use sam_core::Env;
+/// # fn my_critic(ctx: &sam_algos::sam::PartsContext<'_, CpuAutodiff>) -> sam_algos::nn::QNetwork<CpuAutodiff> { ctx.paper_parts().critic }
+/// # let (make_env, demos): (fn(usize) -> Result<Box<dyn Env>, AlgoError>, sam_data::Demonstrations) = todo!();
+/// let report = train_sam_with::<CpuAutodiff, _, _, _, _, _>(
+///     |ctx| {
+///         let paper = ctx.paper_parts();
+///         Ok(SamParts { critic: my_critic(ctx), ..paper })
+///     },
+///     make_env,
+///     Some(&demos),
+///     SamConfig::default(),
+///     "runs/mine".as_ref(),
+///     &Default::default(),
+///     &|_| {},
+/// )?;
+/// # Ok::<(), AlgoError>(())
+/// ```
+pub fn train_sam_with<B, F, P, A, C, R>(
+    parts: P,
+    make_env: F,
+    demos: Option<&Demonstrations>,
+    cfg: SamConfig,
+    run_dir: &Path,
+    device: &B::Device,
+    progress: &(dyn Fn(&Progress) + Sync),
+) -> Result<SamReport, AlgoError>
+where
+    B: AutodiffBackend,
+    F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
+    P: Fn(&PartsContext<'_, B>) -> Result<SamParts<A, C, R>, AlgoError> + Sync,
+    A: SamActor<B>,
+    A::InnerModule: SavePolicy,
+    C: SamCritic<B>,
+    R: RewardLearner<B>,
+{
+    let run = crate::run::checkpoint::open_everywhere(run_dir, || {
+        crate::run::checkpoint::open_new(&make_env, demos, cfg, run_dir)
+    })?;
+    launch::<B, F, _>(&UserParts(parts), make_env, &run, run_dir, device, progress)
+}
+
+/// [`resume_sam`] for a run of [`train_sam_with`]: `parts` must be the function the run was
+/// started with (the checkpoint is loaded into the pieces it builds).
+///
+/// # Errors
+/// As [`resume_sam`], and whatever `parts` returns.
+pub fn resume_sam_with<B, F, P, A, C, R>(
+    parts: P,
+    make_env: F,
+    demos: Option<&Demonstrations>,
+    run_dir: &Path,
+    interactions: Option<usize>,
+    device: &B::Device,
+    progress: &(dyn Fn(&Progress) + Sync),
+) -> Result<SamReport, AlgoError>
+where
+    B: AutodiffBackend,
+    F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
+    P: Fn(&PartsContext<'_, B>) -> Result<SamParts<A, C, R>, AlgoError> + Sync,
+    A: SamActor<B>,
+    A::InnerModule: SavePolicy,
+    C: SamCritic<B>,
+    R: RewardLearner<B>,
+{
+    let run = crate::run::checkpoint::open_everywhere(run_dir, || {
+        crate::run::checkpoint::open_latest(&make_env, demos, run_dir, interactions)
+    })?;
+    launch::<B, F, _>(&UserParts(parts), make_env, &run, run_dir, device, progress)
+}
+
+/// How a run builds and runs each learner: with the paper's pieces ([`PaperParts`]) or a user's
+/// ([`UserParts`]).
+trait StartLearner<B: AutodiffBackend>: Sync {
+    #[allow(clippy::too_many_arguments)]
+    fn start<G: AllReduce>(
+        &self,
+        group: G,
+        per: usize,
+        envs: Vec<Box<dyn Env>>,
+        eval_env: Option<Box<dyn Env>>,
+        run: &Run,
+        run_dir: &Path,
+        device: &B::Device,
+        progress: &(dyn Fn(&Progress) + Sync),
+    ) -> Result<Option<SamReport>, AlgoError>;
+}
+
+/// The paper's pieces, with the critic the config names (`twin_critic`: TD3's `TwinQ`).
+struct PaperParts;
+
+impl<B: AutodiffBackend> StartLearner<B> for PaperParts {
+    fn start<G: AllReduce>(
+        &self,
+        group: G,
+        per: usize,
+        envs: Vec<Box<dyn Env>>,
+        eval_env: Option<Box<dyn Env>>,
+        run: &Run,
+        run_dir: &Path,
+        device: &B::Device,
+        progress: &(dyn Fn(&Progress) + Sync),
+    ) -> Result<Option<SamReport>, AlgoError> {
+        start_agent::<B, G>(group, per, envs, eval_env, run, run_dir, device, progress)
+    }
+}
+
+/// A user's parts function.
+struct UserParts<P>(P);
+
+impl<B, P, A, C, R> StartLearner<B> for UserParts<P>
+where
+    B: AutodiffBackend,
+    P: Fn(&PartsContext<'_, B>) -> Result<SamParts<A, C, R>, AlgoError> + Sync,
+    A: SamActor<B>,
+    A::InnerModule: SavePolicy,
+    C: SamCritic<B>,
+    R: RewardLearner<B>,
+{
+    fn start<G: AllReduce>(
+        &self,
+        group: G,
+        per: usize,
+        envs: Vec<Box<dyn Env>>,
+        eval_env: Option<Box<dyn Env>>,
+        run: &Run,
+        run_dir: &Path,
+        device: &B::Device,
+        progress: &(dyn Fn(&Progress) + Sync),
+    ) -> Result<Option<SamReport>, AlgoError> {
+        let ctx = PartsContext {
+            obs_dim: run.meta.obs_dim,
+            action_space: &run.space,
+            cfg: &run.cfg,
+            device,
+        };
+        let parts = (self.0)(&ctx)?;
+        run_learner(
+            parts, group, per, envs, eval_env, run, run_dir, device, progress,
+        )
+    }
 }
 
 type Run = crate::run::checkpoint::Opened<SamConfig>;
 
-fn launch<B, F>(
+fn launch<B, F, S>(
+    start: &S,
     make_env: F,
     run: &Run,
     run_dir: &Path,
@@ -109,6 +301,7 @@ fn launch<B, F>(
 where
     B: AutodiffBackend,
     F: Fn(usize) -> Result<Box<dyn Env>, AlgoError>,
+    S: StartLearner<B>,
 {
     let cfg = &run.cfg;
     #[cfg(feature = "mpi")]
@@ -128,7 +321,7 @@ where
         let per = cfg.workers / p;
         let report =
             crate::run::run_process(group, per, cfg.update_threads, make_env, |g, envs, eval| {
-                start_agent::<B, _>(g, per, envs, eval, run, run_dir, device, progress)
+                start.start(g, per, envs, eval, run, run_dir, device, progress)
             })?;
         return Ok(
             report.unwrap_or_else(|| crate::RunReport::of_other_rank(cfg.interactions, run_dir))
@@ -141,7 +334,7 @@ where
         cfg.update_threads,
         make_env,
         |group, envs, eval_env| {
-            start_agent::<B, _>(
+            start.start(
                 group, per_thread, envs, eval_env, run, run_dir, device, progress,
             )
         },
@@ -181,8 +374,8 @@ fn start_agent<B: AutodiffBackend, G: AllReduce>(
 /// Builds the learner of `parts` and its collectors (global ranks `rank * per ..`) and runs
 /// them.
 #[allow(clippy::too_many_arguments)]
-fn run_learner<B: AutodiffBackend, G: AllReduce, C: SamCritic<B>>(
-    parts: SamParts<DeterministicActor<B>, C, StandardReward<B>>,
+fn run_learner<B, G, A, C, R>(
+    parts: SamParts<A, C, R>,
     group: G,
     per: usize,
     envs: Vec<Box<dyn Env>>,
@@ -191,7 +384,15 @@ fn run_learner<B: AutodiffBackend, G: AllReduce, C: SamCritic<B>>(
     run_dir: &Path,
     device: &B::Device,
     progress: &(dyn Fn(&Progress) + Sync),
-) -> Result<Option<SamReport>, AlgoError> {
+) -> Result<Option<SamReport>, AlgoError>
+where
+    B: AutodiffBackend,
+    G: AllReduce,
+    A: SamActor<B>,
+    A::InnerModule: SavePolicy,
+    C: SamCritic<B>,
+    R: RewardLearner<B>,
+{
     let (cfg, space, obs_dim) = (&run.cfg, &run.space, run.meta.obs_dim);
     let expert = run.expert.as_ref();
     let learner =
@@ -217,13 +418,21 @@ pub const METRICS_HEADER: &str = "iteration,interactions,wall_seconds,critic_los
     param_noise_std,popart_mean,popart_std,episode_return,episode_length,updates_per_second,\
     env_steps_per_second";
 
-fn run_agent<B: AutodiffBackend, G: AllReduce, C: SamCritic<B>>(
-    agent: &mut SamAgent<B, G, C>,
+fn run_agent<B, G, A, C, R>(
+    agent: &mut SamAgent<B, G, A, C, R>,
     mut eval_env: Option<Box<dyn Env>>,
     run: &Run,
     run_dir: &Path,
     progress: &(dyn Fn(&Progress) + Sync),
-) -> Result<Option<SamReport>, AlgoError> {
+) -> Result<Option<SamReport>, AlgoError>
+where
+    B: AutodiffBackend,
+    G: AllReduce,
+    A: SamActor<B>,
+    A::InnerModule: SavePolicy,
+    C: SamCritic<B>,
+    R: RewardLearner<B>,
+{
     let cfg = &run.cfg;
     let iterations = cfg.iterations();
     let (mut log, resumed) = RunLog::open(agent, None, run_dir, run, progress, METRICS_HEADER)?;

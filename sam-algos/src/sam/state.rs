@@ -14,14 +14,15 @@
 
 use super::SamStats;
 use super::collector::Collector;
-use super::learner::SamCritic;
 use super::learner::SamLearner;
+use super::learner::{SamActor, SamCritic};
 use crate::AlgoError;
-use crate::adversarial::DiscNorms;
-use crate::nn::{DeterministicActor, QNetwork};
+use crate::adversarial::{DiscNorms, RewardLearner, StandardReward};
+use crate::nn::{DeterministicActor, QNetwork, SavePolicy};
 use crate::noise::{AdaptiveParamNoise, OuNoise};
 use crate::normalize::{ObsNormalizer, PopArt};
 use crate::parallel::AllReduce;
+use crate::records::{StateReader, StateWriter};
 use crate::run::checkpoint::{
     FileEntry, RngState, from_msgpack, module_bytes, module_from_bytes, optim_bytes,
     optim_from_bytes, read_file, to_msgpack, write_file,
@@ -32,11 +33,16 @@ use sam_data::PrioritizedReplay;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// The learner (with the paper's critic, or `twin_critic`'s `TwinQ`) and this thread's
-/// collectors.
-pub(crate) struct SamAgent<B: AutodiffBackend, G: AllReduce, C: SamCritic<B> = QNetwork<B>> {
-    pub learner: SamLearner<B, G, DeterministicActor<B>, C>,
-    pub collectors: Vec<Collector<B::InnerBackend>>,
+/// The learner (of the paper's pieces, or any others) and this thread's collectors.
+pub(crate) struct SamAgent<
+    B: AutodiffBackend,
+    G: AllReduce,
+    A: SamActor<B> = DeterministicActor<B>,
+    C: SamCritic<B> = QNetwork<B>,
+    R: RewardLearner<B> = StandardReward<B>,
+> {
+    pub learner: SamLearner<B, G, A, C, R>,
+    pub collectors: Vec<Collector<B::InnerBackend, A::InnerModule>>,
     pub device: B::Device,
 }
 
@@ -76,8 +82,14 @@ pub(crate) struct CollectorState {
     episode: (f64, usize),
 }
 
-impl<B: AutodiffBackend, G: AllReduce, C: SamCritic<B>> crate::run::RunWorker
-    for SamAgent<B, G, C>
+impl<B, G, A, C, R> crate::run::RunWorker for SamAgent<B, G, A, C, R>
+where
+    B: AutodiffBackend,
+    G: AllReduce,
+    A: SamActor<B>,
+    A::InnerModule: SavePolicy,
+    C: SamCritic<B>,
+    R: RewardLearner<B>,
 {
     type Group = G;
 
@@ -99,25 +111,9 @@ impl<B: AutodiffBackend, G: AllReduce, C: SamCritic<B>> crate::run::RunWorker
 
     fn save_policy(&self, run_dir: &Path, suffix: &str) -> Result<(), AlgoError> {
         let l = &self.learner;
-        let actor = l.evaluated_policy();
-        let bounds = |sign: f32| -> Vec<f32> {
-            actor
-                .mid
-                .iter()
-                .zip(&actor.half_range)
-                .map(|(m, h)| m + sign * h)
-                .collect()
-        };
-        let spec = crate::nn::ActorSpec {
-            obs_dim: l.obs_norm.stats.dim(),
-            absorbing: l.cfg.absorbing_states,
-            action_low: bounds(-1.0),
-            action_high: bounds(1.0),
-            hidden: l.cfg.actor_hidden.clone(),
-            activation: crate::nn::Activation::LeakyRelu(l.cfg.leaky_slope),
-            layer_norm: l.cfg.layer_norm,
-        };
-        crate::nn::save_actor(actor, &run_dir.join(format!("actor{suffix}")), &spec)?;
+        let stem = run_dir.join(format!("actor{suffix}"));
+        l.evaluated_policy()
+            .save_policy(&stem, l.cfg.absorbing_states)?;
         crate::run::save_obs_norm(run_dir, suffix, l.cfg.normalize_obs.then_some(&l.obs_norm))
     }
 
@@ -156,17 +152,15 @@ impl<B: AutodiffBackend, G: AllReduce, C: SamCritic<B>> crate::run::RunWorker
             write_file(
                 dir,
                 "learner-actor_opt.mpk",
-                &optim_bytes::<B, DeterministicActor<B>, _>(&l.ac.actor_opt)?,
+                &optim_bytes::<B, A, _>(&l.ac.actor_opt)?,
             )?;
             write_file(
                 dir,
                 "learner-critic_opt.mpk",
                 &optim_bytes::<B, C, _>(&l.ac.critic_opt)?,
             )?;
-            // The discriminator's files only with the adversarial reward.
-            if let Some(disc) = l.reward.discriminator() {
-                disc.save_files(dir, "learner-")?;
-            }
+            // The reward's own files (the discriminator's: network, Adam state, statistics).
+            l.reward.save_state(&StateWriter::new(dir, "learner-"))?;
         }
         for c in &self.collectors {
             let k = c.rank();
@@ -231,17 +225,15 @@ impl<B: AutodiffBackend, G: AllReduce, C: SamCritic<B>> crate::run::RunWorker
             l.ac.average = Some(module_from_bytes(avg.clone(), b, &p, &d)?);
         }
         let (b, p) = file("learner-actor_opt.mpk".into())?;
-        l.ac.actor_opt =
-            optim_from_bytes::<B, DeterministicActor<B>, _>(l.ac.actor_opt.clone(), b, &p, &d)?;
+        l.ac.actor_opt = optim_from_bytes::<B, A, _>(l.ac.actor_opt.clone(), b, &p, &d)?;
         let (b, p) = file("learner-critic_opt.mpk".into())?;
         l.ac.critic_opt = optim_from_bytes::<B, C, _>(l.ac.critic_opt.clone(), b, &p, &d)?;
-        if let Some(disc) = l.reward.discriminator_mut() {
-            let legacy = state.disc_obs_norm.map(|obs| DiscNorms {
-                obs,
-                act: state.disc_act_norm,
-            });
-            disc.load_files(dir, "learner-", files, legacy, &d)?;
-        }
+        let legacy = state.disc_obs_norm.map(|obs| DiscNorms {
+            obs,
+            act: state.disc_act_norm,
+        });
+        let input = DiscNorms::migrate(legacy, StateReader::new(dir, "learner-", files))?;
+        l.reward.load_state(&input, &d)?;
         l.ac.acting = burn::module::AutodiffModule::valid(&l.ac.actor);
         l.obs_norm = state.obs_norm;
         l.ac.popart = state.popart;
@@ -334,7 +326,7 @@ mod tests {
         std::fs::remove_dir_all(ck.join("iter-000000008")).unwrap();
         std::fs::remove_file(b.join("actor.mpk")).unwrap();
         let old = ck.join("iter-000000004");
-        crate::run::checkpoint::downgrade_disc_norms(
+        crate::adversarial::downgrade_disc_norms(
             &old,
             &[("learner-state.msgpack", "learner-")],
             4,
