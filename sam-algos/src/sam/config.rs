@@ -69,7 +69,7 @@ pub enum SamPreset {
     /// policy's rows.
     Entropy,
     /// The best configuration without a behavioural-cloning term measured for Hopper and
-    /// Walker2d (`docs/RESULTS.md`, "TD3's actor-critic on Hopper / on Walker2d"; with the term
+    /// Walker2d (`docs/RESULTS.md`, "Ablations"; with the term
     /// it is [`SamPreset::Td3Bc`]): the [`SamPreset::Td3`] changes plus a slow
     /// average of the actor as the run's policy (`policy_average = 1e-4`). Over seeds 0-4 it
     /// lifts the mean of the last ten evaluations over `paper` on both tasks (the average's:
@@ -78,7 +78,7 @@ pub enum SamPreset {
     /// interactions, so it is not the default.
     Locomotion,
     /// The best configuration without a behavioural-cloning term measured for Reacher
-    /// (`docs/RESULTS.md`, "Reacher: where the return is lost"; with the term it is
+    /// (`docs/RESULTS.md`, "Ablations"; with the term it is
     /// [`SamPreset::ReachingBc`]): the [`SamPreset::Dac`] reward (the logit; Reacher never
     /// terminates, so its absorbing states never occur there) with the discriminator's actions
     /// normalised like its observations (`disc_normalize_actions = true`) and the slow average of
@@ -95,8 +95,8 @@ pub enum SamPreset {
     /// critic. **Not the paper's algorithm**: SAM's actor-critic and discriminator with a BC
     /// regulariser, in the family of DAPG and Nair et al. (2018). The best configuration
     /// measured for Hopper and Walker2d, the first that reaches their experts and stays there
-    /// (`docs/RESULTS.md`, "The `td3bc` preset", seeds 0-4, 200 000 interactions): on Walker2d
-    /// the average first scores 0.9 at a median of 43 200 interactions, 29x fewer than GAIL,
+    /// (`docs/RESULTS.md`, "The presets with a behavioural-cloning term", seeds 0-4, 200 000
+    /// interactions): on Walker2d the average first scores 0.9 at a median of 43 200 interactions, 29x fewer than GAIL,
     /// and its last ten are 0.95, 4 of 5 seeds at 0.9 (`locomotion`: 0.64); on Hopper 35 200,
     /// 14x fewer, and 0.93, 5 of 5 (`locomotion`: 0.89). On the pendulums it is worse than
     /// `paper` (the slow average trails an actor that learns within a few thousand
@@ -106,8 +106,8 @@ pub enum SamPreset {
     /// [`SamPreset::Reaching`] with TD3+BC's behavioural-cloning term in the actor's loss at a
     /// stronger pull than [`SamPreset::Td3Bc`]'s (`actor_bc_alpha = 1`; no TD3 changes). **Not
     /// the paper's algorithm**, like `td3bc`. The best configuration measured for Reacher
-    /// (`docs/RESULTS.md`, "The `td3bc` preset", Reacher): over seeds 0-4 the average first
-    /// scores 0.9 at a median of 22 400 interactions (23.6x fewer than GAIL-PPO), and its last
+    /// (`docs/RESULTS.md`, "The presets with a behavioural-cloning term", Reacher): over seeds
+    /// 0-4 the average first scores 0.9 at a median of 22 400 interactions (23.6x fewer than GAIL-PPO), and its last
     /// ten of 100 000 interactions are 0.92-0.96 on every seed, 0.90-0.94 on seeds 5-8 (of
     /// 50 000: 3 of 5 seeds at 0.9; `reaching` alone: 2 of 5). Not measured beyond Reacher: on
     /// the locomotion tasks `td3bc` is the preset with the term.
@@ -461,7 +461,7 @@ pub struct SamConfig {
     pub rescore_rewards: bool,
     /// Behavioural-cloning epochs of the actor over the demonstrations before training (0; the
     /// seed found no consistent benefit for SAM). On Walker2d the clone is lost within a few
-    /// hundred interactions (docs/RESULTS.md, "A behavioural-cloning warm start"): the first
+    /// hundred interactions (docs/RESULTS.md, "Ablations"): the first
     /// observations move the running statistics it was fitted under (`obs_stats_from_demos`
     /// fixes them), then the first updates from a critic that has not learned its values drag
     /// it off (`actor_warmup` delays them, which was not enough).
