@@ -9,7 +9,8 @@
 # config.json, eval.csv, eval_online.csv (SAM with a policy average), the final policy with its
 # normaliser (actor/policy .mpk/.json, obs_norm.json; tens of KB) and the header and last row of
 # metrics.csv (wall time, final statistics) to DEST/<algo>/<task>-s<seed>,
-# which `tools/grid_summary.sh` and the runner's `--summary-only` read like the run itself.
+# which `tools/rebuild_results.py` (through the runner's `--summary-only`) reads like the run
+# itself once docs/results/manifest.toml names it.
 # An existing copy is replaced. Run from the repository root.
 set -euo pipefail
 . "$(dirname "$0")/runs_lib.sh"

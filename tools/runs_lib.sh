@@ -1,5 +1,5 @@
 #!/bin/bash
-# Shell functions shared by `tools/keep_runs.sh` and `tools/grid_summary.sh` (sourced, not run).
+# Shell functions shared by `tools/keep_runs.sh` (sourced, not run).
 
 # complete_run DIR: true when DIR holds a complete benchmark run, the runner's own check: its
 # run.json, its evaluations (eval.csv) and its final policy (actor.mpk for SAM, policy.mpk for
