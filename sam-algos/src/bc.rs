@@ -260,6 +260,7 @@ pub fn train_bc<B: AutodiffBackend>(
     write_atomic(&run_dir.join("config.json"), cfg_json.as_bytes())?;
     crate::run::RunInfo::new("bc", &env.spec().id.clone(), cfg.seed, 1, 0, Some(&used))?
         .with_random_return(env.spec().random_return)
+        .with_parallelism(1, 1)
         .save(run_dir)?;
     const HEADER: &str = "epoch,loss,eval_return,wall_seconds";
     let mut metrics = create_csv(run_dir, "metrics.csv", HEADER)?;

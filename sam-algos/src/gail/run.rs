@@ -412,6 +412,9 @@ use crate::run::checkpoint::run_config_fields;
 
 impl RunConfig for GailConfig {
     run_config_fields!();
+    fn learner_threads(&self) -> usize {
+        self.workers / crate::parallel::process_count()
+    }
     /// Format 2 moved the discriminator's statistics from each worker's state file into its
     /// own `w{rank}-disc_norms.msgpack`; format 1 is still read.
     const FORMAT: u32 = 2;

@@ -153,6 +153,8 @@ pub(crate) trait RunConfig: Serialize + serde::de::DeserializeOwned + Clone {
     fn seed(&self) -> u64;
     /// Worker threads.
     fn workers(&self) -> usize;
+    /// Learner threads of one process (SAM's `threads`; GAIL runs a thread per worker).
+    fn learner_threads(&self) -> usize;
     /// The interaction budget (all workers).
     fn interactions(&self) -> usize;
     /// The interaction budget, to extend it on resume.
@@ -615,6 +617,7 @@ where
             expert.as_ref(),
         )?
         .with_random_return(random_return)
+        .with_parallelism(cfg.learner_threads(), crate::parallel::process_count())
         .save(run_dir)?;
     }
     let meta = RunMeta::fresh(

@@ -44,21 +44,37 @@ pub struct RunInfo {
     /// The `sam` version that wrote the run.
     pub version: String,
     /// The SIMD level the tensor kernels ran at when the run started ([`simd_level`]), e.g.
-    /// `x86-64-v4`: a run reproduces bit for bit from its seed only on a CPU of the same level
-    /// (and the same build). `None` in runs written before it was recorded. A resume on
-    /// another level is noted in the run's `resume.log`.
+    /// `x86-64-v3`: a run reproduces bit for bit from its seed on a machine whose kernels run at
+    /// the same level (and the same build). `None` in runs written before it was recorded. A
+    /// resume at another level is noted in the run's `resume.log`. Runs written before
+    /// 2026-12-25 recorded the CPU's level here, which was then also the kernels'.
     #[serde(default)]
     pub simd: Option<String>,
+    /// The CPU's own level ([`cpu_level`]), e.g. `x86-64-v4` on an AVX-512 machine whose
+    /// kernels ran at `x86-64-v3`. `None` in runs written before it was recorded.
+    #[serde(default)]
+    pub cpu: Option<String>,
+    /// Learner threads of each process (SAM's `threads`; GAIL: its workers per process), and
+    /// processes (MPI ranks; 1 without MPI). `None` in runs written before they were recorded.
+    /// `update_threads` is not recorded: it changes no number of a run.
+    #[serde(default)]
+    pub threads: Option<usize>,
+    /// See [`RunInfo::threads`].
+    #[serde(default)]
+    pub processes: Option<usize>,
 }
 
 /// The SIMD level burn's CPU kernels dispatch to on this machine, as a name of the x86-64
 /// micro-architecture levels (`x86-64`, `x86-64-v2`, `x86-64-v3`: AVX2 and FMA, `x86-64-v4`:
-/// AVX-512) or `aarch64-neon`, `scalar` elsewhere.
+/// AVX-512) or `aarch64-neon`, `scalar` elsewhere: what `macerator`'s run-time dispatch (burn's
+/// element-wise kernels) picks, asked of `macerator` itself.
 ///
-/// burn's element-wise kernels (the `macerator` crate) pick their instruction set at run time,
-/// AVX-512 where the CPU has it, and vectors of another width sum in another order: the same
-/// build and seed give the same run on every CPU of one level, and a different (equally good)
-/// run on a CPU of another. This names the level by the same feature tests as that dispatch.
+/// Vectors of another width sum in another order, so a seed's run is bit-identical on every
+/// machine whose kernels run at the same level. This workspace builds `macerator` without its
+/// AVX-512 kernels (`third_party/README.md`), so they run at `x86-64-v3` on every CPU with AVX2
+/// and FMA, AVX-512 ones included, and a run replays on any of them; a crate that depends on sam
+/// without the same `[patch]` gets `x86-64-v4` kernels on AVX-512 CPUs. [`cpu_level`] is the
+/// CPU's own level.
 ///
 /// ```
 /// let level = sam_algos::run::simd_level();
@@ -66,6 +82,30 @@ pub struct RunInfo {
 ///     .contains(&level));
 /// ```
 pub fn simd_level() -> &'static str {
+    kernel_level_name(&format!("{:?}", macerator::Arch::new()))
+}
+
+/// The level name of a `macerator::Arch` (by its `Debug` name: the enum differs per target).
+fn kernel_level_name(arch: &str) -> &'static str {
+    match arch {
+        "V2" => "x86-64-v2",
+        "V3" => "x86-64-v3",
+        "V4" | "V4FP16" => "x86-64-v4",
+        "Neon" => "aarch64-neon",
+        "Scalar" if cfg!(target_arch = "x86_64") => "x86-64",
+        _ => "scalar",
+    }
+}
+
+/// The SIMD level of this machine's CPU (same names as [`simd_level`]), by the feature tests of
+/// the x86-64 micro-architecture levels: `x86-64-v4` on an AVX-512 CPU even where the kernels
+/// run at `x86-64-v3`. Recorded in `run.json` (`cpu`) to say what a run ran on.
+///
+/// ```
+/// let (cpu, kernels) = (sam_algos::run::cpu_level(), sam_algos::run::simd_level());
+/// assert!(kernels <= cpu || kernels == "scalar");
+/// ```
+pub fn cpu_level() -> &'static str {
     #[cfg(target_arch = "x86_64")]
     {
         x86_level(|f| x86_has(f).unwrap_or(false))
@@ -166,7 +206,18 @@ impl RunInfo {
             random_return: None,
             version: env!("CARGO_PKG_VERSION").to_string(),
             simd: Some(simd_level().to_string()),
+            cpu: Some(cpu_level().to_string()),
+            threads: None,
+            processes: None,
         })
+    }
+
+    /// The same description with the learner threads per process and the process count.
+    #[must_use]
+    pub fn with_parallelism(mut self, threads: usize, processes: usize) -> Self {
+        self.threads = Some(threads);
+        self.processes = Some(processes);
+        self
     }
 
     /// The same description with the task's random-policy return (pass
@@ -251,7 +302,34 @@ mod tests {
         let old = r#"{"algorithm":"sam","env":"Hopper-v5","seed":1,"workers":4,
             "interactions":200000,"expert":null,"version":"0.1.0"}"#;
         let old: RunInfo = serde_json::from_str(old).unwrap();
-        assert_eq!((old.simd, old.random_return), (None, None));
+        assert_eq!((old.simd, old.random_return, old.cpu), (None, None, None));
+        assert_eq!(info.cpu.as_deref(), Some(cpu_level()));
+    }
+
+    #[test]
+    fn kernel_levels_are_named_like_the_cpu_levels() {
+        assert_eq!(kernel_level_name("V3"), "x86-64-v3");
+        assert_eq!(kernel_level_name("V4"), "x86-64-v4");
+        assert_eq!(kernel_level_name("V4FP16"), "x86-64-v4");
+        assert_eq!(kernel_level_name("V2"), "x86-64-v2");
+        assert_eq!(kernel_level_name("Neon"), "aarch64-neon");
+        assert_eq!(kernel_level_name("SomethingNew"), "scalar");
+    }
+
+    /// The workspace's `[patch]` of `macerator` (third_party/README.md) is what makes AVX2 and
+    /// AVX-512 machines give the same runs: without it an AVX-512 CPU's kernels run at v4 and this
+    /// fails there. On a CPU with AVX2 and FMA the kernels are at v3 exactly.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_kernels_run_at_x86_64_v3_on_every_cpu_that_has_it() {
+        let (cpu, kernels) = (cpu_level(), simd_level());
+        assert_ne!(
+            kernels, "x86-64-v4",
+            "macerator is built with its AVX-512 kernels"
+        );
+        if cpu == "x86-64-v3" || cpu == "x86-64-v4" {
+            assert_eq!(kernels, "x86-64-v3", "CPU {cpu}");
+        }
     }
 
     #[test]

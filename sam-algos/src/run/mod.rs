@@ -24,7 +24,7 @@ pub mod tensorboard;
 mod trained;
 
 pub use checkpoint::latest_checkpoint;
-pub use info::{ExpertInfo, RunInfo, simd_level};
+pub use info::{ExpertInfo, RunInfo, cpu_level, simd_level};
 pub(crate) use lock::RunLock;
 pub use lock::{LOCK_FILE, ensure_no_run, remove_run};
 pub use log::{Progress, RunReport};

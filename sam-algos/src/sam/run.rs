@@ -509,6 +509,9 @@ use crate::run::checkpoint::run_config_fields;
 
 impl RunConfig for super::SamConfig {
     run_config_fields!();
+    fn learner_threads(&self) -> usize {
+        self.threads
+    }
     /// Format 5 moved the discriminator's statistics from the learner's state file into
     /// its own `learner-disc_norms.msgpack`; format 4 is still read.
     const FORMAT: u32 = 5;
