@@ -251,6 +251,11 @@ pub struct SamConfig {
     /// sub-batches and averages gradients and statistics with the others, as MPI processes
     /// would; `threads = workers` is the engine of one thread per worker. One thread is fastest
     /// on a small machine (docs/BENCHMARKS.md); `workers` must be a multiple of it.
+    /// **Not a speed setting only**: one thread takes the loss over all workers' rows in one
+    /// batched product, `T` threads sum `T` partial gradients, and the two round differently,
+    /// so runs with different `threads` are different realisations of the same algorithm (each
+    /// reproducible). `mpirun -np P` with `threads = 1` gives the run of `threads = P` bit for
+    /// bit (docs/MPI.md); `update_threads` never changes a number.
     pub threads: usize,
     /// Threads of each learner thread's compute pool (2): within an update the actor's and the
     /// critic's gradients, and the window rewards and the bootstrap values, are computed
