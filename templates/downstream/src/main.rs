@@ -12,7 +12,7 @@ use sam::algos::run::evaluate;
 use sam::algos::sam::{PartsContext, SamParts, train_sam_with};
 use sam::algos::{Cpu, CpuAutodiff, SamConfig, Saved, TrainedPolicy};
 use sam::burn::tensor::{Tensor, backend::Backend};
-use sam::core::{Actor, Env, RewardModel, Transitions};
+use sam::core::{Actor, RewardModel, Transitions};
 use std::error::Error;
 
 /// Your reward model: the pole's uprightness `1 - theta^2` (observation 1 is the angle). SAM's
