@@ -280,6 +280,12 @@ fn golden_td3_inverted_pendulum() {
         &mut |_| {},
     )
     .unwrap();
+    let info = sam::algos::run::RunInfo::load(&dir).unwrap();
+    assert_eq!(
+        (info.algorithm.as_str(), info.seed, info.interactions),
+        ("td3", 5, 1200)
+    );
+    assert_eq!(info.simd.as_deref(), Some(sam::algos::run::simd_level()));
     check("td3-ip", &dir, "actor_final");
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -394,7 +394,8 @@ pub struct Td3Report {
 }
 
 /// Trains TD3 on `env` (evaluating on `eval_env`), writing into `run_dir`:
-/// `config.json`, `metrics.csv` (per evaluation: steps, updates, losses, wall time),
+/// `config.json`, `run.json` ([`crate::run::RunInfo`], algorithm `td3`), `metrics.csv` (per
+/// evaluation: steps, updates, losses, wall time),
 /// `eval.csv` (every evaluation episode), `actor_best.{mpk,json}`, `actor_final.{mpk,json}`.
 /// Progress lines go to `log`.
 ///
@@ -421,6 +422,11 @@ pub fn train_td3<B: AutodiffBackend, E: Env + ?Sized, F: Env + ?Sized>(
             .unwrap_or_default()
             .as_bytes(),
     )?;
+    // run.json as every trainer writes it (no demonstrations: TD3 learns from the env reward).
+    crate::run::RunInfo::new("td3", &env.spec().id, cfg.seed, 1, cfg.total_steps, None)?
+        .with_random_return(env.spec().random_return)
+        .with_parallelism(1, 1)
+        .save(run_dir)?;
     let open = |name: &str, header: &str| create_csv(run_dir, name, header);
     const HEADER: &str = "steps,updates,episodes,critic_loss,actor_loss,q_mean,eval_return_mean,eval_return_std,wall_seconds,steps_per_second";
     let mut metrics = open("metrics.csv", HEADER)?;

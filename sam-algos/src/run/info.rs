@@ -24,8 +24,8 @@ pub struct ExpertInfo {
 /// The description every trainer writes to `<run_dir>/run.json`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunInfo {
-    /// `sam`, `gail-trpo`, `gail-ppo`, `bc`, or `ddpg` / `trpo` / `ppo` for the learners run on
-    /// the env reward.
+    /// `sam`, `gail-trpo`, `gail-ppo`, `bc`, `td3`, or `ddpg` / `trpo` / `ppo` for the learners
+    /// run on the env reward.
     pub algorithm: String,
     /// Task id (`Env::spec().id`).
     pub env: String,
