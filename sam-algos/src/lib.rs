@@ -64,6 +64,48 @@
 //! # std::fs::remove_dir_all(&dir).ok();
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
+//!
+//! # Your own pieces, the same run layer
+//!
+//! [`sam::train_sam_with`] takes a function that builds each learner's actor, critic and reward
+//! ([`sam::SamParts`]); the run directory, logs, evaluations, checkpoints and resume are the
+//! same as for the paper's pieces. Here the paper's actor and critic learn from a reward model
+//! of one's own that never trains ([`adversarial::FixedReward`]): minus the squared distance to
+//! the origin, scored on the batch of transitions as a tensor.
+//! ```
+//! use sam_algos::adversarial::FixedReward;
+//! use sam_algos::sam::{PartsContext, SamParts, resume_sam_with, train_sam_with};
+//! use sam_algos::{AlgoError, CpuAutodiff, SamConfig};
+//! use sam_core::burn::tensor::{Tensor, backend::Backend};
+//! use sam_core::{Env, RewardModel, TimeLimit, Transitions, testing::PointEnv};
+//!
+//! #[derive(Clone)]
+//! struct Closeness;
+//! impl<B: Backend> RewardModel<B> for Closeness {
+//!     fn reward(&self, t: &Transitions<B>) -> Tensor<B, 2> {
+//!         t.next_obs.clone().powf_scalar(2.0).sum_dim(1).neg()
+//!     }
+//! }
+//!
+//! let make = |_rank: usize| -> Result<Box<dyn Env>, AlgoError> {
+//!     Ok(Box::new(TimeLimit::new(PointEnv::new(), 50)))
+//! };
+//! let parts = |ctx: &PartsContext<'_, CpuAutodiff>| {
+//!     let paper = ctx.paper_parts();
+//!     Ok(SamParts { actor: paper.actor, critic: paper.critic, reward: FixedReward(Closeness) })
+//! };
+//! let dir = std::env::temp_dir().join(format!("sam-algos-parts-doc-{}", std::process::id()));
+//! let cfg = SamConfig { workers: 2, interactions: 64, eval_every: 4, eval_episodes: 1,
+//!                       checkpoint_every: 4, ..SamConfig::default() };
+//! let report = train_sam_with(parts, make, None, cfg, &dir, &Default::default(), &|_| {})?;
+//! assert_eq!(report.interactions, 64);
+//! assert!(dir.join("eval.csv").is_file() && dir.join("actor.mpk").is_file());
+//! // A longer budget continues the run from its last checkpoint.
+//! let more = resume_sam_with(parts, make, None, &dir, Some(96), &Default::default(), &|_| {})?;
+//! assert_eq!(more.interactions, 96);
+//! # std::fs::remove_dir_all(&dir).ok();
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 #![warn(missing_docs)]
 
 pub mod absorbing;
