@@ -97,12 +97,27 @@
 //! let dir = std::env::temp_dir().join(format!("sam-algos-parts-doc-{}", std::process::id()));
 //! let cfg = SamConfig { workers: 2, interactions: 64, eval_every: 4, eval_episodes: 1,
 //!                       checkpoint_every: 4, ..SamConfig::default() };
-//! let report = train_sam_with(parts, make, None, cfg, &dir, &Default::default(), &|_| {})?;
+//! let run = dir.join("sam");
+//! let report = train_sam_with(parts, make, None, cfg, &run, &Default::default(), &|_| {})?;
 //! assert_eq!(report.interactions, 64);
-//! assert!(dir.join("eval.csv").is_file() && dir.join("actor.mpk").is_file());
+//! assert!(run.join("eval.csv").is_file() && run.join("actor.mpk").is_file());
 //! // A longer budget continues the run from its last checkpoint.
-//! let more = resume_sam_with(parts, make, None, &dir, Some(96), &Default::default(), &|_| {})?;
+//! let more = resume_sam_with(parts, make, None, &run, Some(96), &Default::default(), &|_| {})?;
 //! assert_eq!(more.interactions, 96);
+//!
+//! // GAIL the same way: [`gail::train_gail_with`], here with the paper's policy and value
+//! // function and the same reward model.
+//! use sam_algos::gail::{GailParts, GailPartsContext, train_gail_with};
+//! use sam_algos::GailConfig;
+//! let gail_parts = |ctx: &GailPartsContext<'_, CpuAutodiff>| {
+//!     let paper = ctx.paper_parts();
+//!     Ok(GailParts { policy: paper.policy, value: paper.value, reward: FixedReward(Closeness) })
+//! };
+//! let gail = GailConfig { workers: 1, rollout_steps: 64, g_steps: 1, interactions: 128,
+//!                         eval_episodes: 1, ..GailConfig::default() };
+//! let g = train_gail_with(gail_parts, make, None, gail, &dir.join("gail"),
+//!                         &Default::default(), &|_| {})?;
+//! assert_eq!(g.interactions, 128);
 //! # std::fs::remove_dir_all(&dir).ok();
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
